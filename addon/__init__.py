@@ -1,0 +1,1 @@
+"""Blender-side glue shared by operators and panels (imports bpy)."""

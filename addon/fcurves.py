@@ -1,0 +1,147 @@
+"""The one place that knows Blender's Action API, 4.2 through 5.0.
+
+Blender 4.4 introduced slotted (layered) Actions: F-curves live in a channelbag per slot
+inside a keyframe strip of a layer, and an ID picks its slot with
+``animation_data.action_slot``. Blender 5.0 removed the legacy ``Action.fcurves``.
+Blender 4.2/4.3 only have ``Action.fcurves``. Everything else in Synergist creates,
+finds, reads and writes F-curves through the functions here.
+
+Frames are Blender scene frames (float); values are in the property's own unit.
+"""
+
+import numpy as np
+
+import bpy
+
+SLOTTED = hasattr(bpy.types, "ActionSlot")  # Blender >= 4.4
+
+_INTERP = {"CONSTANT": 0, "LINEAR": 1, "BEZIER": 2}
+
+
+def new_action(name, id_type="OBJECT"):
+    """A new Action (never reuses an existing one; Blender appends .001 on clashes)."""
+    action = bpy.data.actions.new(name)
+    if SLOTTED:
+        action.slots.new(id_type=id_type, name=name[:60] or "Slot")
+    return action
+
+
+def _slot_for(action, id_data):
+    if not SLOTTED:
+        return None
+    for slot in action.slots:
+        if slot.target_id_type in (id_data.id_type, "UNSPECIFIED"):
+            return slot
+    return action.slots.new(id_type=id_data.id_type, name=id_data.name[:60])
+
+
+def assign(id_data, action):
+    """Make ``action`` the active Action of ``id_data`` (with a suitable slot on 4.4+)."""
+    ad = id_data.animation_data or id_data.animation_data_create()
+    ad.action = action
+    if SLOTTED and action is not None:
+        slot = _slot_for(action, id_data)
+        if ad.action_slot != slot:
+            ad.action_slot = slot
+    return action
+
+
+def active_action(id_data):
+    ad = id_data.animation_data
+    return ad.action if ad else None
+
+
+def _channelbag(action, slot, ensure):
+    if ensure:
+        if not action.layers:
+            action.layers.new("Layer")
+        layer = action.layers[0]
+        if not layer.strips:
+            layer.strips.new(type="KEYFRAME")
+        return layer.strips[0].channelbag(slot, ensure=True)
+    for layer in action.layers:
+        for strip in layer.strips:
+            bag = strip.channelbag(slot)
+            if bag is not None:
+                return bag
+    return None
+
+
+def fcurve_collection(action, id_data=None, ensure=False):
+    """The F-curve collection of ``action`` for ``id_data`` (its slot), or None."""
+    if not SLOTTED:
+        return action.fcurves
+    if id_data is not None:
+        slot = _slot_for(action, id_data) if ensure else next(
+            (s for s in action.slots if s.target_id_type in (id_data.id_type, "UNSPECIFIED")), None)
+    else:
+        slot = action.slots[0] if action.slots else (
+            action.slots.new(id_type="OBJECT", name=action.name[:60]) if ensure else None)
+    if slot is None:
+        return None
+    bag = _channelbag(action, slot, ensure)
+    return bag.fcurves if bag is not None else None
+
+
+def all_fcurves(action, id_data=None):
+    coll = fcurve_collection(action, id_data)
+    return list(coll) if coll is not None else []
+
+
+def find(action, data_path, index=0, id_data=None):
+    coll = fcurve_collection(action, id_data)
+    return coll.find(data_path, index=index) if coll is not None else None
+
+
+def ensure(action, data_path, index=0, group=None, id_data=None):
+    """Find or create the F-curve ``data_path[index]`` in ``action``."""
+    coll = fcurve_collection(action, id_data, ensure=True)
+    fc = coll.find(data_path, index=index)
+    if fc is None:
+        if group:
+            fc = coll.new(data_path, index=index, group_name=group) if SLOTTED else coll.new(
+                data_path, index=index, action_group=group)
+        else:
+            fc = coll.new(data_path, index=index)
+    return fc
+
+
+def remove(action, fcurve, id_data=None):
+    fcurve_collection(action, id_data).remove(fcurve)
+
+
+def write_keys(fcurve, frames, values, interpolation="BEZIER", handles="AUTO_CLAMPED"):
+    """Replace all keys of ``fcurve`` with (frames, values), bulk-written with foreach_set."""
+    frames = np.asarray(frames, dtype=np.float64).ravel()
+    values = np.asarray(values, dtype=np.float64).ravel()
+    if frames.shape != values.shape:
+        raise ValueError(f"F-curve {fcurve.data_path}: {frames.size} frames but {values.size} values")
+    kp = fcurve.keyframe_points
+    kp.clear()
+    n = frames.size
+    if n == 0:
+        return fcurve
+    kp.add(n)
+    co = np.empty(2 * n, dtype=np.float32)
+    co[0::2] = frames
+    co[1::2] = values
+    kp.foreach_set("co", co)
+    kp.foreach_set("interpolation", np.full(n, _INTERP[interpolation], dtype=np.int32))
+    for key in kp:
+        key.handle_left_type = handles
+        key.handle_right_type = handles
+    fcurve.update()
+    return fcurve
+
+
+def read_keys(fcurve):
+    """(frames, values) of the keys of ``fcurve`` as float64 arrays."""
+    kp = fcurve.keyframe_points
+    co = np.empty(2 * len(kp), dtype=np.float32)
+    kp.foreach_get("co", co)
+    return co[0::2].astype(np.float64), co[1::2].astype(np.float64)
+
+
+def evaluate(fcurve, frames):
+    """Values of ``fcurve`` at ``frames`` (float scene frames)."""
+    return np.array([fcurve.evaluate(float(f)) for f in np.ravel(frames)], dtype=np.float64)

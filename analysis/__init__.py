@@ -1,0 +1,1 @@
+"""bpy-free analysis core: recordings, the EMG chain, NMF synergies, study statistics."""

@@ -1,0 +1,1 @@
+"""Operators: one module per user action; each is thin and calls the core."""

@@ -1,0 +1,1 @@
+"""Sidebar panels (3D View > Synergist): one module per panel."""

@@ -1,0 +1,1 @@
+"""bpy-free simulation core: the MuJoCo arm model, simulation, adaptation, optimisation."""

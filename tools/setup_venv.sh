@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Create or reuse .venv with the pinned requirements and make `synergist` importable from it
+# (a .pth pointing at .venv/src, where `synergist` links to this checkout).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PYTHON=${PYTHON:-python3.11}
+command -v "$PYTHON" >/dev/null || PYTHON=python3
+if [ ! -x .venv/bin/python ]; then
+  "$PYTHON" -m venv .venv
+fi
+.venv/bin/python -m pip install -q --disable-pip-version-check -r requirements.txt
+mkdir -p .venv/src
+ln -sfn "$(pwd)" .venv/src/synergist
+site=$(.venv/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
+echo "$(pwd)/.venv/src" > "$site/synergist-dev.pth"
+# bpy needs a few X/GL client libraries even in background mode; install them if missing.
+if ! .venv/bin/python -c 'import bpy' >/dev/null 2>&1; then
+  echo "bpy does not import; installing the system libraries it needs" >&2
+  if command -v apt-get >/dev/null && [ "$(id -u)" = 0 ]; then
+    apt-get update -qq && apt-get install -y -qq libxrender1 libxxf86vm1 libxfixes3 libxi6 \
+      libxkbcommon0 libsm6 libgl1 libegl1 libxkbcommon-x11-0 libx11-6 >/dev/null
+  else
+    echo "install: libxrender1 libxxf86vm1 libxfixes3 libxi6 libxkbcommon0 libsm6 libgl1 libegl1" >&2
+  fi
+  .venv/bin/python -c 'import bpy' || { echo "bpy still does not import" >&2; exit 1; }
+fi
