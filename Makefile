@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.synergist-stamp
 
-.PHONY: demo test test-core test-blender build bench clean venv
+.PHONY: demo test test-core test-blender test-compat build bench clean venv
 
 venv: $(STAMP)
 
@@ -15,7 +15,7 @@ $(STAMP): requirements.txt tools/setup_venv.sh
 demo: $(STAMP)
 	$(PY) -m synergist demo --out out/demo
 
-test: $(STAMP)
+test: build
 	$(PY) -m pytest -q tests
 
 test-core: $(STAMP)
@@ -34,3 +34,14 @@ bench: $(STAMP)
 
 clean:
 	rm -rf out dist wheels
+
+# The F-curve bridge under older Blender builds: 4.2 (legacy Action.fcurves) and 4.5 (slotted
+# Actions with the legacy proxy); 5.0 (slotted only) is the main venv.
+COMPAT := .venv-bpy42/.stamp .venv-bpy45/.stamp
+.venv-bpy42/.stamp:
+	$(PYTHON) -m venv .venv-bpy42 && .venv-bpy42/bin/pip install -q bpy==4.2.23 numpy==1.26.4 pytest==9.2.0 && touch $@
+.venv-bpy45/.stamp:
+	$(PYTHON) -m venv .venv-bpy45 && .venv-bpy45/bin/pip install -q bpy==4.5.4 numpy==1.26.4 pytest==9.2.0 && touch $@
+test-compat: $(COMPAT)
+	.venv-bpy42/bin/python -m pytest -q -p no:cacheprovider tests/blender/test_fcurves.py
+	.venv-bpy45/bin/python -m pytest -q -p no:cacheprovider tests/blender/test_fcurves.py

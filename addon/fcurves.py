@@ -145,3 +145,22 @@ def read_keys(fcurve):
 def evaluate(fcurve, frames):
     """Values of ``fcurve`` at ``frames`` (float scene frames)."""
     return np.array([fcurve.evaluate(float(f)) for f in np.ravel(frames)], dtype=np.float64)
+
+
+def set_key_values(fcurve, frames, values, interpolation="LINEAR"):
+    """Like :func:`write_keys`, but when ``fcurve`` already has one key per frame only the
+    key coordinates are rewritten (one foreach_set: the fast path of live updates)."""
+    frames = np.asarray(frames, dtype=np.float64).ravel()
+    values = np.asarray(values, dtype=np.float64).ravel()
+    kp = fcurve.keyframe_points
+    if len(kp) != frames.size or frames.size != values.size:
+        return write_keys(fcurve, frames, values, interpolation=interpolation, handles="VECTOR")
+    co = np.empty(2 * frames.size, dtype=np.float32)
+    co[0::2] = frames
+    co[1::2] = values
+    kp.foreach_set("co", co)
+    if interpolation != "BEZIER":  # handles are unused: keep them on the keys
+        kp.foreach_set("handle_left", co)
+        kp.foreach_set("handle_right", co)
+    fcurve.update()
+    return fcurve

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from scipy.special import erf
 
 from synergist.analysis import kinematics
 from synergist.errors import SynergistError
@@ -10,8 +11,9 @@ from synergist.errors import SynergistError
 def _throw(rate_hz=100.0, t_peak=0.8, v_peak=9.0, T=150):
     # hand moving along +x with a bell-shaped speed, rising in z linearly (0.5 m/s)
     t = np.arange(T) / rate_hz
-    speed = v_peak * np.exp(-0.5 * ((t - t_peak) / 0.08) ** 2)
-    x = np.cumsum(speed) / rate_hz
+    sigma = 0.08
+    # x(t) = integral of a Gaussian speed v_peak exp(-(t - t_peak)^2 / (2 sigma^2))
+    x = v_peak * sigma * np.sqrt(np.pi / 2) * (1 + erf((t - t_peak) / (sigma * np.sqrt(2))))
     z = 1.2 + 0.5 * t
     return t, np.stack([x, np.zeros(T), z], axis=1)
 
@@ -20,7 +22,7 @@ def test_release_finds_the_speed_peak():
     t, p = _throw()
     rel = kinematics.release(p, 100.0, subject_height_m=1.8)
     assert rel.index == 80 and rel.t_rel_s == pytest.approx(0.8)
-    # speed = sqrt(vx^2 + vz^2) with vz = 0.5 m/s; the cumsum delays x by half a frame
+    # speed = sqrt(vx^2 + vz^2) with vz = 0.5 m/s (central differences: 1 % error)
     assert rel.v_mps == pytest.approx(np.hypot(9.0, 0.5), rel=0.01)
     assert rel.h_ratio == pytest.approx((1.2 + 0.5 * 0.8) / 1.8)
 

@@ -1,0 +1,328 @@
+"""Non-negative matrix factorisation A ~ W C and the model-order sweep (bpy-free).
+
+A is muscles x samples (trials concatenated along time), W muscles x N (columns of unit L2
+norm), C N x samples. :func:`factorise` minimises ||A - W C||_F^2 subject to W, C >= 0 (thesis
+Eq 3.7) from several seeded random starts and keeps the best; :func:`sweep` does N = 1..N_max
+and picks the model order with one of the rules in :data:`RULES`.
+
+Algorithm: HALS (hierarchical alternating least squares, Cichocki & Phan 2009), i.e. exact
+coordinate descent on one column of W or one row of C at a time, with all restarts stacked
+into one batched numpy computation. Two exact cases need no iterations: N = 1 (the leading
+singular pair of a non-negative A is non-negative: Perron-Frobenius) and N = muscles
+(W = I, C = A, zero error). For long A (more than ``screen_samples`` columns) the restarts are
+first run on every q-th column, where q keeps at least ``screen_samples`` columns; the worse half
+of the restarts is dropped at each of a few checkpoints (successive halving) and only the
+survivors are refined on the full A to convergence. ``screen=False`` runs every restart on the
+full A to convergence instead (slower, same answer in practice: see bench/nmf.py).
+
+Quality (thesis Eq 2.12): r2 = 1 - SS_err / SS_tot with SS_tot about the grand mean of A (as
+in musclesyneRgies), VAF = 1 - SS_err / sum(A^2) (about zero); per muscle, SS_tot is taken
+about that muscle's mean (r2) or zero (VAF).
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import SynergistError
+
+RULES = ("slope", "vaf", "mse", "fixed")
+_EPS = 1e-16  # floor of the factors: exact zeros freeze a HALS coordinate for good
+
+
+# ----------------------------------------------------------------------------- quality
+def quality(A, W, C):
+    """Reconstruction quality of W C for A: dict r2, vaf, r2_muscle, vaf_muscle (lists)."""
+    A = np.asarray(A, dtype=float)
+    R = A - W @ C
+    ss_err_m = np.einsum("ij,ij->i", R, R)
+    ss_err = float(ss_err_m.sum())
+    D = A - A.mean()
+    Dm = A - A.mean(axis=1, keepdims=True)
+    ss_tot = float(np.einsum("ij,ij->", D, D))
+    ss_tot_m = np.einsum("ij,ij->i", Dm, Dm)
+    ss_zero_m = np.einsum("ij,ij->i", A, A)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r2_m = np.where(ss_tot_m > 0, 1.0 - ss_err_m / np.where(ss_tot_m > 0, ss_tot_m, 1), np.nan)
+        vaf_m = np.where(ss_zero_m > 0, 1.0 - ss_err_m / np.where(ss_zero_m > 0, ss_zero_m, 1), np.nan)
+    return {
+        "r2": 1.0 - ss_err / ss_tot if ss_tot > 0 else float("nan"),
+        "vaf": 1.0 - ss_err / float(ss_zero_m.sum()),
+        "r2_muscle": [float(x) for x in r2_m],
+        "vaf_muscle": [float(x) for x in vaf_m],
+        "sse": ss_err,
+    }
+
+
+# ----------------------------------------------------------------------------- checks
+def check_matrix(A, name="A"):
+    """A as a float64 muscles x samples array; SynergistError if it cannot be factorised."""
+    try:
+        A = np.array(A, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise SynergistError(f"{name}: not a numeric matrix") from None
+    if A.ndim != 2 or A.shape[0] < 1 or A.shape[1] < 1:
+        raise SynergistError(f"{name}: expected a 2-D muscles x samples matrix, got shape {A.shape}")
+    bad = ~np.isfinite(A)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise SynergistError(f"{name}: non-finite value {A[i, j]} at muscle row {i}, sample {j}")
+    if (A < 0).any():
+        i, j = np.argwhere(A < 0)[0]
+        raise SynergistError(f"{name}: negative value {A[i, j]:.3g} at muscle row {i}, sample {j} "
+                             "(NMF needs A >= 0: rectify / clip the envelopes first)")
+    if not (A > 0).any():
+        raise SynergistError(f"{name}: all values are zero")
+    return A
+
+
+def _check_n(A, n, what="n"):
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)):
+        raise SynergistError(f"{what}={n!r}: the number of synergies must be an integer")
+    m, T = A.shape
+    if n < 1:
+        raise SynergistError(f"{what}={n}: the number of synergies must be at least 1")
+    if n > m:
+        raise SynergistError(f"{what}={n}: more synergies than the {m} muscles of A")
+    if n > T:
+        raise SynergistError(f"{what}={n}: more synergies than the {T} samples of A")
+    return int(n)
+
+
+# ----------------------------------------------------------------------------- HALS
+def _hals(A, W, C, max_iter, tol, nA2):
+    """Batched HALS on A (m x T) from W (R x m x n), C (R x n x T), in place.
+
+    Each restart stops when its relative decrease of ||A - W C||^2 over one iteration falls
+    below ``tol``; returns (losses (R,), iterations (R,), converged (R,)).
+    """
+    R, m, n = W.shape
+    T = A.shape[1]
+    At = np.ascontiguousarray(A.T)
+    loss = np.full(R, np.inf)
+    iters = np.zeros(R, dtype=int)
+    done = np.zeros(R, dtype=bool)
+    live = np.arange(R)
+    Wl, Cl = W, C
+    for it in range(1, max_iter + 1):
+        # C step: rows of C one at a time; WtA for all restarts as one GEMM.
+        WtA = (Wl.transpose(0, 2, 1).reshape(-1, m) @ A).reshape(len(live), n, T)
+        WtW = np.matmul(Wl.transpose(0, 2, 1), Wl)
+        for k in range(n):
+            ck = Cl[:, k, :]
+            num = WtA[:, k, :] - np.matmul(WtW[:, k:k + 1, :], Cl)[:, 0, :]
+            ck += num / np.maximum(WtW[:, k, k], _EPS)[:, None]
+            np.maximum(ck, _EPS, out=ck)
+        # W step: needs only A C^T (one GEMM) and C C^T.
+        ACt = (Cl.reshape(-1, T) @ At).reshape(len(live), n, m).transpose(0, 2, 1)
+        CCt = np.matmul(Cl, Cl.transpose(0, 2, 1))
+        # ||A - W C||^2 for the current W and the new C, from the Gram matrices.
+        new = nA2 - 2.0 * np.einsum("rmn,rmn->r", Wl, ACt) + np.einsum("rij,rij->r", WtW, CCt)
+        for k in range(n):
+            wk = Wl[:, :, k]
+            num = ACt[:, :, k] - np.matmul(Wl, CCt[:, :, k:k + 1])[:, :, 0]
+            wk += num / np.maximum(CCt[:, k, k], _EPS)[:, None]
+            np.maximum(wk, _EPS, out=wk)
+        old = loss[live]
+        loss[live] = new
+        iters[live] = it
+        stop = (old - new) <= tol * np.maximum(np.abs(new), 1e-300)
+        if stop.any():
+            W[live], C[live] = Wl, Cl
+            done[live[stop]] = True
+            live = live[~stop]
+            if len(live) == 0:
+                break
+            Wl, Cl = W[live], C[live]
+    if len(live):
+        W[live], C[live] = Wl, Cl
+    return loss, iters, done
+
+
+def _final_loss(A, W, C):
+    R = A - W @ C
+    return float(np.einsum("ij,ij->", R, R))
+
+
+def _normalise(W, C):
+    """Unit-L2 columns of W (C scaled inversely), ordered by decreasing energy sum(c_i^2)."""
+    norms = np.linalg.norm(W, axis=0)
+    norms[norms == 0] = 1.0
+    W = W / norms
+    C = C * norms[:, None]
+    order = np.argsort(-np.einsum("ij,ij->i", C, C), kind="stable")
+    return np.ascontiguousarray(W[:, order]), np.ascontiguousarray(C[order])
+
+
+def _random_starts(A, n, restarts, seed):
+    """Seeded uniform starts scaled like scikit-learn's init='random': sqrt(mean(A) / n)."""
+    m, T = A.shape
+    scale = np.sqrt(A.mean() / n)
+    W = np.empty((restarts, m, n))
+    C = np.empty((restarts, n, T))
+    for r, ss in enumerate(np.random.SeedSequence([int(seed), int(n)]).spawn(restarts)):
+        g = np.random.default_rng(ss)
+        W[r] = g.random((m, n)) * scale
+        C[r] = g.random((n, T)) * scale
+    return W, C
+
+
+def factorise(A, n, restarts=20, seed=0, *, tol=1e-6, max_iter=1000, screen=True,
+              screen_samples=2000):
+    """Best of ``restarts`` seeded NMF runs of A (muscles x samples) with n synergies.
+
+    Returns (W muscles x n, unit-L2 columns; C n x samples; info) with the synergies ordered
+    by decreasing energy of their coefficients. info: loss (||A - W C||^2), r2, vaf,
+    r2_muscle, vaf_muscle, iterations (of the kept run), restarts, seed, method, converged.
+    Deterministic for a given seed.
+    """
+    A = check_matrix(A)
+    n = _check_n(A, n)
+    if isinstance(restarts, bool) or not isinstance(restarts, (int, np.integer)) or restarts < 1:
+        raise SynergistError(f"restarts={restarts!r}: must be a positive integer")
+    m, T = A.shape
+    nA2 = float(np.einsum("ij,ij->", A, A))
+    info = {"restarts": int(restarts), "seed": int(seed), "tol": tol, "max_iter": int(max_iter)}
+    if n == m:
+        W, C = np.eye(m), A.copy()
+        info.update(method="exact (N = muscles: W = I, C = A)", iterations=0, converged=True)
+    elif n == 1:
+        vals, vecs = np.linalg.eigh(A @ A.T)
+        w = np.abs(vecs[:, -1])  # Perron vector of A A^T >= 0
+        W, C = w[:, None], (w @ A)[None, :]
+        info.update(method="exact (N = 1: leading singular pair)", iterations=0, converged=True)
+    else:
+        W, C, fit = _fit_hals(A, n, restarts, seed, tol, max_iter, screen, screen_samples, nA2)
+        info.update(fit)
+    W, C = _normalise(W, C)
+    q = quality(A, W, C)
+    info["loss"] = q.pop("sse")
+    info.update(q)
+    return W, C, info
+
+
+def _fit_hals(A, n, restarts, seed, tol, max_iter, screen, screen_samples, nA2):
+    m, T = A.shape
+    W, C = _random_starts(A, n, restarts, seed)
+    q = max(1, T // screen_samples) if screen else 1
+    if q > 1 and restarts > 1:
+        # Screen on every q-th column with successive halving, then refine the survivors.
+        As = np.ascontiguousarray(A[:, ::q])
+        Cs = np.ascontiguousarray(C[:, :, ::q])
+        nAs2 = float(np.einsum("ij,ij->", As, As))
+        keep = np.arange(restarts)
+        Ws = W
+        step = 25
+        while len(keep) > 2:
+            loss, _, _ = _hals(As, Ws, Cs, step, 0.0, nAs2)
+            best = np.argsort(loss, kind="stable")[: max(2, len(keep) // 2)]
+            keep, Ws, Cs = keep[best], Ws[best], Cs[best]
+        _hals(As, Ws, Cs, max_iter, tol, nAs2)
+        # Full-length C from the screened one (hold each sample q columns), then refine.
+        Cf = np.repeat(Cs, q, axis=2)[:, :, :T]
+        if Cf.shape[2] < T:
+            Cf = np.concatenate([Cf, np.repeat(Cf[:, :, -1:], T - Cf.shape[2], axis=2)], axis=2)
+        Cf = np.ascontiguousarray(Cf)
+        loss, iters, done = _hals(A, Ws, Cf, max_iter, tol, nA2)
+        W_all, C_all = Ws, Cf
+        method = f"HALS, screened on every {q}th sample with successive halving"
+    else:
+        loss, iters, done = _hals(A, W, C, max_iter, tol, nA2)
+        W_all, C_all = W, C
+        method = "HALS"
+    losses = [_final_loss(A, W_all[r], C_all[r]) for r in range(len(W_all))]
+    b = int(np.argmin(losses))
+    return W_all[b], C_all[b], {"method": method, "iterations": int(iters[b]),
+                                "converged": bool(done[b])}
+
+
+# ----------------------------------------------------------------------------- model order
+@dataclass
+class SweepResult:
+    """Outcome of :func:`sweep`. Lists are over N = 1..n_max (index N - 1)."""
+
+    n: int
+    W: np.ndarray
+    C: np.ndarray
+    rule: str
+    r2: list
+    vaf: list
+    r2_muscle: list
+    vaf_muscle: list
+    loss: list
+    models: list = field(repr=False)  # (W, C, info) per N
+    threshold: float = None
+    seconds: float = 0.0
+
+    def model(self, n):
+        """(W, C, info) of the n-synergy model."""
+        return self.models[n - 1]
+
+
+def choose_order(r2, vaf, rule="slope", threshold=None, n=None):
+    """The model order from r2 / vaf curves over N = 1..len(r2) under ``rule``.
+
+    - slope: N with the sharpest change in slope of the r2 curve: the most negative second
+      difference r2[N+1] - 2 r2[N] + r2[N-1], N = 2..N_max-1 (thesis 3.4.2).
+    - vaf: smallest N with VAF >= threshold (default 0.9); N_max if none.
+    - mse: smallest N whose least-squares line through (N..N_max, r2) has a mean squared
+      error below threshold (default 1e-4), as musclesyneRgies.
+    - fixed: n.
+    """
+    r2 = np.asarray(r2, dtype=float)
+    nmax = len(r2)
+    if rule == "fixed":
+        if n is None:
+            raise SynergistError("rule 'fixed' needs the number of synergies n")
+        if not 1 <= int(n) <= nmax:
+            raise SynergistError(f"n={n}: outside 1..{nmax}")
+        return int(n)
+    if rule == "slope":
+        if nmax < 3:
+            raise SynergistError(f"rule 'slope' needs r2 for at least 3 orders, got {nmax}")
+        d2 = r2[2:] - 2 * r2[1:-1] + r2[:-2]  # at N = 2..nmax-1
+        return int(np.argmin(d2)) + 2
+    if rule == "vaf":
+        thr = 0.9 if threshold is None else float(threshold)
+        ok = np.nonzero(np.asarray(vaf, dtype=float) >= thr)[0]
+        return int(ok[0]) + 1 if len(ok) else nmax
+    if rule == "mse":
+        thr = 1e-4 if threshold is None else float(threshold)
+        for k in range(1, nmax + 1):
+            x = np.arange(k, nmax + 1, dtype=float)
+            y = r2[k - 1:]
+            if len(x) < 2:
+                return k
+            coef = np.polyfit(x, y, 1)
+            if np.mean((np.polyval(coef, x) - y) ** 2) < thr:
+                return k
+        return nmax
+    raise SynergistError(f"rule {rule!r}: unknown model-order rule (choose from {', '.join(RULES)})")
+
+
+def sweep(A, n_max, rule="slope", restarts=20, seed=0, *, threshold=None, n=None, **kw):
+    """Factorise A for N = 1..n_max and choose N by ``rule`` (see :func:`choose_order`).
+
+    ``threshold``: VAF threshold (rule vaf) or MSE threshold (rule mse); ``n``: rule fixed.
+    Other keywords go to :func:`factorise`. Returns a :class:`SweepResult`.
+    """
+    import time
+
+    t0 = time.perf_counter()
+    A = check_matrix(A)
+    n_max = _check_n(A, n_max, "n_max")
+    if rule not in RULES:
+        raise SynergistError(f"rule {rule!r}: unknown model-order rule (choose from {', '.join(RULES)})")
+    if rule == "fixed" and (n is None or not 1 <= int(n) <= n_max):
+        raise SynergistError(f"n={n}: rule 'fixed' needs 1 <= n <= n_max={n_max}")
+    models = [factorise(A, k, restarts=restarts, seed=seed, **kw) for k in range(1, n_max + 1)]
+    infos = [mod[2] for mod in models]
+    r2 = [i["r2"] for i in infos]
+    vaf = [i["vaf"] for i in infos]
+    chosen = choose_order(r2, vaf, rule, threshold, n)
+    W, C, _ = models[chosen - 1]
+    return SweepResult(n=chosen, W=W, C=C, rule=rule, r2=r2, vaf=vaf,
+                       r2_muscle=[i["r2_muscle"] for i in infos],
+                       vaf_muscle=[i["vaf_muscle"] for i in infos],
+                       loss=[i["loss"] for i in infos], models=models, threshold=threshold,
+                       seconds=time.perf_counter() - t0)

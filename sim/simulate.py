@@ -1,0 +1,218 @@
+"""Forward simulation of the arm model: synergies -> excitations -> joint angles (bpy-free).
+
+Excitations are sampled at ``rate_hz`` (the 100 Hz mocap rate) and held (zero-order hold)
+over the model's 1 ms physics steps; the joint angles come back at the same sample times
+t_k = k / rate_hz, k = 0..T-1 (q[0] is the initial pose, so T samples need (T-1) * steps
+per sample physics steps). All stepping runs inside ``mujoco.rollout`` (C++), with
+persistent ``Rollout`` objects (thread pools) and one ``MjData`` per thread, reused.
+"""
+
+import time
+from collections import namedtuple
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+
+from ..errors import SynergistError
+from .description import DOFS, MUSCLES
+
+SimResult = namedtuple("SimResult", "t q seconds act")
+SimResult.__doc__ = ("t (T,) s sample times; q (T x 3) rad shoulder, elbow, wrist at t; "
+                     "seconds: wall time of the rollout (s); act (T x 6) muscle activations at t.")
+
+_ROLLOUTS = {}  # nthread -> persistent mujoco.rollout.Rollout
+_INFO = []  # [(model, info)] small cache of per-model metadata and MjData pools
+
+
+def rollout_pool(nthread):
+    """The persistent ``mujoco.rollout.Rollout`` with ``nthread`` threads (0: calling thread)."""
+    pool = _ROLLOUTS.get(nthread)
+    if pool is None:
+        pool = _ROLLOUTS[nthread] = mujoco.rollout.Rollout(nthread=nthread)
+    return pool
+
+
+def model_info(model):
+    """Per-model indices: qpos/qvel/act addresses of the DoFs, muscle and servo actuators."""
+    for m, info in _INFO:
+        if m is model:
+            return info
+    jid = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in DOFS]
+    aid = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in MUSCLES]
+    if min(jid) < 0 or min(aid) < 0:
+        raise SynergistError("arm model: it lacks the joints shoulder, elbow, wrist or the muscles m1..m6")
+    servos = {}
+    for a in range(model.nu):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) or ""
+        if name.startswith("kin_"):
+            j = model.actuator_trnid[a, 0]
+            servos[name[4:]] = (a, int(model.jnt_qposadr[j]))
+    nstate = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    # offsets inside the FULLPHYSICS state: time, qpos, qvel, act, ...
+    info = {"qadr": np.array([model.jnt_qposadr[j] for j in jid]) + 1,
+            "vadr": np.array([model.jnt_dofadr[j] for j in jid]),
+            "act_state": 1 + model.nq + model.nv + np.array([model.actuator_actadr[a] for a in aid]),
+            "muscles": np.array(aid), "servos": servos, "nstate": nstate,
+            "steps_per_s": 1.0 / model.opt.timestep, "datas": []}
+    _INFO.append((model, info))
+    del _INFO[:-16]  # keep the cache small
+    return info
+
+
+def _datas(model, info, n):
+    while len(info["datas"]) < max(n, 1):
+        info["datas"].append(mujoco.MjData(model))
+    return info["datas"][:max(n, 1)]
+
+
+def activations_from_synergies(W, C):
+    """Muscle excitations a (T x 6) in [0, 1] from synergies W (6 x N, or T x 6 x N
+    time-varying) and coefficients C (N x T): a(t) = W(t) c(t), clipped to [0, 1]."""
+    W, C = np.asarray(W, dtype=float), np.asarray(C, dtype=float)
+    if C.ndim != 2:
+        raise SynergistError(f"synergy coefficients C: shape {C.shape} is not N x T")
+    if W.ndim == 2 and W.shape == (len(MUSCLES), C.shape[0]):
+        a = (W @ C).T
+    elif W.ndim == 3 and W.shape == (C.shape[1], len(MUSCLES), C.shape[0]):
+        a = np.einsum("tmn,nt->tm", W, C)
+    else:
+        raise SynergistError(f"synergy weights W: shape {W.shape} does not match C {C.shape} "
+                             f"(expected {len(MUSCLES)} x {C.shape[0]} or {C.shape[1]} x {len(MUSCLES)} x {C.shape[0]})")
+    if not np.all(np.isfinite(a)):
+        raise SynergistError("synergies: W or C holds NaN or infinite values")
+    return np.clip(a, 0.0, 1.0)
+
+
+def _steps_per_sample(model, rate_hz):
+    if not (isinstance(rate_hz, (int, float)) and np.isfinite(rate_hz) and rate_hz > 0):
+        raise SynergistError(f"simulation: rate_hz = {rate_hz!r} must be a positive number")
+    k = 1.0 / (rate_hz * model.opt.timestep)
+    n = int(round(k))
+    if n < 1 or abs(k - n) > 1e-6:
+        raise SynergistError(f"simulation: rate {rate_hz} Hz is not a whole fraction of the "
+                             f"{1.0 / model.opt.timestep:g} Hz physics rate")
+    return n
+
+
+def _controls(model, info, ctrl, n_sub, kinematic, nbatch):
+    """(B x T x 6) excitations (+ servo targets) -> (B x (T-1) n_sub x nu) held per physics step."""
+    ctrl = np.asarray(ctrl, dtype=float)
+    if ctrl.ndim != 3 or ctrl.shape[2] != len(MUSCLES) or ctrl.shape[1] < 2:
+        raise SynergistError(f"simulation: excitations of shape {ctrl.shape[1:]} are not T x 6 with T >= 2")
+    if not np.all(np.isfinite(ctrl)):
+        raise SynergistError("simulation: excitations hold NaN or infinite values")
+    if ctrl.min() < -1e-6 or ctrl.max() > 1 + 1e-6:
+        raise SynergistError(f"simulation: excitations span [{ctrl.min():.4g}, {ctrl.max():.4g}], outside [0, 1]")
+    T = ctrl.shape[1]
+    full = np.zeros((nbatch, T - 1, model.nu))
+    full[:, :, info["muscles"]] = np.clip(ctrl[:, :-1], 0.0, 1.0)
+    kinematic = kinematic or {}
+    missing = set(info["servos"]) - set(kinematic)
+    if missing:
+        raise SynergistError(f"simulation: no trajectory for the kinematic DoF(s) {', '.join(sorted(missing))}")
+    for name, traj in kinematic.items():
+        if name not in info["servos"]:
+            raise SynergistError(f"simulation: the model has no kinematic DoF {name!r}")
+        traj = np.asarray(traj, dtype=float)
+        if traj.shape[-1] != T or not np.all(np.isfinite(traj)):
+            raise SynergistError(f"simulation: trajectory of kinematic DoF {name!r} has shape {traj.shape}, not ({T},)")
+    full = np.repeat(full, n_sub, axis=1)
+    if kinematic:
+        # servo targets: the trajectory linearly interpolated at the end of each physics step
+        t_step = np.arange(1, (T - 1) * n_sub + 1) / n_sub
+        for name, traj in kinematic.items():
+            traj = np.broadcast_to(np.asarray(traj, dtype=float), (nbatch, T))
+            full[:, :, info["servos"][name][0]] = [np.interp(t_step, np.arange(T), row) for row in traj]
+    return full
+
+
+def _initial_state(model, info, q0, qd0, act0, kinematic, nbatch):
+    data = _datas(model, info, 1)[0]
+    mujoco.mj_resetData(model, data)
+    q0 = model.key_qpos[0, info["qadr"] - 1] if q0 is None and model.nkey else q0
+    q0 = np.zeros(3) if q0 is None else np.asarray(q0, dtype=float)
+    qd0 = np.zeros(3) if qd0 is None else np.asarray(qd0, dtype=float)
+    if q0.shape[-1] != 3 or qd0.shape[-1] != 3:
+        raise SynergistError(f"simulation: q0 {q0.shape} / qd0 {qd0.shape} must hold 3 angles (rad, rad/s)")
+    state = np.empty((nbatch, info["nstate"]))
+    mujoco.mj_getState(model, data, state[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    state[:] = state[0]
+    state[:, info["qadr"]] = q0
+    state[:, 1 + model.nq + info["vadr"]] = qd0
+    state[:, info["act_state"]] = act0
+    for name, (a, qadr) in info["servos"].items():
+        state[:, 1 + qadr] = np.asarray((kinematic or {})[name], dtype=float)[..., 0]
+    return state
+
+
+def _run(model, ctrl_b, rate_hz, q0, qd0, threads, kinematic, models=None):
+    info = model_info(model)
+    n_sub = _steps_per_sample(model, rate_hz)
+    B, T = ctrl_b.shape[0], ctrl_b.shape[1]
+    controls = _controls(model, info, ctrl_b, n_sub, kinematic, B)
+    act0 = np.clip(ctrl_b[:, 0, :], 0.0, 1.0)  # start with settled activations
+    state0 = _initial_state(model, info, q0, qd0, act0, kinematic, B)
+    nstep = (T - 1) * n_sub
+    out = np.empty((B, nstep, info["nstate"]))
+    sens = np.empty((B, nstep, model.nsensordata))
+    pool = rollout_pool(threads if B > 1 else 0)
+    datas = _datas(model, info, threads if B > 1 else 1)
+    start = time.perf_counter()
+    pool.rollout(models if models is not None else [model] * B, datas, state0, controls,
+                 nstep=nstep, state=out, sensordata=sens, skip_checks=True,
+                 initial_warmstart=None, chunk_size=max(1, B // (2 * max(threads, 1))) if B > 1 else None)
+    seconds = time.perf_counter() - start
+    idx = np.arange(1, T) * n_sub - 1
+    q = np.concatenate([state0[:, None, info["qadr"]], out[:, idx][:, :, info["qadr"]]], axis=1)
+    act = np.concatenate([state0[:, None, info["act_state"]], out[:, idx][:, :, info["act_state"]]], axis=1)
+    return q, act, seconds
+
+
+def simulate(model, ctrl, rate_hz=100.0, q0=None, qd0=None, kinematic=None):
+    """Simulate one throw. ``ctrl`` (T x 6) muscle excitations in [0, 1] sampled at ``rate_hz``
+    (Hz), held over the physics steps; ``q0`` / ``qd0`` (3,) initial shoulder, elbow, wrist
+    angles (rad) / rates (rad/s), default the model's first keyframe (the description's
+    q0_rad) / 0; ``kinematic`` {name: (T,) rad} trajectories of the
+    model's kinematic DoFs. Activations start settled at ctrl[0]. Returns a :data:`SimResult`."""
+    ctrl = np.asarray(ctrl, dtype=float)
+    if ctrl.ndim != 2:
+        raise SynergistError(f"simulation: excitations of shape {ctrl.shape} are not T x 6")
+    q, act, seconds = _run(model, ctrl[None], rate_hz, q0, qd0, 0, kinematic)
+    t = np.arange(ctrl.shape[0]) / rate_hz
+    return SimResult(t, q[0], seconds, act[0])
+
+
+def simulate_batch(model, ctrl_batch, rate_hz=100.0, q0=None, qd0=None, threads=2, kinematic=None, models=None):
+    """Simulate B throws in parallel: ``ctrl_batch`` (B x T x 6) -> joint angles (B x T x 3) rad.
+
+    Uses a persistent ``mujoco.rollout.Rollout(nthread=threads)`` and one MjData per thread.
+    ``q0``/``qd0`` (3,) or (B x 3); ``models`` optionally B compiled variants of ``model``
+    (same sizes, e.g. other muscle parameters) to roll out one each.
+    """
+    ctrl_batch = np.asarray(ctrl_batch, dtype=float)
+    if ctrl_batch.ndim != 3:
+        raise SynergistError(f"simulation: batch of shape {ctrl_batch.shape} is not B x T x 6")
+    if models is not None and len(models) != ctrl_batch.shape[0]:
+        raise SynergistError(f"simulation: {len(models)} models for a batch of {ctrl_batch.shape[0]}")
+    if not isinstance(threads, int) or threads < 1:
+        raise SynergistError(f"simulation: threads = {threads!r} must be a positive integer")
+    q, _, _ = _run(model, ctrl_batch, rate_hz, q0, qd0, threads, kinematic, models)
+    return q
+
+
+def r2(q_sim, q_target):
+    """r^2 per DoF, 1 - SS_err / SS_tot with SS_tot about the target's mean (Eq 2.12 as r^2).
+
+    ``q_sim``, ``q_target``: (T x 3) rad. Returns {"shoulder": .., "elbow": .., "wrist": ..}.
+    """
+    a, b = np.asarray(q_sim, dtype=float), np.asarray(q_target, dtype=float)
+    if a.shape != b.shape or a.ndim != 2 or a.shape[1] != len(DOFS):
+        raise SynergistError(f"r2: simulated {a.shape} and target {b.shape} angles must both be T x 3")
+    out = {}
+    for i, name in enumerate(DOFS):
+        ss_tot = float(np.sum((b[:, i] - b[:, i].mean()) ** 2))
+        if not ss_tot > 0:
+            raise SynergistError(f"r2: the target {name} angle is constant, r^2 is undefined")
+        out[name] = 1.0 - float(np.sum((a[:, i] - b[:, i]) ** 2)) / ss_tot
+    return out

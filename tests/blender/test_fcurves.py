@@ -1,0 +1,87 @@
+"""The Action bridge (addon/fcurves.py) in real Blender: create, find, bulk write, read, evaluate,
+per-ID slots, and survival through save and reload. Also run under bpy 4.2 and 4.5 by
+`make test-compat` (Blender's pre-slotted and slotted-with-legacy APIs)."""
+
+import importlib.util
+from pathlib import Path
+
+import bpy
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _bridge():
+    # Load the module on its own so the same test runs under older bpy builds (test-compat).
+    spec = importlib.util.spec_from_file_location("synergist_fcurves_under_test", ROOT / "addon" / "fcurves.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+fcb = _bridge()
+
+
+@pytest.fixture
+def ctl():
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    ob = bpy.data.objects.new("ctl", None)
+    bpy.context.scene.collection.objects.link(ob)
+    ob["synergy_1"] = 0.0
+    ob["synergy_2"] = 0.0
+    return ob
+
+
+def test_write_read_evaluate(ctl):
+    action = fcb.new_action("throw_2m_01")
+    fcb.assign(ctl, action)
+    fc = fcb.ensure(action, '["synergy_1"]', group="Synergies", id_data=ctl)
+    frames = np.arange(1, 201, dtype=float)
+    values = 0.5 + 0.4 * np.sin(frames / 20.0)
+    fcb.write_keys(fc, frames, values, interpolation="LINEAR")
+    f, v = fcb.read_keys(fc)
+    np.testing.assert_allclose(f, frames)
+    np.testing.assert_allclose(v, values, atol=1e-6)
+    np.testing.assert_allclose(fcb.evaluate(fc, [10.5]), [(values[9] + values[10]) / 2], atol=1e-6)
+    bpy.context.scene.frame_set(50)
+    assert ctl["synergy_1"] == pytest.approx(values[49], abs=1e-6)
+    assert fcb.find(action, '["synergy_1"]', id_data=ctl) == fc
+    assert fcb.find(action, '["synergy_2"]', id_data=ctl) is None
+    assert fcb.ensure(action, '["synergy_1"]', id_data=ctl) == fc  # no duplicate
+    assert len(fcb.all_fcurves(action, ctl)) == 1
+    fcb.write_keys(fc, [1, 2], [0.1, 0.2])  # rewriting replaces all keys
+    assert len(fc.keyframe_points) == 2
+    with pytest.raises(ValueError, match="synergy_1"):
+        fcb.write_keys(fc, [1, 2, 3], [0.1, 0.2])
+
+
+def test_actions_switch_per_trial(ctl):
+    a1, a2 = fcb.new_action("t1"), fcb.new_action("t2")
+    for action, value in ((a1, 0.25), (a2, 0.75)):
+        fcb.assign(ctl, action)
+        fc = fcb.ensure(action, '["synergy_1"]', id_data=ctl)
+        fcb.write_keys(fc, [1, 100], [value, value])
+    for action, value in ((a1, 0.25), (a2, 0.75), (a1, 0.25)):
+        fcb.assign(ctl, action)
+        assert fcb.active_action(ctl) == action
+        bpy.context.scene.frame_set(10)
+        assert ctl["synergy_1"] == pytest.approx(value)
+
+
+def test_survives_save_and_reload(ctl, tmp_path):
+    action = fcb.new_action("keep")
+    action.use_fake_user = True
+    fcb.assign(ctl, action)
+    fc = fcb.ensure(action, '["synergy_2"]', index=0, group="Synergies", id_data=ctl)
+    fcb.write_keys(fc, [1, 5, 9], [0.0, 1.0, 0.0])
+    path = str(tmp_path / "f.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    ob = bpy.data.objects["ctl"]
+    action = fcb.active_action(ob)
+    assert action.name == "keep"
+    fc = fcb.find(action, '["synergy_2"]', id_data=ob)
+    assert fc is not None and fc.group is not None and fc.group.name == "Synergies"
+    np.testing.assert_allclose(fcb.read_keys(fc)[1], [0.0, 1.0, 0.0])
