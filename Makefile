@@ -43,5 +43,5 @@ COMPAT := .venv-bpy42/.stamp .venv-bpy45/.stamp
 .venv-bpy45/.stamp:
 	$(PYTHON) -m venv .venv-bpy45 && .venv-bpy45/bin/pip install -q bpy==4.5.4 numpy==1.26.4 pytest==9.2.0 && touch $@
 test-compat: $(COMPAT)
-	.venv-bpy42/bin/python -m pytest -q -p no:cacheprovider tests/blender/test_fcurves.py
-	.venv-bpy45/bin/python -m pytest -q -p no:cacheprovider tests/blender/test_fcurves.py
+	.venv-bpy42/bin/python -m pytest -q -p no:cacheprovider --noconftest tests/blender/test_fcurves.py
+	.venv-bpy45/bin/python -m pytest -q -p no:cacheprovider --noconftest tests/blender/test_fcurves.py

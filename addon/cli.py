@@ -17,11 +17,21 @@ from ..errors import SynergistError
 VERBS = {
     "version": "version",
     "demo": "demo",
+    "extract": "extract",
+    "simulate": "simulate",
+    "adapt": "adapt",
+    "optimise": "optimise",
+    "study": "study",
 }
 
 _HELP = {
     "version": "print the Synergist, Blender, MuJoCo, SciPy and NumPy versions",
     "demo": "run the whole pipeline on the embedded demo data and write a .blend and report.json",
+    "extract": "extract muscle synergies from C3D/CSV recordings and write synergies.json",
+    "simulate": "simulate the MuJoCo arm driven by synergies; r^2 of joint angles per DoF vs the targets",
+    "adapt": "adapt the arm's muscle parameters (F0, l_mr, r, q_r per DoF) to a throw's joint angles",
+    "optimise": "re-optimise a throw's synergy coefficients (keyframe method or the thesis's per-step one)",
+    "study": "multi-subject study (Chapter 3): release features, synergies per condition, common strategy",
 }
 
 

@@ -99,11 +99,25 @@ def ensure(action, data_path, index=0, group=None, id_data=None):
     fc = coll.find(data_path, index=index)
     if fc is None:
         if group:
-            fc = coll.new(data_path, index=index, group_name=group) if SLOTTED else coll.new(
-                data_path, index=index, action_group=group)
+            try:
+                fc = coll.new(data_path, index=index, group_name=group) if SLOTTED else coll.new(
+                    data_path, index=index, action_group=group)
+            except TypeError:  # Blender 4.4/4.5: channelbag F-curves take no group name
+                fc = coll.new(data_path, index=index)
+                _set_group(action, fc, group)
         else:
             fc = coll.new(data_path, index=index)
     return fc
+
+
+def _set_group(action, fcurve, group):
+    """Put ``fcurve`` into the channel group ``group`` of its channelbag (Blender 4.4/4.5)."""
+    for layer in action.layers:
+        for strip in layer.strips:
+            for bag in strip.channelbags:
+                if bag.fcurves.find(fcurve.data_path, index=fcurve.array_index) == fcurve:
+                    fcurve.group = bag.groups.get(group) or bag.groups.new(group)
+                    return
 
 
 def remove(action, fcurve, id_data=None):
@@ -164,3 +178,75 @@ def set_key_values(fcurve, frames, values, interpolation="LINEAR"):
         kp.foreach_set("handle_right", co)
     fcurve.update()
     return fcurve
+
+
+_HANDLE_TYPES = {"FREE": 0, "ALIGNED": 1, "VECTOR": 2, "AUTO": 3, "AUTO_CLAMPED": 4}
+
+
+def write_bezier_keys(fcurve, frames, values, left, right, handle_type="FREE"):
+    """Replace the keys of ``fcurve`` with Bezier keys whose handles are given.
+
+    ``left``/``right``: (K x 2) handle positions (frame, value), e.g. from
+    ``sim.keys.bezier_handles`` so that the F-curve reproduces a PCHIP curve exactly.
+    """
+    frames = np.asarray(frames, dtype=np.float64).ravel()
+    values = np.asarray(values, dtype=np.float64).ravel()
+    left = np.asarray(left, dtype=np.float64).reshape(-1, 2)
+    right = np.asarray(right, dtype=np.float64).reshape(-1, 2)
+    n = frames.size
+    if values.size != n or left.shape[0] != n or right.shape[0] != n:
+        raise ValueError(f"F-curve {fcurve.data_path}: {n} frames, {values.size} values, "
+                         f"{left.shape[0]}/{right.shape[0]} handles")
+    kp = fcurve.keyframe_points
+    kp.clear()
+    if n == 0:
+        return fcurve
+    kp.add(n)
+    kp.foreach_set("co", np.stack([frames, values], axis=1).astype(np.float32).ravel())
+    kp.foreach_set("interpolation", np.full(n, _INTERP["BEZIER"], dtype=np.int32))
+    code = np.full(n, _HANDLE_TYPES[handle_type], dtype=np.int32)
+    kp.foreach_set("handle_left_type", code)
+    kp.foreach_set("handle_right_type", code)
+    kp.foreach_set("handle_left", left.astype(np.float32).ravel())
+    kp.foreach_set("handle_right", right.astype(np.float32).ravel())
+    fcurve.update()
+    return fcurve
+
+
+def keys_fingerprint(fcurve_list):
+    """A string that changes when any key (frame, value, handles) of the F-curves changes."""
+    import hashlib
+
+    h = hashlib.sha1()
+    for fc in fcurve_list:
+        kp = fc.keyframe_points
+        buf = np.empty(6 * len(kp), dtype=np.float32)
+        if len(kp):
+            co, hl, hr = (np.empty(2 * len(kp), dtype=np.float32) for _ in range(3))
+            kp.foreach_get("co", co)
+            kp.foreach_get("handle_left", hl)
+            kp.foreach_get("handle_right", hr)
+            buf = np.concatenate([co, hl, hr])
+        h.update(fc.data_path.encode())
+        h.update(np.round(buf.astype(np.float64), 6).tobytes())
+    return h.hexdigest()
+
+
+def copy_keys(src, dst):
+    """Replace the keys of F-curve ``dst`` with exact copies of ``src``'s (coordinates,
+    handles, handle types, interpolation, easing), bulk-copied with foreach_get/set."""
+    ks, kd = src.keyframe_points, dst.keyframe_points
+    n = len(ks)
+    kd.clear()
+    if n:
+        kd.add(n)
+        for attr, width, dtype in (("co", 2, np.float32), ("handle_left", 2, np.float32),
+                                   ("handle_right", 2, np.float32), ("interpolation", 1, np.int32),
+                                   ("handle_left_type", 1, np.int32), ("handle_right_type", 1, np.int32),
+                                   ("easing", 1, np.int32)):
+            buf = np.empty(width * n, dtype=dtype)
+            ks.foreach_get(attr, buf)
+            kd.foreach_set(attr, buf)
+    dst.extrapolation = src.extrapolation
+    dst.update()
+    return dst

@@ -69,12 +69,13 @@ class SYNERGIST_PG_settings(bpy.types.PropertyGroup):
                                     description="Band-pass upper cut-off, Hz (clipped below Nyquist)")
     lowpass_hz: FloatProperty(name="Envelope low-pass", default=6.0, min=0.1, max=100.0,
                               description="Low-pass cut-off of the rectified signal, Hz")
-    filter_order: IntProperty(name="Filter order", default=4, min=1, max=8,
-                              description="Butterworth order (applied zero-phase)")
+    bandpass_order: IntProperty(name="Band-pass order", default=2, min=1, max=8,
+                                description="Butterworth order of the band-pass (applied zero-phase)")
+    lowpass_order: IntProperty(name="Low-pass order", default=4, min=1, max=8,
+                               description="Butterworth order of the envelope low-pass (applied zero-phase)")
     normalise: EnumProperty(
         name="Normalise", default="SUBJECT",
         items=[("SUBJECT", "Per subject", "Divide each muscle by its peak over all trials of the subject"),
-               ("TRIAL", "Per trial", "Divide each muscle by its peak in each trial"),
                ("NONE", "None", "Keep the envelope amplitudes")])
 
     # NMF model order (thesis 3.4)

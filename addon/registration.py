@@ -12,6 +12,24 @@ import bpy
 
 MODULES = [
     "addon.preferences",
+    "addon.properties",
+    "addon.controls",
+    "operators.import_mocap",
+    "operators.import_emg",
+    "operators.extract",
+    "operators.curves",
+    "panels.import_panel",
+    "panels.emg_panel",
+    "panels.synergies_panel",
+    "panels.coefficients_panel",
+    "addon.sim_properties",
+    "addon.live",
+    "operators.simulate",
+    "operators.export_mjcf",
+    "operators.adapt",
+    "operators.optimise",
+    "panels.simulation_panel",
+    "panels.optimisation_panel",
 ]
 
 _cli_handle = None

@@ -90,53 +90,66 @@ def _check_n(A, n, what="n"):
 
 
 # ----------------------------------------------------------------------------- HALS
-def _hals(A, W, C, max_iter, tol, nA2):
-    """Batched HALS on A (m x T) from W (R x m x n), C (R x n x T), in place.
+def _hals(A, W, C, max_iter, tol, nA2, window=10):
+    """Extrapolated HALS on A (m x T) from W (R x m x n), C (R x n x T) stacked restarts.
 
-    Each restart stops when its relative decrease of ||A - W C||^2 over one iteration falls
-    below ``tol``; returns (losses (R,), iterations (R,), converged (R,)).
+    HALS sweeps (C rows, then W columns) from extrapolated points W + beta (W - W_prev),
+    C + beta (C - C_prev), with beta adapted per restart as in Ang & Gillis (2019, "Accelerating
+    nonnegative matrix factorization algorithms using extrapolation"): grown by 5 % while the
+    error falls, cut by 1.5 and the step taken without extrapolation when it rises. Stops when
+    every restart's best ||A - W C||^2 fell by less than ``tol`` (relative) over ``window``
+    iterations. Returns (best loss (R,), W (R x m x n), C (R x n x T), iterations).
     """
     R, m, n = W.shape
     T = A.shape[1]
     At = np.ascontiguousarray(A.T)
-    loss = np.full(R, np.inf)
-    iters = np.zeros(R, dtype=int)
-    done = np.zeros(R, dtype=bool)
-    live = np.arange(R)
-    Wl, Cl = W, C
+    Wh, Ch = W.copy(), C.copy()  # points the sweeps start from (extrapolated)
+    Wp, Cp = W, C  # previous plain iterates
+    beta = np.full(R, 0.5)
+    beta_max = np.ones(R)
+    prev = np.full(R, np.inf)
+    best = np.full(R, np.inf)
+    Wb, Cb = W.copy(), C.copy()
+    history = []
+    it = 0
     for it in range(1, max_iter + 1):
-        # C step: rows of C one at a time; WtA for all restarts as one GEMM.
-        WtA = (Wl.transpose(0, 2, 1).reshape(-1, m) @ A).reshape(len(live), n, T)
-        WtW = np.matmul(Wl.transpose(0, 2, 1), Wl)
+        # C step (in place on Ch): WtA for all restarts as one GEMM.
+        WtA = (Wh.transpose(0, 2, 1).reshape(-1, m) @ A).reshape(R, n, T)
+        WtW = np.matmul(Wh.transpose(0, 2, 1), Wh)
+        Cn = Ch
         for k in range(n):
-            ck = Cl[:, k, :]
-            num = WtA[:, k, :] - np.matmul(WtW[:, k:k + 1, :], Cl)[:, 0, :]
+            ck = Cn[:, k, :]
+            num = WtA[:, k, :] - np.matmul(WtW[:, k:k + 1, :], Cn)[:, 0, :]
             ck += num / np.maximum(WtW[:, k, k], _EPS)[:, None]
             np.maximum(ck, _EPS, out=ck)
-        # W step: needs only A C^T (one GEMM) and C C^T.
-        ACt = (Cl.reshape(-1, T) @ At).reshape(len(live), n, m).transpose(0, 2, 1)
-        CCt = np.matmul(Cl, Cl.transpose(0, 2, 1))
-        # ||A - W C||^2 for the current W and the new C, from the Gram matrices.
-        new = nA2 - 2.0 * np.einsum("rmn,rmn->r", Wl, ACt) + np.einsum("rij,rij->r", WtW, CCt)
+        # W step needs only A C^T (one GEMM) and C C^T.
+        ACt = (Cn.reshape(-1, T) @ At).reshape(R, n, m).transpose(0, 2, 1)
+        CCt = np.matmul(Cn, Cn.transpose(0, 2, 1))
+        # ||A - Wh Cn||^2 of the feasible pair (Wh, Cn), from the Gram matrices.
+        loss = nA2 - 2.0 * np.einsum("rmn,rmn->r", Wh, ACt) + np.einsum("rij,rij->r", WtW, CCt)
+        better = loss < best
+        if better.any():
+            best[better] = loss[better]
+            Wb[better] = Wh[better]
+            Cb[better] = Cn[better]
+        Wn = Wh
         for k in range(n):
-            wk = Wl[:, :, k]
-            num = ACt[:, :, k] - np.matmul(Wl, CCt[:, :, k:k + 1])[:, :, 0]
+            wk = Wn[:, :, k]
+            num = ACt[:, :, k] - np.matmul(Wn, CCt[:, :, k:k + 1])[:, :, 0]
             wk += num / np.maximum(CCt[:, k, k], _EPS)[:, None]
             np.maximum(wk, _EPS, out=wk)
-        old = loss[live]
-        loss[live] = new
-        iters[live] = it
-        stop = (old - new) <= tol * np.maximum(np.abs(new), 1e-300)
-        if stop.any():
-            W[live], C[live] = Wl, Cl
-            done[live[stop]] = True
-            live = live[~stop]
-            if len(live) == 0:
-                break
-            Wl, Cl = W[live], C[live]
-    if len(live):
-        W[live], C[live] = Wl, Cl
-    return loss, iters, done
+        rise = loss > prev
+        beta = np.where(rise, beta / 1.5, np.minimum(beta_max, 1.05 * beta))
+        beta_max = np.where(rise, 1.5 * beta, np.minimum(1.0, 1.01 * beta_max))
+        b = np.where(rise, 0.0, beta)[:, None, None]
+        Wh = np.maximum(Wn + b * (Wn - Wp), _EPS)
+        Ch = np.maximum(Cn + b * (Cn - Cp), _EPS)
+        Wp, Cp = Wn, Cn
+        prev = loss
+        history.append(best.copy())
+        if it > window and np.all(history[-window - 1] - best <= tol * np.abs(best)):
+            break
+    return best, Wb, Cb, it
 
 
 def _final_loss(A, W, C):
@@ -167,7 +180,7 @@ def _random_starts(A, n, restarts, seed):
     return W, C
 
 
-def factorise(A, n, restarts=20, seed=0, *, tol=1e-6, max_iter=1000, screen=True,
+def factorise(A, n, restarts=20, seed=0, *, tol=1e-7, max_iter=1000, screen=True,
               screen_samples=2000):
     """Best of ``restarts`` seeded NMF runs of A (muscles x samples) with n synergies.
 
@@ -204,36 +217,42 @@ def factorise(A, n, restarts=20, seed=0, *, tol=1e-6, max_iter=1000, screen=True
 def _fit_hals(A, n, restarts, seed, tol, max_iter, screen, screen_samples, nA2):
     m, T = A.shape
     W, C = _random_starts(A, n, restarts, seed)
-    q = max(1, T // screen_samples) if screen else 1
-    if q > 1 and restarts > 1:
-        # Screen on every q-th column with successive halving, then refine the survivors.
+    iters = 0
+    if screen and restarts > 1:
+        # Screen on every q-th column, halving the restarts every `step` iterations, then
+        # converge the survivor there; with q > 1 it is refined on all of A below.
+        q = max(1, T // screen_samples)
         As = np.ascontiguousarray(A[:, ::q])
         Cs = np.ascontiguousarray(C[:, :, ::q])
         nAs2 = float(np.einsum("ij,ij->", As, As))
-        keep = np.arange(restarts)
-        Ws = W
-        step = 25
-        while len(keep) > 2:
-            loss, _, _ = _hals(As, Ws, Cs, step, 0.0, nAs2)
-            best = np.argsort(loss, kind="stable")[: max(2, len(keep) // 2)]
-            keep, Ws, Cs = keep[best], Ws[best], Cs[best]
-        _hals(As, Ws, Cs, max_iter, tol, nAs2)
-        # Full-length C from the screened one (hold each sample q columns), then refine.
-        Cf = np.repeat(Cs, q, axis=2)[:, :, :T]
-        if Cf.shape[2] < T:
-            Cf = np.concatenate([Cf, np.repeat(Cf[:, :, -1:], T - Cf.shape[2], axis=2)], axis=2)
-        Cf = np.ascontiguousarray(Cf)
-        loss, iters, done = _hals(A, Ws, Cf, max_iter, tol, nA2)
-        W_all, C_all = Ws, Cf
-        method = f"HALS, screened on every {q}th sample with successive halving"
+        Ws, step = W, 20
+        while len(Ws) > 1:
+            loss, Ws, Cs, k = _hals(As, Ws, Cs, step, 0.0, nAs2)
+            iters += k
+            keep = np.argsort(loss, kind="stable")[: len(Ws) // 2]
+            Ws, Cs = Ws[keep], Cs[keep]
+        if q == 1:
+            W_all, C_all = Ws, Cs
+            method = "extrapolated HALS, restarts screened by successive halving"
+        else:
+            loss, Ws, Cs, k = _hals(As, Ws, Cs, max_iter, tol, nAs2)
+            iters += k
+            # Full-length C: hold each screened sample for q columns.
+            Cf = np.repeat(Cs, q, axis=2)[:, :, :T]
+            if Cf.shape[2] < T:
+                Cf = np.concatenate([Cf, np.repeat(Cf[:, :, -1:], T - Cf.shape[2], axis=2)], axis=2)
+            W_all, C_all = Ws, np.ascontiguousarray(Cf)
+            method = (f"extrapolated HALS, restarts screened by successive halving on every "
+                      f"{q}th sample")
     else:
-        loss, iters, done = _hals(A, W, C, max_iter, tol, nA2)
         W_all, C_all = W, C
-        method = "HALS"
+        method = "extrapolated HALS, every restart to convergence"
+    loss, W_all, C_all, k = _hals(A, W_all, C_all, max_iter, tol, nA2)
+    iters += k
     losses = [_final_loss(A, W_all[r], C_all[r]) for r in range(len(W_all))]
     b = int(np.argmin(losses))
-    return W_all[b], C_all[b], {"method": method, "iterations": int(iters[b]),
-                                "converged": bool(done[b])}
+    return W_all[b], C_all[b], {"method": method, "iterations": int(iters),
+                                "converged": bool(k < max_iter)}
 
 
 # ----------------------------------------------------------------------------- model order

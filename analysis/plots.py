@@ -166,8 +166,8 @@ class Canvas:
             return
         bitmap = np.hstack([np.pad(g, ((0, 0), (0, 1))) for g in glyphs])[:, :-1]
         bitmap = np.kron(bitmap, np.ones((scale, scale)))
-        if vertical:
-            bitmap = np.rot90(bitmap)
+        if vertical:  # True / "up": reads bottom to top; "down": top to bottom
+            bitmap = np.rot90(bitmap, -1 if vertical == "down" else 1)
         bh, bw = bitmap.shape
         if anchor == "center":
             x, y = (x - bw / 2, y) if not vertical else (x, y - bh / 2)
@@ -208,10 +208,10 @@ def _fmt(v):
 class Axes:
     """Data-to-pixel mapping of a plot area, with its frame, grid, ticks, labels and legend."""
 
-    def __init__(self, canvas, xlim, ylim, title="", xlabel="", ylabel="", scale=1):
+    def __init__(self, canvas, xlim, ylim, title="", xlabel="", ylabel="", scale=1, bottom_pad=0):
         self.c, self.s = canvas, scale
         self.left, self.right = 14 + 40 * scale, canvas.w - 12
-        self.top, self.bottom = 10 + 14 * scale, canvas.h - 14 - 20 * scale
+        self.top, self.bottom = 10 + 14 * scale, canvas.h - 14 - 20 * scale - bottom_pad
         self.xlim, self.ylim = _pad_lim(xlim, 0.0), _pad_lim(ylim, 0.05)
         self.title, self.xlabel, self.ylabel = title, xlabel, ylabel
 
@@ -251,6 +251,7 @@ class Axes:
         y = self.top + 4
         width = max((len(str(label)) for label, _ in entries), default=0) * 6 * s + 18
         x = self.right - width - 4
+        c.rect(x - 4, y - 3, self.right, y + 9 * s * len(entries) + 1, (1.0, 1.0, 1.0), 0.85)
         for label, color in entries:
             c.rect(x, y + 1, x + 10, y + 7 * s - 1, color)
             c.text(x + 14, y, label, scale=s)
@@ -337,7 +338,8 @@ def bar_plot(groups, categories, errors=None, title="", xlabel="", ylabel="", si
     hi = max(float(np.max(t)) for t in top)
     canvas = Canvas(*size)
     ax = Axes(canvas, (-0.5, ncat - 0.5), ylim or (lo, hi), title, xlabel, ylabel, scale)
-    ax.ylim = (ylim or (lo, hi + 0.05 * (hi - lo)))[0], ax.ylim[1]
+    head = 0.08 + (0.1 * len(groups) if legend and len(groups) > 1 else 0.0)  # room for the legend
+    ax.ylim = ylim or (lo, hi + head * (hi - lo))
     ax.frame(xticklabels=list(enumerate(categories)))
     cols = _colors(len(groups), colors)
     width = 0.8 / len(groups)
@@ -366,9 +368,11 @@ def dendrogram_plot(dendro, leaf_labels=None, leaf_colors=None, title="", ylabel
     ic = np.asarray(dendro["icoord"], float)
     dc = np.asarray(dendro["dcoord"], float)
     leaves = list(dendro["leaves"])
+    labels = [str(leaf_labels[leaf]) if leaf_labels is not None else str(leaf) for leaf in leaves]
     canvas = Canvas(*size)
+    pad = max(0, max(len(t) for t in labels) * 6 * scale - 16 * scale) if labels else 0
     ax = Axes(canvas, (0.0, 10.0 * len(leaves)), (0.0, float(dc.max()) if dc.size else 1.0),
-              title, "", ylabel, scale)
+              title, "", ylabel, scale, bottom_pad=pad)
     ax.frame(xticklabels=[])
     for xs, ys in zip(ic, dc):
         canvas.polyline(ax.px(xs), ax.py(ys), INK, 1.5)
@@ -376,8 +380,7 @@ def dendrogram_plot(dendro, leaf_labels=None, leaf_colors=None, title="", ylabel
         x = float(ax.px(5.0 + 10.0 * pos))
         color = leaf_colors[leaf] if leaf_colors is not None else INK
         canvas.disc(x, ax.bottom, 3.0, color)
-        label = leaf_labels[leaf] if leaf_labels is not None else str(leaf)
-        canvas.text(x + 3.5 * scale, ax.bottom + 6, label, color=color, scale=scale, vertical=True)
+        canvas.text(x - 3.5 * scale, ax.bottom + 6, labels[pos], color=color, scale=scale, vertical="down")
     return canvas.rgba()
 
 
@@ -400,8 +403,8 @@ def study_figures(result, size=(640, 400)):
     common = result["common"]
     W_all = np.asarray(common["W_all"])
     groups = {f"W{i + 1} ALL": W_all[:, i] for i in range(W_all.shape[1])}
-    if common.get("W_kmeans") is not None:
-        W_km = np.asarray(common["W_kmeans"])
+    if result["clustering"].get("W_kmeans") is not None:
+        W_km = np.asarray(result["clustering"]["W_kmeans"])
         for i in range(W_km.shape[1]):
             groups[f"W{i + 1} KMEANS"] = W_km[:, i]
     figs["w_all"] = bar_plot(groups, result["muscles"], title="W ALL AND W KMEANS", ylabel="WEIGHT", size=size)

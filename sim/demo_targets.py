@@ -26,7 +26,10 @@ def _model(desc):
 def target_angles(W, C, rate_hz=100.0, desc=None):
     """Joint angles (T x 3) rad of shoulder, elbow, wrist from simulating a = W C (W 6 x N,
     C N x T at ``rate_hz`` Hz) through ``desc`` (default: ``description.default_description()``),
-    starting at the description's q0 at rest."""
+    starting at rest in the static pose that the first sample's activations hold
+    (``simulate.equilibrium``), so ``simulate(model, a, q0=q[0])`` reproduces q exactly."""
     desc = desc or description.default_description()
+    m = _model(desc)
     a = simulate.activations_from_synergies(W, C)
-    return np.array(simulate.simulate(_model(desc), a, rate_hz=rate_hz).q)
+    q0 = simulate.equilibrium(m, a[0])
+    return np.array(simulate.simulate(m, a, rate_hz=rate_hz, q0=q0).q)

@@ -60,15 +60,15 @@ HOLZBAUR_2005 = {
     "m6": ("extensor carpi ulnaris (ECU)", 93.2, 0.0622, 0.2285),
 }
 # Starting moment arms (m; sign = action) and the DoF each muscle spans.
-MOMENT_ARMS_M = {"m1": 0.030, "m2": -0.025, "m3": 0.035, "m4": -0.025, "m5": 0.015, "m6": -0.012}
+MOMENT_ARMS_M = {"m1": 0.050, "m2": -0.025, "m3": 0.035, "m4": -0.025, "m5": 0.015, "m6": -0.012}
 MUSCLE_DOF = {"m1": "shoulder", "m2": "shoulder", "m3": "elbow", "m4": "elbow", "m5": "wrist", "m6": "wrist"}
 
 # Joint ranges (rad) and the starting rest angles q_r (rad), initial pose q0 (rad).
 DOF_RANGES_RAD = {"shoulder": (math.radians(-60), math.radians(180)),
                   "elbow": (0.0, math.radians(150)),
                   "wrist": (math.radians(-70), math.radians(80))}
-REST_ANGLES_RAD = {"shoulder": 0.6, "elbow": 1.2, "wrist": 0.0}
-Q0_RAD = {"shoulder": 0.3, "elbow": 1.2, "wrist": 0.0}
+REST_ANGLES_RAD = {"shoulder": 1.2, "elbow": 1.4, "wrist": 0.5}
+Q0_RAD = {"shoulder": 0.9, "elbow": 1.0, "wrist": -0.3}
 
 # MuJoCo muscle curve shape (the <muscle> defaults): lmin, lmax (l_o units), vmax (l_o/s),
 # fpmax, fvmax (F0 units), range (l_o units) used only to map lengths (sim/muscle.py).
@@ -123,15 +123,16 @@ def default_description(height_m=1.769, mass_kg=72.4, segment_lengths_m=None):
         "muscles": muscles,
         "muscle_curve": dict(MUSCLE_CURVE),
         "kinematic_dofs": [],
-        "settings": {"joint_limits": False, "moment_arms": "constant"},
+        "settings": {"joint_limits": False, "moment_arms": "constant", "integrator": "auto"},
     }
 
 
 def add_kinematic_dof(desc, name, segment="upper_arm", axis=(1.0, 0.0, 0.0), range_rad=(-math.pi, math.pi),
-                      kp_Nm_rad=2000.0, dampratio=1.0):
+                      kp_Nm_rad=2000.0, kv_Nms_rad=60.0):
     """A copy of ``desc`` with one extra hinge on ``segment`` (placed before its muscle-driven
-    hinge, e.g. shoulder abduction about +x), driven by a position servo of stiffness
-    ``kp_Nm_rad`` (N m/rad, critically damped by default) towards a given trajectory."""
+    hinge, e.g. shoulder abduction about +x), driven towards a given trajectory by a servo of
+    stiffness ``kp_Nm_rad`` (N m/rad) on the angle error and ``kv_Nms_rad`` (N m s/rad) on the
+    rate error (sim/model.py)."""
     if segment not in SEGMENTS:
         raise SynergistError(f"kinematic DoF {name!r}: unknown segment {segment!r} (choose from {', '.join(SEGMENTS)})")
     taken = set(DOFS) | {k["name"] for k in desc.get("kinematic_dofs", [])}
@@ -142,7 +143,7 @@ def add_kinematic_dof(desc, name, segment="upper_arm", axis=(1.0, 0.0, 0.0), ran
     out = copy.deepcopy(desc)
     out.setdefault("kinematic_dofs", []).append(
         {"name": name, "segment": segment, "axis": [float(a) for a in axis], "range_rad": [float(r) for r in range_rad],
-         "kp_Nm_rad": float(kp_Nm_rad), "dampratio": float(dampratio)})
+         "kp_Nm_rad": float(kp_Nm_rad), "kv_Nms_rad": float(kv_Nms_rad)})
     return out
 
 

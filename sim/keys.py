@@ -46,8 +46,9 @@ def curve_from_keys(key_frames, key_values, frames):
     x = np.asarray(frames, dtype=float)
     if f.size == 1:
         return np.broadcast_to(v[..., :1], v.shape[:-1] + x.shape).copy()
-    xc = np.clip(x, f[0], f[-1])
-    return PchipInterpolator(f, v, axis=-1, extrapolate=False)(xc)
+    y = PchipInterpolator(f, v, axis=-1, extrapolate=False)(np.clip(x, f[0], f[-1]))
+    y = np.where(x <= f[0], v[..., :1], y)  # exactly the end keys' values outside the keys
+    return np.where(x >= f[-1], v[..., -1:], y)
 
 
 def key_slopes(key_frames, key_values):

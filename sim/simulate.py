@@ -42,12 +42,13 @@ def model_info(model):
     aid = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in MUSCLES]
     if min(jid) < 0 or min(aid) < 0:
         raise SynergistError("arm model: it lacks the joints shoulder, elbow, wrist or the muscles m1..m6")
-    servos = {}
+    servos = {}  # name -> (position actuator, qpos address, velocity actuator)
     for a in range(model.nu):
         name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a) or ""
         if name.startswith("kin_"):
             j = model.actuator_trnid[a, 0]
-            servos[name[4:]] = (a, int(model.jnt_qposadr[j]))
+            av = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, "kinv_" + name[4:])
+            servos[name[4:]] = (a, int(model.jnt_qposadr[j]), av)
     nstate = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     # offsets inside the FULLPHYSICS state: time, qpos, qvel, act, ...
     info = {"qadr": np.array([model.jnt_qposadr[j] for j in jid]) + 1,
@@ -95,8 +96,9 @@ def _steps_per_sample(model, rate_hz):
     return n
 
 
-def _controls(model, info, ctrl, n_sub, kinematic, nbatch):
-    """(B x T x 6) excitations (+ servo targets) -> (B x (T-1) n_sub x nu) held per physics step."""
+def _controls(model, info, ctrl, n_sub, kinematic, nbatch, rate_hz):
+    """(B x T x 6) excitations (+ servo trajectories) -> controls (B x (T-1) n_sub x nu) per
+    physics step, and the servo joints' initial {qpos address: (angle (B,), rate (B,))}."""
     ctrl = np.asarray(ctrl, dtype=float)
     if ctrl.ndim != 3 or ctrl.shape[2] != len(MUSCLES) or ctrl.shape[1] < 2:
         raise SynergistError(f"simulation: excitations of shape {ctrl.shape[1:]} are not T x 6 with T >= 2")
@@ -106,43 +108,52 @@ def _controls(model, info, ctrl, n_sub, kinematic, nbatch):
         raise SynergistError(f"simulation: excitations span [{ctrl.min():.4g}, {ctrl.max():.4g}], outside [0, 1]")
     T = ctrl.shape[1]
     full = np.zeros((nbatch, T - 1, model.nu))
-    full[:, :, info["muscles"]] = np.clip(ctrl[:, :-1], 0.0, 1.0)
+    full[:, :, info["muscles"]] = np.clip(ctrl[:, :-1], 0.0, 1.0)  # zero-order hold
+    full = np.repeat(full, n_sub, axis=1)
     kinematic = kinematic or {}
     missing = set(info["servos"]) - set(kinematic)
     if missing:
         raise SynergistError(f"simulation: no trajectory for the kinematic DoF(s) {', '.join(sorted(missing))}")
-    for name, traj in kinematic.items():
-        if name not in info["servos"]:
-            raise SynergistError(f"simulation: the model has no kinematic DoF {name!r}")
-        traj = np.asarray(traj, dtype=float)
-        if traj.shape[-1] != T or not np.all(np.isfinite(traj)):
-            raise SynergistError(f"simulation: trajectory of kinematic DoF {name!r} has shape {traj.shape}, not ({T},)")
-    full = np.repeat(full, n_sub, axis=1)
+    start = {}
     if kinematic:
-        # servo targets: the trajectory linearly interpolated at the end of each physics step
-        t_step = np.arange(1, (T - 1) * n_sub + 1) / n_sub
+        # servo targets: a cubic spline through the samples gives the angle (rad) and rate
+        # (rad/s) at the end of each physics step
+        from scipy.interpolate import CubicSpline
+
+        t_step = np.arange(1, (T - 1) * n_sub + 1) / n_sub  # in sample periods
         for name, traj in kinematic.items():
-            traj = np.broadcast_to(np.asarray(traj, dtype=float), (nbatch, T))
-            full[:, :, info["servos"][name][0]] = [np.interp(t_step, np.arange(T), row) for row in traj]
-    return full
+            if name not in info["servos"]:
+                raise SynergistError(f"simulation: the model has no kinematic DoF {name!r}")
+            traj = np.asarray(traj, dtype=float)
+            if traj.shape[-1] != T or traj.ndim > 2 or not np.all(np.isfinite(traj)):
+                raise SynergistError(f"simulation: trajectory of kinematic DoF {name!r} has shape {traj.shape}, "
+                                     f"not ({T},) or (B, {T}) finite rad")
+            a_pos, qadr, a_vel = info["servos"][name]
+            spline = CubicSpline(np.arange(T), np.broadcast_to(traj, (nbatch, T)), axis=1)
+            full[:, :, a_pos] = spline(t_step)
+            full[:, :, a_vel] = spline(t_step, 1) * rate_hz
+            start[qadr] = (spline(0.0), spline(0.0, 1) * rate_hz)
+    return full, start
 
 
-def _initial_state(model, info, q0, qd0, act0, kinematic, nbatch):
+def _initial_state(model, info, q0, qd0, act0, servo_start, nbatch):
     data = _datas(model, info, 1)[0]
     mujoco.mj_resetData(model, data)
     q0 = model.key_qpos[0, info["qadr"] - 1] if q0 is None and model.nkey else q0
     q0 = np.zeros(3) if q0 is None else np.asarray(q0, dtype=float)
     qd0 = np.zeros(3) if qd0 is None else np.asarray(qd0, dtype=float)
-    if q0.shape[-1] != 3 or qd0.shape[-1] != 3:
-        raise SynergistError(f"simulation: q0 {q0.shape} / qd0 {qd0.shape} must hold 3 angles (rad, rad/s)")
+    if q0.shape[-1] != 3 or qd0.shape[-1] != 3 or not (np.all(np.isfinite(q0)) and np.all(np.isfinite(qd0))):
+        raise SynergistError(f"simulation: q0 {q0.shape} / qd0 {qd0.shape} must hold 3 finite angles (rad, rad/s)")
     state = np.empty((nbatch, info["nstate"]))
     mujoco.mj_getState(model, data, state[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
     state[:] = state[0]
     state[:, info["qadr"]] = q0
     state[:, 1 + model.nq + info["vadr"]] = qd0
     state[:, info["act_state"]] = act0
-    for name, (a, qadr) in info["servos"].items():
-        state[:, 1 + qadr] = np.asarray((kinematic or {})[name], dtype=float)[..., 0]
+    for qadr, (angle, rate) in servo_start.items():
+        j = np.flatnonzero(model.jnt_qposadr == qadr)[0]
+        state[:, 1 + qadr] = angle
+        state[:, 1 + model.nq + model.jnt_dofadr[j]] = rate
     return state
 
 
@@ -150,9 +161,9 @@ def _run(model, ctrl_b, rate_hz, q0, qd0, threads, kinematic, models=None):
     info = model_info(model)
     n_sub = _steps_per_sample(model, rate_hz)
     B, T = ctrl_b.shape[0], ctrl_b.shape[1]
-    controls = _controls(model, info, ctrl_b, n_sub, kinematic, B)
+    controls, servo_start = _controls(model, info, ctrl_b, n_sub, kinematic, B, rate_hz)
     act0 = np.clip(ctrl_b[:, 0, :], 0.0, 1.0)  # start with settled activations
-    state0 = _initial_state(model, info, q0, qd0, act0, kinematic, B)
+    state0 = _initial_state(model, info, q0, qd0, act0, servo_start, B)
     nstep = (T - 1) * n_sub
     out = np.empty((B, nstep, info["nstate"]))
     sens = np.empty((B, nstep, model.nsensordata))
@@ -216,3 +227,44 @@ def r2(q_sim, q_target):
             raise SynergistError(f"r2: the target {name} angle is constant, r^2 is undefined")
         out[name] = 1.0 - float(np.sum((a[:, i] - b[:, i]) ** 2)) / ss_tot
     return out
+
+
+def equilibrium(model, act, q_guess=None, settle_s=3.0):
+    """Stable static pose (3,) rad where the activations ``act`` (6,) hold the arm still
+    against gravity and the passive muscle forces (qacc = 0 at qvel = 0).
+
+    Settles a heavily damped copy of ``model`` for ``settle_s`` s from ``q_guess`` (default:
+    the model's keyframe), then polishes the pose with scipy.optimize.root on qacc(q).
+    Raises SynergistError if no such pose is found.
+    """
+    import copy
+
+    from scipy import optimize
+
+    info = model_info(model)
+    act = np.clip(np.asarray(act, dtype=float), 0.0, 1.0)
+    damped = copy.copy(model)
+    damped.dof_damping[:] = 5.0  # N m s/rad: overdamped settling
+    data = mujoco.MjData(damped)
+    if model.nkey:
+        mujoco.mj_resetDataKeyframe(damped, data, 0)
+    if q_guess is not None:
+        data.qpos[info["qadr"] - 1] = q_guess
+    for a_pos, qadr, _ in info["servos"].values():
+        data.ctrl[a_pos] = data.qpos[qadr]
+    data.ctrl[info["muscles"]] = act
+    data.act[model.actuator_actadr[info["muscles"]]] = act
+    for _ in range(int(settle_s / model.opt.timestep)):
+        mujoco.mj_step(damped, data)
+
+    def qacc(q):
+        data.qpos[info["qadr"] - 1] = q
+        data.qvel[:] = 0.0
+        data.act[model.actuator_actadr[info["muscles"]]] = act
+        mujoco.mj_forward(damped, data)
+        return data.qacc[info["vadr"]].copy()
+
+    sol = optimize.root(qacc, data.qpos[info["qadr"] - 1].copy(), method="hybr", tol=1e-12)
+    if not sol.success or not np.max(np.abs(qacc(sol.x))) < 1e-6:
+        raise SynergistError(f"simulation: no static pose found for activations {np.round(act, 3).tolist()} ({sol.message})")
+    return sol.x

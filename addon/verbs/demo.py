@@ -16,6 +16,14 @@ HELP = "run the whole pipeline on the embedded demo data and write a .blend and 
 STAGES = [
     ("data", "synergist.addon.verbs.demo:stage_data"),
     ("scene", "synergist.addon.verbs.demo:stage_scene"),
+    ("extract", "synergist.addon.verbs.extract:demo_stage"),
+    ("synergies", "synergist.addon.demo_scene:stage_synergies"),
+    ("simulate", "synergist.addon.verbs.simulate:demo_stage_simulate"),
+    ("adapt", "synergist.addon.verbs.adapt:demo_stage_adapt"),
+    ("optimise", "synergist.addon.verbs.optimise:demo_stage"),
+    ("blender_simulate", "synergist.addon.demo_stages:stage_simulate"),
+    ("blender_optimise", "synergist.addon.demo_stages:stage_optimise"),
+    ("study", "synergist.addon.verbs.study:demo_stage"),
 ]
 
 
@@ -86,26 +94,11 @@ def stage_data(ctx):
 
 
 def stage_scene(ctx):
-    """A fresh scene with the demo arm keyed from the demo kinematics (one Action per trial)."""
-    import bpy
+    """A fresh scene built through the operators' code (addon/demo_scene.py): markers, the demo
+    arm keyed per trial, an arm baked from markers, a BVH round trip, the EMG recordings."""
+    from .. import demo_scene
 
-    from .. import demo_rig, fcurves
-
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    truth = ctx.data["truth"]
-    scene = bpy.context.scene
-    scene.render.fps = int(truth["mocap_rate_hz"])
-    rig = demo_rig.create_arm_rig("DemoArm", truth["segment_lengths_m"])
-    actions = []
-    for trial in truth["trials"]:
-        action = fcurves.new_action(f"{trial['name']} mocap")
-        action.use_fake_user = True
-        demo_rig.key_arm_angles(rig, action, trial["angles_rad"].T)
-        actions.append(action.name)
-    fcurves.assign(rig, bpy.data.actions[actions[0]])
-    scene.frame_start, scene.frame_end = 1, truth["trials"][0]["angles_rad"].shape[1]
-    ctx.data["rig"] = rig.name
-    ctx.report["scene"] = {"rig": rig.name, "mocap_actions": actions}
+    demo_scene.stage_scene(ctx)
 
 
 def stage_save(ctx):

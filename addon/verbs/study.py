@@ -1,0 +1,83 @@
+"""``synergist study MANIFEST --out DIR``: the thesis's Chapter 3 study tools on a manifest.
+
+Writes DIR/study.json (per subject r2/VAF vs N, W_s, release features and rank-sum tests,
+coefficients per condition with energy and cross-correlations; the common strategy by NMF on
+all trials (W_All) and by k-means++ / hierarchical clustering of the subjects' synergies
+(W_kmeans, silhouette per k, dendrogram)) and the PNG plots. ``--demo N`` runs a synthetic
+study of N subjects instead of a manifest. The demo verb's "study" stage is
+:func:`demo_stage`.
+"""
+
+HELP = "multi-subject study (Chapter 3): release features, synergies per condition, common strategy"
+
+
+def add_arguments(parser):
+    parser.add_argument("manifest", nargs="?", help="study manifest (.csv or .toml)")
+    parser.add_argument("--out", required=True, help="output folder (study.json and PNG plots)")
+    parser.add_argument("--n", type=int, default=None, help="number of synergies (default: by rule)")
+    parser.add_argument("--n-max", type=int, default=None, help="largest N of the sweep (default min(D-1, 5))")
+    parser.add_argument("--rule", default="slope", choices=["slope", "vaf", "mse"], help="model-order rule")
+    parser.add_argument("--restarts", type=int, default=10, help="NMF restarts per model (default 10)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of NMF and k-means (default 0)")
+    parser.add_argument("--workers", type=int, default=None, help="parallel workers (default: CPU count)")
+    parser.add_argument("--executor", default="thread", choices=["thread", "process"])
+    parser.add_argument("--no-plots", action="store_true", help="write study.json only")
+    parser.add_argument("--demo", type=int, default=None, metavar="SUBJECTS",
+                        help="analyse a synthetic study of SUBJECTS subjects instead of a manifest")
+
+
+def run(args):
+    from ...analysis import demo_study, study
+    from ...errors import SynergistError
+
+    if args.demo:
+        st, _ = demo_study.make_study(n_subjects=args.demo, seed=args.seed)
+    elif args.manifest:
+        st = study.read_manifest(args.manifest)
+    else:
+        raise SynergistError("give a MANIFEST (.csv or .toml) or --demo SUBJECTS")
+    result = study.analyse(st, n=args.n, n_max=args.n_max, rule=args.rule, restarts=args.restarts,
+                           seed=args.seed, workers=args.workers, executor=args.executor)
+    paths = study.write_outputs(result, args.out, figures=not args.no_plots)
+    clus = result["clustering"]
+    print(f"N = {result['n']}; best k = {clus['best_k']} (silhouette {clus['best_silhouette']:.3f}, "
+          f"{clus['interpretation']}); W_All . W_kmeans = "
+          f"{', '.join(f'{d:.3f}' for d in clus['w_all_vs_kmeans_dot'])}")
+    print(f"wrote {paths['study.json']} and {len(paths) - 1} plots")
+    return 0
+
+
+def report_section(result):
+    """The demo report's "study" section from an analyse() result."""
+    clus = result["clustering"]
+    return {
+        "subjects": len(result["subjects"]), "n": result["n"], "seed": result["settings"]["seed"],
+        "silhouette_by_k": clus["silhouette_by_k"], "best_k": clus["best_k"],
+        "best_silhouette": clus["best_silhouette"], "interpretation": clus["interpretation"],
+        "w_all_vs_kmeans_dot": clus["w_all_vs_kmeans_dot"],
+        "hierarchical_agreement": clus["hierarchical_agreement"],
+        "energy_by_condition": result["energy_by_condition"],
+        "release_speed_by_condition": result["release_speed_by_condition"],
+        "release_height_by_condition": result["release_height_by_condition"],
+        "r2_all": result["common"]["r2"], "seconds": round(result["seconds"], 3),
+    }
+
+
+def demo_stage(ctx):
+    """Demo stage: a synthetic study of several subjects -> OUT/study/ and report["study"]."""
+    from ...analysis import demo_study, study
+
+    st, truth = demo_study.make_study(n_subjects=6, trials_per_condition=6, seed=ctx.seed)
+    result = study.analyse(st, seed=ctx.seed, progress=ctx.log, reference_W=truth["W"])
+    paths = study.write_outputs(result, ctx.out / "study")
+    section = report_section(result)
+    planted = truth["W"]
+    import numpy as np
+
+    from ...analysis import strategy
+
+    _, dots = strategy.match(planted, np.asarray(result["common"]["W_all"]), score="dot")
+    section.update(planted_n=int(planted.shape[1]), w_all_vs_planted_dot=dots,
+                   dir=str(ctx.out / "study"), figures=sorted(k for k in paths if k != "study.json"))
+    ctx.report["study"] = section
+    ctx.data["study"] = result

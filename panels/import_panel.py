@@ -1,0 +1,29 @@
+"""3D View > Synergist > Import: mocap files (BVH, FBX, C3D markers) and the arm from markers."""
+
+import bpy
+
+from . import common
+
+
+class SYNERGIST_PT_import(bpy.types.Panel):
+    bl_idname = "SYNERGIST_PT_import"
+    bl_label = "Import"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Synergist"
+    bl_order = 0
+
+    def draw(self, context):
+        s = context.scene.synergist
+        layout = self.layout
+        layout.prop(s, "character")
+        layout.prop(s, "rate_mode")
+        col = layout.column(align=True)
+        col.prop(s, "drive_arm")
+        col.prop(s, "armature")
+        layout.operator("synergist.import_mocap", icon="IMPORT")
+        layout.operator("synergist.drive_arm", icon="CON_TRACKTO")
+        common.draw_status(layout, s)
+
+
+CLASSES = (SYNERGIST_PT_import,)

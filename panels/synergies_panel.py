@@ -1,0 +1,47 @@
+"""3D View > Synergist > Synergies: model order, restarts, extraction, r^2 / VAF and W pictures."""
+
+import bpy
+
+from ..addon import controls, previews
+from . import common
+
+
+class SYNERGIST_PT_synergies(bpy.types.Panel):
+    bl_idname = "SYNERGIST_PT_synergies"
+    bl_label = "Synergies"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Synergist"
+    bl_order = 2
+
+    def draw(self, context):
+        s = context.scene.synergist
+        layout = self.layout
+        layout.prop(s, "n_mode", expand=True)
+        col = layout.column(align=True)
+        if s.n_mode == "AUTO":
+            col.prop(s, "n_rule")
+            if s.n_rule == "VAF":
+                col.prop(s, "vaf_threshold")
+        else:
+            col.prop(s, "n_fixed")
+        col.prop(s, "n_max")
+        col.prop(s, "restarts")
+        col.prop(s, "seed")
+        layout.prop(s, "n_override")
+        layout.operator("synergist.extract", icon="PLAY")
+        common.draw_status(layout, s)
+        obj = controls.find_controls(context)
+        result = controls.get_result(obj)
+        if not result:
+            layout.label(text="No extraction yet")
+            return
+        k = result["n"] - 1
+        layout.label(text=f"N = {result['n']} ({result['rule']}): r2 {result['r2'][k]:.3f}, "
+                          f"VAF {result['vaf'][k]:.3f}")
+        for name in (previews.QUALITY_IMAGE, previews.WEIGHTS_IMAGE):
+            if bpy.data.images.get(name) is not None:
+                layout.template_icon(icon_value=previews.icon_id(name), scale=8.0)
+
+
+CLASSES = (SYNERGIST_PT_synergies,)

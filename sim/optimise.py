@@ -1,0 +1,342 @@
+"""Keyframe re-optimisation of synergy coefficients (bpy-free): the thesis's suggested fix.
+
+The thesis (4.4, Eq 4.9) re-optimised c_i(t) one 10 ms step at a time (8-12 h per throw);
+its perspective (4.6) was to optimise a few control points per curve in one dynamic
+optimisation. Here the control points are the F-curve keys of the c_i: the decision
+variables are the key values (optionally also the interior key frames), bounded to [0, 1];
+between keys each curve is the PCHIP interpolant of ``sim/keys.py`` (reproducible in Blender
+with the handles of ``keys.bezier_handles``). W is fixed. The objective (least squares):
+
+    sum_b w_b / (M s_b^2) sum_{k in targets} (q_b(t_k) - q*_b(t_k))^2      joint error
+  + reg_orig / (N T) sum_{i,t} (c_i(t) - c_i,orig(t))^2                     keep the human c_i
+  + reg_effort / (6 T) sum_{m,t} a_m(t)^2                                    effort
+
+with M target samples, s_b the spread (standard deviation) of the targets of DoF b, so the
+first term is sum_b w_b (1 - r^2_b) over the targets. Only the keyed frames count: sparse
+targets are the normal case, dense mocap works too.
+
+Solver: ``mujoco.minimize.least_squares`` (bounded Gauss-Newton / Levenberg-Marquardt) with
+an exact-to-first-order Jacobian from ``sim/sensitivity.py`` (tangent-linear propagation
+through the linearised 100 Hz sample map, one batched multithreaded rollout per iteration)
+instead of finite differences over whole rollouts. Deterministic: no random numbers; the
+seed is only recorded. ``progress(fraction, msg)`` is called and ``cancel() -> bool`` checked
+every iteration and every evaluation; on cancel the result has ``cancelled=True`` and the
+initial keys (nothing the caller passed in is modified, ever).
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import mujoco.minimize as mjmin
+import numpy as np
+
+from ..errors import SynergistError
+from . import keys as K
+from . import sensitivity
+from . import simulate as S
+from .description import DOFS, MUSCLES
+
+REG_ORIG = 1e-2     # default weight of the keep-close-to-the-original-c_i term
+REG_EFFORT = 1e-4   # default weight of the effort term
+MIN_SPREAD_RAD = 1e-3  # floor of the per-DoF target spread s_b (rad)
+
+
+@dataclass
+class OptResult:
+    """Result of :func:`optimise_keys`. Angles in rad, times in s, r^2 per DoF name."""
+
+    key_frames: np.ndarray      # N x K frames (sample indices at rate_hz)
+    key_values: np.ndarray      # N x K values in [0, 1]
+    C: np.ndarray               # N x T dense coefficients from the keys
+    q: np.ndarray               # T x 3 simulated joint angles (rad) with C
+    r2_before: dict             # r^2 per DoF at the target frames, initial keys
+    r2_after: dict              # r^2 per DoF at the target frames, optimised keys
+    objective_before: float
+    objective_after: float
+    seconds: float              # wall time (s)
+    iterations: int
+    rollouts: float             # whole-throw simulations spent (linearisations included)
+    seed: int
+    cancelled: bool = False
+    message: str = ""
+    r2_dense_before: dict = field(default_factory=dict)  # vs q_reference, every frame
+    r2_dense_after: dict = field(default_factory=dict)
+
+
+class Cancelled(Exception):
+    """Raised inside the solver when ``cancel()`` returns True (caught by optimise_keys)."""
+
+
+class _Converged(Exception):
+    """Raised by the iteration callback when the objective has stopped decreasing."""
+
+    def __init__(self, x):
+        super().__init__("converged")
+        self.x = x
+
+
+def frames_from_times(times_s, rate_hz=100.0):
+    """Nearest sample indices (int array) of target times ``times_s`` (s) at ``rate_hz`` (Hz)."""
+    t = np.asarray(times_s, dtype=float)
+    if not np.all(np.isfinite(t)) or np.any(t < 0):
+        raise SynergistError("targets: target times must be finite and >= 0 s")
+    return np.rint(t * float(rate_hz)).astype(int)
+
+
+def r2_at(q, target_idx, target_q, dofs=DOFS):
+    """r^2 per DoF (Eq 2.12, SS_tot about the mean) of q (T x 3) at the target frames."""
+    out = {}
+    for b, name in enumerate(DOFS):
+        if name not in dofs:
+            continue
+        y = target_q[:, b]
+        ss_tot = float(np.sum((y - y.mean()) ** 2))
+        ss_err = float(np.sum((q[target_idx, b] - y) ** 2))
+        out[name] = 1.0 - ss_err / ss_tot if ss_tot > 0 else float("nan")
+    return out
+
+
+class KeyProblem:
+    """The least-squares problem of :func:`optimise_keys` (exposed for tests and benches)."""
+
+    def __init__(self, model, W, key_frames, key_values, target_idx, target_q, rate_hz=100.0,
+                 n_frames=None, weights=None, dofs=DOFS, reg_orig=REG_ORIG,
+                 reg_effort=REG_EFFORT, C_orig=None, optimise_frames=False, q0=None, qd0=None,
+                 threads=2, cancel=None):
+        v = np.asarray(key_values, dtype=float)
+        if v.ndim == 1:
+            v = v[None]
+        if v.ndim != 2 or v.shape[1] < 1:
+            raise SynergistError(f"optimise: key_values shape {np.shape(key_values)} is not N x K")
+        if not np.all(np.isfinite(v)):
+            raise SynergistError("optimise: key values contain NaN or inf")
+        N, nk = v.shape
+        f = np.asarray(key_frames, dtype=float)
+        if f.shape in ((nk,), (N, nk)):
+            f = np.broadcast_to(f, (N, nk)).copy()
+        else:
+            raise SynergistError(f"optimise: key_frames shape {np.shape(key_frames)} does not "
+                                 f"match key_values {v.shape}")
+        for i in range(N):
+            K._check_keys(f[i], v[i])
+        idx = np.asarray(target_idx)
+        if idx.ndim != 1 or idx.size < 2 or not np.issubdtype(idx.dtype, np.integer):
+            raise SynergistError("optimise: target_idx must be a 1-D array of at least 2 integer "
+                                 "frames (use frames_from_times for times in s)")
+        tq = np.asarray(target_q, dtype=float)
+        if tq.shape != (idx.size, len(DOFS)) or not np.all(np.isfinite(tq)):
+            raise SynergistError(f"optimise: target_q shape {tq.shape} must be "
+                                 f"{idx.size} x {len(DOFS)} finite angles (rad)")
+        T = int(n_frames) if n_frames is not None else int(max(idx.max(), f.max()) + 1)
+        if idx.min() < 0 or idx.max() >= T or T < 2:
+            raise SynergistError(f"optimise: target frames span [{idx.min()}, {idx.max()}], "
+                                 f"outside the {T} simulated frames")
+        bad = [d for d in dofs if d not in DOFS]
+        if bad or not dofs:
+            raise SynergistError(f"optimise: unknown DoF(s) {bad} (choose from {', '.join(DOFS)})")
+        w = np.ones(len(DOFS)) if weights is None else np.asarray(
+            [weights.get(d, 1.0) for d in DOFS] if isinstance(weights, dict) else weights, dtype=float)
+        if w.shape != (len(DOFS),) or np.any(w < 0) or not np.all(np.isfinite(w)):
+            raise SynergistError(f"optimise: weights {weights!r} must be 3 non-negative numbers")
+        w = w * np.array([d in dofs for d in DOFS])
+        for name, val in (("reg_orig", reg_orig), ("reg_effort", reg_effort)):
+            if not np.isfinite(val) or val < 0:
+                raise SynergistError(f"optimise: {name} = {val!r} must be >= 0")
+        self.model, self.rate_hz, self.T, self.N, self.K = model, float(rate_hz), T, N, nk
+        self.W = np.asarray(W, dtype=float)
+        self.frames0, self.values0 = f, np.clip(v, 0.0, 1.0)
+        self.idx, self.tq, self.dofs = idx.astype(int), tq, tuple(d for d in DOFS if d in dofs)
+        self.t_frames = np.arange(T, dtype=float)
+        self.C_orig = (self.curves(self.frames0, self.values0) if C_orig is None
+                       else np.asarray(C_orig, dtype=float))
+        if self.C_orig.shape != (N, T):
+            raise SynergistError(f"optimise: C_orig shape {self.C_orig.shape} is not {N} x {T}")
+        spread = np.maximum(tq.std(axis=0), MIN_SPREAD_RAD)
+        self.row_scale = np.sqrt(w / idx.size) / spread           # per DoF
+        self.s_orig = np.sqrt(reg_orig / (N * T))
+        self.s_eff = np.sqrt(reg_effort / (len(MUSCLES) * T))
+        self.optimise_frames = bool(optimise_frames) and nk > 2
+        if q0 is None and 0 in self.idx:
+            q0 = tq[int(np.flatnonzero(self.idx == 0)[0])]  # start at rest in the keyed first pose
+        self.sim = sensitivity.ArmRollout(model, rate_hz, q0, qd0, threads)
+        S.activations_from_synergies(self.W, self.C_orig)  # shape check of W against C
+        self.cancel = cancel
+        self._cache = {}
+        lo_v, hi_v = np.zeros(N * nk), np.ones(N * nk)
+        if self.optimise_frames:
+            inner = f[:, 1:-1]
+            mid_lo = 0.5 * (f[:, :-2] + inner) + 0.25
+            mid_hi = 0.5 * (inner + f[:, 2:]) - 0.25
+            self.lower = np.concatenate([lo_v, mid_lo.ravel()])
+            self.upper = np.concatenate([hi_v, mid_hi.ravel()])
+        else:
+            self.lower, self.upper = lo_v, hi_v
+
+    # --- decision vector <-> keys ---------------------------------------------------------
+    def x0(self):
+        x = [self.values0.ravel()]
+        if self.optimise_frames:
+            x.append(self.frames0[:, 1:-1].ravel())
+        return np.concatenate(x)
+
+    def unpack(self, x):
+        x = np.asarray(x, dtype=float).ravel()
+        v = x[:self.N * self.K].reshape(self.N, self.K)
+        f = self.frames0.copy()
+        if self.optimise_frames:
+            f[:, 1:-1] = x[self.N * self.K:].reshape(self.N, self.K - 2)
+        return f, v
+
+    def curves(self, frames, values):
+        """Dense C (N x T) from keys (PCHIP, constant outside the keys), clipped to [0, 1]."""
+        C = np.vstack([K.curve_from_keys(frames[i], values[i], self.t_frames) for i in range(len(values))])
+        return np.clip(C, 0.0, 1.0)
+
+    # --- evaluation -----------------------------------------------------------------------
+    def evaluate(self, x):
+        """Dict with C, a (T x 6), states, q (T x 3) and the residual r for one x."""
+        key = np.asarray(x, dtype=float).tobytes()
+        if key in self._cache:
+            return self._cache[key]
+        if self.cancel is not None and self.cancel():
+            raise Cancelled()
+        f, v = self.unpack(x)
+        C = self.curves(f, v)
+        a = S.activations_from_synergies(self.W, C)
+        states = self.sim.run(a[None])[0]
+        q = self.sim.angles(states)
+        r_q = ((q[self.idx] - self.tq) * self.row_scale).T.ravel()
+        r = np.concatenate([r_q, self.s_orig * (C - self.C_orig).ravel(), self.s_eff * a.ravel()])
+        out = {"C": C, "a": a, "states": states, "q": q, "r": r, "frames": f, "values": v}
+        self._cache = {key: out}  # the solver asks for the Jacobian at its last residual
+        return out
+
+    def residual(self, X):
+        """Vectorised residual for mujoco.minimize: X (n x B) -> (m x B)."""
+        X = np.asarray(X, dtype=float).reshape(len(self.lower), -1)
+        return np.stack([self.evaluate(X[:, b])["r"] for b in range(X.shape[1])], axis=1)
+
+    def objective(self, x):
+        r = self.evaluate(x)["r"]
+        return float(r @ r)
+
+    def curve_jacobian(self, ev, h=1e-7):
+        """dC/dx (N x T x n) by differences of the (cheap) interpolation."""
+        f, v = ev["frames"], ev["values"]
+        n = len(self.lower)
+        dC = np.zeros((self.N, self.T, n))
+        for i in range(self.N):
+            # all K value perturbations of curve i in one vectorised PCHIP evaluation
+            hv = np.where(v[i] > 0.5, -h, h)
+            vp = v[i][None, :] + np.diag(hv)
+            Cp = np.clip(K.curve_from_keys(f[i], vp, self.t_frames), 0.0, 1.0)
+            dC[i, :, i * self.K:(i + 1) * self.K] = ((Cp - ev["C"][i]) / hv[:, None]).T
+            if self.optimise_frames:
+                base = self.N * self.K + i * (self.K - 2)
+                for k in range(1, self.K - 1):
+                    fp = f[i].copy()
+                    fp[k] += 1e-5
+                    Cp = np.clip(K.curve_from_keys(fp, v[i], self.t_frames), 0.0, 1.0)
+                    dC[i, :, base + k - 1] = (Cp - ev["C"][i]) / 1e-5
+        return dC
+
+    def jacobian(self, x, r=None):
+        """Jacobian (m x n) of the residual at x: tangent-linear through the simulation."""
+        ev = self.evaluate(x)
+        if self.cancel is not None and self.cancel():
+            raise Cancelled()
+        dC = self.curve_jacobian(ev)
+        Wt = self.W if self.W.ndim == 3 else np.broadcast_to(self.W, (self.T,) + self.W.shape)
+        raw = np.einsum("tmn,ntj->tmj", Wt, dC)
+        inside = (np.einsum("tmn,nt->tm", Wt, ev["C"]) > 0) & (np.einsum("tmn,nt->tm", Wt, ev["C"]) < 1)
+        G = raw * inside[:, :, None]                                  # T x 6 x n
+        A, B = self.sim.linearise(ev["states"], ev["a"])
+        dq = self.sim.angle_sensitivities(A, B, G)                    # T x 3 x n
+        J_q = (dq[self.idx] * self.row_scale[None, :, None]).transpose(1, 0, 2).reshape(-1, dq.shape[2])
+        return np.concatenate([J_q, self.s_orig * dC.reshape(-1, dC.shape[2]),
+                               self.s_eff * G.reshape(-1, G.shape[2])])
+
+
+def optimise_keys(model, W, key_frames, key_values, target_idx, target_q, rate_hz=100.0,
+                  n_frames=None, weights=None, dofs=DOFS, reg_orig=REG_ORIG,
+                  reg_effort=REG_EFFORT, C_orig=None, optimise_frames=False, max_iter=30,
+                  ftol=1e-3, atol=1e-5, q0=None, qd0=None, threads=2, progress=None, cancel=None, seed=0,
+                  q_reference=None):
+    """Optimise the values (and optionally frames) of the c_i keys so that the muscle-driven
+    motion hits the target angles.
+
+    ``model`` the arm (``sim.model.build_model``); ``W`` (6 x N, or T x 6 x N) fixed weights;
+    ``key_frames`` (K,) shared or (N x K) per curve, frames at ``rate_hz`` (Hz);
+    ``key_values`` (N x K) in [0, 1]; ``target_idx`` (M,) int frames and ``target_q`` (M x 3)
+    rad the keyed joint angles (shoulder, elbow, wrist); ``n_frames`` T simulated frames
+    (default: last target or key + 1); ``weights`` per DoF (dict or 3 numbers); ``dofs``
+    the DoFs that count; ``reg_orig``, ``reg_effort`` term weights (module doc); ``C_orig``
+    (N x T) the curves to stay close to (default: the initial keys' curves); ``max_iter``
+    solver iterations; ``ftol``, ``atol``: stop when two successive iterations each lower the
+    objective by less than ``max(ftol * objective, atol)`` (atol 1e-5: about 1e-5 of r^2);
+    ``q0``/``qd0`` initial pose (rad) / rates (rad/s) as in
+    ``sim.simulate.simulate`` (default q0: the target at frame 0 when frame 0 is keyed, else
+    the model's keyframe pose); ``progress(fraction, msg)``; ``cancel() -> bool``; ``seed``
+    recorded only (the method is deterministic); ``q_reference`` (T x 3) rad optional dense
+    reference for the ``r2_dense_*`` figures. Returns an :class:`OptResult`.
+    """
+    t0 = time.perf_counter()
+    prob = KeyProblem(model, W, key_frames, key_values, target_idx, target_q, rate_hz, n_frames,
+                      weights, dofs, reg_orig, reg_effort, C_orig, optimise_frames, q0, qd0,
+                      threads, cancel)
+    if max_iter < 0:
+        raise SynergistError(f"optimise: max_iter = {max_iter!r} must be >= 0")
+    x0 = prob.x0()
+    iters = [0]
+
+    def on_iter(trace):
+        iters[0] = len(trace) - 1
+        if progress is not None:
+            progress(min(1.0, iters[0] / max(max_iter, 1)),
+                     f"iteration {iters[0]}: objective {float(trace[-1].objective):.4g}")
+        if cancel is not None and cancel():
+            raise Cancelled()
+        obj = [float(t.objective) for t in trace[-3:]]
+        if len(obj) == 3 and all(a - b <= max(ftol * a, 0.5 * atol) for a, b in zip(obj[:-1], obj[1:])):
+            raise _Converged(np.asarray(trace[-1].candidate).ravel().copy())
+
+    def finish(x, cancelled, message):
+        ev = prob.evaluate(x)
+        ev0 = prob.evaluate(x0)
+        res = OptResult(
+            key_frames=ev["frames"].copy(), key_values=ev["values"].copy(), C=ev["C"].copy(),
+            q=ev["q"].copy(), r2_before=r2_at(ev0["q"], prob.idx, prob.tq, prob.dofs),
+            r2_after=r2_at(ev["q"], prob.idx, prob.tq, prob.dofs),
+            objective_before=float(ev0["r"] @ ev0["r"]), objective_after=float(ev["r"] @ ev["r"]),
+            seconds=time.perf_counter() - t0, iterations=iters[0], rollouts=prob.sim.rollouts,
+            seed=int(seed), cancelled=cancelled, message=message)
+        if q_reference is not None:
+            ref = np.asarray(q_reference, dtype=float)
+            if ref.shape != (prob.T, len(DOFS)):
+                raise SynergistError(f"optimise: q_reference shape {ref.shape} is not {prob.T} x 3")
+            res.r2_dense_before = S.r2(ev0["q"], ref)
+            res.r2_dense_after = S.r2(ev["q"], ref)
+        return res
+
+    try:
+        if cancel is not None and cancel():
+            raise Cancelled()
+        x, trace = mjmin.least_squares(x0, prob.residual, bounds=[prob.lower, prob.upper],
+                                       jacobian=prob.jacobian, max_iter=int(max_iter),
+                                       verbose=mjmin.Verbosity.SILENT, iter_callback=on_iter,
+                                       xtol=1e-6, gtol=1e-10)
+    except Cancelled:
+        prob.cancel = None
+        return finish(x0, True, "cancelled")
+    except _Converged as done:
+        x, message = done.x, f"converged after {iters[0]} iterations"
+    else:
+        message = f"{iters[0]} iterations (max_iter {max_iter})" if iters[0] >= max_iter \
+            else f"stopped after {iters[0]} iterations"
+    prob.cancel = None
+    # least_squares returns its best point; keep the start if it did not improve
+    if prob.objective(x) > prob.objective(x0):
+        x = x0
+    if progress is not None:
+        progress(1.0, "done")
+    return finish(x, False, message)

@@ -1,0 +1,148 @@
+"""Joint-angle sensitivities of a simulated throw to its excitations (bpy-free).
+
+The simulation (``sim/simulate.py``) holds excitations u_k (6,) over each 10 ms sample
+interval (zero-order hold onto 1 ms physics steps). Seen at the samples it is a discrete map
+x_{k+1} = f(x_k, u_k) on the state x = (qpos, qvel, act). This module linearises that map
+along a trajectory, A_k = df/dx, B_k = df/du, by forward differences of one-interval
+rollouts, all (T - 1) (nx + nu) of them in ONE batched, multithreaded ``mujoco.rollout``
+call, then propagates S_{k+1} = A_k S_k + B_k G_k for any number of decision variables
+(G_k = du_k/dp): the cost is about nx + nu + 1 = 19 throws whatever the number of variables,
+against one throw per variable for finite differences of whole rollouts.
+
+The arm must have no kinematic (servo) DoFs. :class:`ArmRollout` reproduces
+``simulate.simulate`` exactly (same initial state: the model's keyframe pose or ``q0``,
+activations settled at u_0; checked by the tests).
+"""
+
+import mujoco
+import numpy as np
+
+from ..errors import SynergistError
+from . import simulate as S
+
+_FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+class ArmRollout:
+    """Batched rollouts of one arm model returning the full state at every sample.
+
+    ``rate_hz`` (Hz) sample rate of the excitations; ``q0`` (3,) rad / ``qd0`` (3,) rad/s
+    initial pose and rates (default as ``simulate.simulate``); ``threads`` worker threads.
+    """
+
+    def __init__(self, model, rate_hz=100.0, q0=None, qd0=None, threads=2):
+        self.model = model
+        self.info = S.model_info(model)
+        if self.info["servos"]:
+            raise SynergistError("optimisation: arms with kinematic DoFs "
+                                 f"({', '.join(self.info['servos'])}) are not supported")
+        self.n_sub = S._steps_per_sample(model, rate_hz)
+        self.rate_hz = float(rate_hz)
+        self.threads = max(1, int(threads))
+        self.q0 = None if q0 is None else np.asarray(q0, dtype=float)
+        self.qd0 = None if qd0 is None else np.asarray(qd0, dtype=float)
+        self.nx = model.nq + model.nv + model.na  # the perturbed part of the state
+        self.qcols = self.info["qadr"]            # joint angles inside the full state
+        self.xcols = np.arange(1, 1 + self.nx)    # qpos, qvel, act inside the full state
+        self.datas = [mujoco.MjData(model) for _ in range(self.threads)]
+        self.pool = S.rollout_pool(self.threads)
+        self.rollouts = 0  # whole-throw equivalents simulated so far
+
+    def initial_state(self, u0):
+        """Full-physics states (B x nstate) for first excitations ``u0`` (B x 6): the model's
+        reset state with the pose q0 (default: the model's first keyframe), rates qd0
+        (default 0) and activations settled at u0, as ``simulate.simulate`` starts."""
+        u0 = np.atleast_2d(u0)
+        m, info = self.model, self.info
+        data = self.datas[0]
+        mujoco.mj_resetData(m, data)
+        q0 = self.q0
+        if q0 is None:
+            q0 = m.key_qpos[0, info["qadr"] - 1] if m.nkey else np.zeros(3)
+        qd0 = np.zeros(3) if self.qd0 is None else self.qd0
+        if np.shape(q0) != (3,) or np.shape(qd0) != (3,):
+            raise SynergistError(f"optimisation: q0 {np.shape(q0)} / qd0 {np.shape(qd0)} must "
+                                 "hold 3 angles (rad, rad/s)")
+        state = np.empty((u0.shape[0], info["nstate"]))
+        mujoco.mj_getState(m, data, state[0], _FULL)
+        state[:] = state[0]
+        state[:, info["qadr"]] = q0
+        state[:, 1 + m.nq + info["vadr"]] = qd0
+        state[:, info["act_state"]] = np.clip(u0, 0.0, 1.0)
+        return state
+
+    def _controls(self, u):
+        full = np.zeros(u.shape[:-1] + (self.model.nu,))
+        full[..., self.info["muscles"]] = np.clip(u, 0.0, 1.0)
+        return full
+
+    def run(self, ctrl):
+        """Roll out excitations ``ctrl`` (B x T x 6) in [0, 1]; returns states (B x T x nstate)
+        at the samples (state[:, 0] the initial state)."""
+        ctrl = np.asarray(ctrl, dtype=float)
+        B, T = ctrl.shape[:2]
+        state0 = self.initial_state(ctrl[:, 0])
+        controls = np.repeat(self._controls(ctrl[:, :-1]), self.n_sub, axis=1)
+        nstep = (T - 1) * self.n_sub
+        out = np.empty((B, nstep, self.info["nstate"]))
+        self.pool.rollout([self.model] * B, self.datas, state0, controls, nstep=nstep,
+                          state=out, skip_checks=True,
+                          chunk_size=max(1, B // (2 * self.threads)))
+        self.rollouts += B
+        idx = np.arange(1, T) * self.n_sub - 1
+        return np.concatenate([state0[:, None], out[:, idx]], axis=1)
+
+    def angles(self, states):
+        """Joint angles (... x T x 3) rad from states returned by :meth:`run`."""
+        return states[..., self.qcols]
+
+    def linearise(self, states, ctrl, eps=1e-6):
+        """A (T-1 x nx x nx) and B (T-1 x nx x 6) of the sample map along one trajectory.
+
+        ``states`` (T x nstate) from :meth:`run`, ``ctrl`` (T x 6) its excitations. One-sided
+        differences of size ``eps``, pointing away from the nearer bound of u and act in [0, 1].
+        """
+        T = states.shape[0]
+        nx, nu = self.nx, ctrl.shape[1]
+        x = states[:-1, self.xcols]                        # (T-1) x nx
+        u = np.clip(ctrl[:-1], 0.0, 1.0)                   # (T-1) x nu
+        act_cols = np.arange(self.model.nq + self.model.nv, nx)
+        hx = np.full((T - 1, nx), eps)
+        hx[:, act_cols] = np.where(x[:, act_cols] > 0.5, -eps, eps)
+        hu = np.where(u > 0.5, -eps, eps)
+        npert = 1 + nx + nu
+        s0 = np.repeat(states[:-1, None, :], npert, axis=1)  # (T-1) x npert x nstate
+        c0 = np.repeat(u[:, None, :], npert, axis=1)
+        j = np.arange(nx)
+        s0[:, 1 + j, self.xcols[j]] += hx
+        j = np.arange(nu)
+        c0[:, 1 + nx + j, j] += hu
+        B_ = (T - 1) * npert
+        out = np.empty((B_, self.n_sub, self.info["nstate"]))
+        self.pool.rollout([self.model] * B_, self.datas, s0.reshape(B_, -1),
+                          np.repeat(self._controls(c0.reshape(B_, 1, nu)), self.n_sub, axis=1),
+                          nstep=self.n_sub, state=out,
+                          skip_checks=True, chunk_size=max(1, B_ // (8 * self.threads)))
+        self.rollouts += B_ / (T - 1)
+        xe = out[:, -1, self.xcols].reshape(T - 1, npert, nx)
+        A = (xe[:, 1:1 + nx] - xe[:, :1]) / hx[:, :, None]           # (T-1) x nx(j) x nx(i)
+        Bm = (xe[:, 1 + nx:] - xe[:, :1]) / hu[:, :, None]
+        return np.swapaxes(A, 1, 2), np.swapaxes(Bm, 1, 2)
+
+    def angle_sensitivities(self, A, B, G, G0_act=None):
+        """dq_k/dp (T x 3 x n) from the linearisation and G (T x 6 x n) = du_k/dp.
+
+        The initial activations equal the clipped u_0 (settled start), so they move with
+        u_0: ``G0_act`` (6 x n) overrides that derivative (default G[0]).
+        """
+        T, n = G.shape[0], G.shape[2]
+        Sx = np.zeros((self.nx, n))
+        act_rows = np.arange(self.model.nq + self.model.nv, self.nx)
+        Sx[act_rows] = G[0] if G0_act is None else G0_act
+        q_rows = self.qcols - 1
+        out = np.empty((T, len(q_rows), n))
+        out[0] = Sx[q_rows]
+        for k in range(T - 1):
+            Sx = A[k] @ Sx + B[k] @ G[k]
+            out[k + 1] = Sx[q_rows]
+        return out

@@ -1,0 +1,82 @@
+"""Shared fixtures of the Blender tests (real bpy): register the extension once per session,
+start each test that asks for it from an empty factory file, and a demo dataset on disk."""
+
+import sys
+from pathlib import Path
+
+import bpy
+import numpy as np
+import pytest
+
+import synergist
+
+ROOT = Path(__file__).resolve().parents[2]
+SHARED_DATA = ROOT.parent / "shared" / "data"
+# pytest runs in importlib mode: make tests/blender/layout_recorder.py importable.
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+@pytest.fixture(scope="session", autouse=True)
+def registered():
+    if not hasattr(bpy.types.Scene, "synergist"):
+        synergist.register()
+    yield
+
+
+@pytest.fixture
+def empty_scene(registered):
+    """An empty factory-settings file (Synergist stays registered)."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    return bpy.context.scene
+
+
+def simple_angles(W, C, rate_hz):
+    """Stand-in joint angles (T x 3, rad) for the demo data: smooth functions of the C."""
+    C = np.asarray(C)
+    return np.stack([0.8 * C[0], 1.2 * C[0] - 0.4 * C[1], 0.3 * C[1]], axis=1)
+
+
+@pytest.fixture(scope="session")
+def demo_dataset(tmp_path_factory):
+    """The demo C3D files (seed 0, 3 conditions x 6 trials) and their ground truth."""
+    from synergist.analysis import demo_data
+
+    out = tmp_path_factory.mktemp("demo_data")
+    path = demo_data.write_dataset(out, seed=0, angles_fn=simple_angles)
+    return demo_data.load_truth(path)
+
+
+def extract_demo(dataset, n_max=4, restarts=2):
+    """Add the demo C3D files as recordings and run the extraction headless (same code as the
+    operator); returns (controls object, compute result)."""
+    from synergist.addon import channel_ui, extract_scene
+
+    scene = bpy.context.scene
+    scene.render.fps = 100
+    files = sorted(str(Path(dataset["dir"]) / t["file"]) for t in dataset["trials"])
+    channel_ui.add_recordings(bpy.context, files)
+    s = scene.synergist
+    s.character, s.n_max, s.restarts, s.seed = "Demo", n_max, restarts, 0
+    result = extract_scene.compute(extract_scene.build_spec(bpy.context))
+    obj = extract_scene.apply(bpy.context, result)
+    return obj, result
+
+
+@pytest.fixture(scope="session")
+def extracted_blend(demo_dataset, tmp_path_factory, registered):
+    """A .blend holding the demo extraction, and the compute result (made once per session)."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    obj, result = extract_demo(demo_dataset)
+    path = tmp_path_factory.mktemp("extracted") / "extracted.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    return path, result
+
+
+@pytest.fixture
+def extracted(extracted_blend):
+    """Open the extracted demo .blend; returns (controls object, compute result)."""
+    path, result = extracted_blend
+    bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
+    from synergist.addon import controls
+
+    return controls.find_controls(bpy.context), result

@@ -1,0 +1,111 @@
+"""Importing mocap (C3D markers as empties, the arm baked from markers) and EMG channel lists
+from real and demo files (real bpy)."""
+
+from pathlib import Path
+
+import bpy
+import mathutils
+import numpy as np
+import pytest
+
+from synergist.addon import channel_ui, fcurves, mocap_import
+
+REAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real" / "markers_analogs.c3d"
+
+
+def test_real_c3d_channel_list(empty_scene):
+    assert channel_ui.add_recordings(bpy.context, [str(REAL)], condition="box", subject="P1") == 1
+    s = empty_scene.synergist
+    rec = s.recordings[0]
+    assert (rec.trial, rec.condition, rec.subject) == ("markers_analogs", "box", "P1")
+    ch = {c.label: c for c in s.channels}
+    assert len(ch) == 38
+    expected = {"Delt_ant.EMG1": "DeltA", "Delt_post.EMG3": "DeltP", "Delt_med.EMG2": "DeltM",
+                "Biceps.EMG4": "Bic", "Triceps.EMG5": "TrpLg", "Trap_sup.EMG6": "TrapU",
+                "Trap_inf.EMG7": "TrapL", "Gd_dors.IM EMG13": "Lasti"}
+    for label, muscle in expected.items():
+        assert ch[label].muscle == muscle and ch[label].include, label
+    # All-zero sensors and the unlabelled voltages start excluded; nothing crashed on them.
+    assert ch["Sensor 12.EMG12"].rms_v == 0.0 and not ch["Sensor 12.EMG12"].include
+    assert not ch["Voltage.1"].include
+    # Adding the same file again adds nothing.
+    assert channel_ui.add_recordings(bpy.context, [str(REAL)]) == 0
+
+
+def test_csv_and_several_demo_trials(empty_scene, demo_dataset, tmp_path):
+    t = np.arange(2000) / 1000.0
+    rng = np.random.default_rng(1)
+    csv = tmp_path / "S02_throw_7m_03.csv"
+    cols = {"time": t, "deltoid anterior": rng.normal(size=t.size), "R Biceps": rng.normal(size=t.size)}
+    csv.write_text(",".join(cols) + "\n" + "\n".join(",".join(f"{cols[k][i]:.6f}" for k in cols)
+                                                    for i in range(t.size)))
+    files = [str(Path(demo_dataset["dir"]) / tr["file"]) for tr in demo_dataset["trials"][:3]]
+    assert channel_ui.add_recordings(bpy.context, files + [str(csv)], condition="x") == 4
+    s = empty_scene.synergist
+    conds = [r.condition for r in s.recordings]
+    assert conds == ["2m", "2m", "2m", "7m"]  # read from the file names
+    muscles = {c.label: c.muscle for c in s.channels}
+    assert muscles["deltoid anterior"] == "DeltA" and muscles["R Biceps"] == "Bic"
+    assert muscles["WrstE"] == "WrstE"
+
+
+def test_demo_markers_as_empties_adapt_and_resample(empty_scene, demo_dataset):
+    tr = demo_dataset["trials"][0]
+    path = str(Path(demo_dataset["dir"]) / tr["file"])
+    empty_scene.render.fps = 24
+    coll = mocap_import.import_c3d_markers(bpy.context, path, "ADAPT")
+    assert empty_scene.render.fps == 100
+    assert sorted(o.name for o in coll.objects) == sorted(f"{tr['name']}:{m}" for m in
+                                                           ["RSHO", "RELB", "RWRI", "RHAND"])
+    from synergist.analysis import demo_data
+
+    expected = demo_data.markers_from_angles(tr["angles_rad"].T)  # T x 4 x 3, m
+    hand = coll.objects[f"{tr['name']}:RHAND"]
+    fc = fcurves.find(fcurves.active_action(hand), "location", 0, id_data=hand)
+    frames, x = fcurves.read_keys(fc)
+    assert frames[0] == 1 and len(frames) == expected.shape[0]
+    np.testing.assert_allclose(x, expected[:, 3, 0], atol=1e-4)
+    # Resample onto a 50 fps scene: half the keys, same motion at the same times.
+    empty_scene.render.fps = 50
+    coll2 = mocap_import.import_c3d_markers(bpy.context, path, "RESAMPLE", trial="rs")
+    assert empty_scene.render.fps == 50
+    hand2 = coll2.objects["rs:RHAND"]
+    fc2 = fcurves.find(fcurves.active_action(hand2), "location", 0, id_data=hand2)
+    f2, x2 = fcurves.read_keys(fc2)
+    assert len(f2) == 100
+    np.testing.assert_allclose(x2, expected[::2, 3, 0], atol=1e-4)
+
+
+def test_arm_baked_from_real_markers_follows_elbow_angle(empty_scene):
+    coll = mocap_import.import_c3d_markers(bpy.context, str(REAL), "ADAPT", trial="real")
+    labels, pos, rate = mocap_import.read_markers(str(REAL))
+    groups = mocap_import.joint_markers(labels)
+    assert [g.split(":")[-1] for g in groups["elbow"]] == ["EPICl", "EPICm"]
+    assert [g.split(":")[-1] for g in groups["wrist"]] == ["STYLr", "STYLu"]
+    rig, action = mocap_import.drive_arm_from_markers(bpy.context, coll)
+    assert all(len(pb.constraints) == 0 for pb in rig.pose.bones)  # baked, constraints gone
+    c = mocap_import.joint_centres(labels, pos)
+    u, f = c["elbow"] - c["shoulder"], c["wrist"] - c["elbow"]
+    marker_angle = np.arccos(np.sum(u * f, 1) / np.linalg.norm(u, axis=1) / np.linalg.norm(f, axis=1))
+    frames = 1.0 + np.arange(pos.shape[0])
+    eul = np.stack([fcurves.evaluate(fcurves.find(action, 'pose.bones["forearm.R"].rotation_euler', i,
+                                                  id_data=rig), frames) for i in range(3)], axis=1)
+    y = mathutils.Vector((0.0, 1.0, 0.0))
+    bone_angle = np.array([(mathutils.Euler(e, "XYZ").to_matrix() @ y).angle(y) for e in eul])
+    assert np.ptp(marker_angle) > np.radians(60)  # the elbow really moves in this trial
+    rms = np.degrees(np.sqrt(np.mean((bone_angle - marker_angle) ** 2)))
+    assert rms < 4.0, f"elbow angle RMS error {rms:.2f} deg"
+    assert np.corrcoef(bone_angle, marker_angle)[0, 1] > 0.99
+
+
+def test_import_mocap_operator_and_errors(empty_scene, demo_dataset, tmp_path):
+    path = str(Path(demo_dataset["dir"]) / demo_dataset["trials"][0]["file"])
+    assert bpy.ops.synergist.import_mocap(filepath=path, drive_arm=True) == {"FINISHED"}
+    assert any(a.name.endswith(" arm") for a in bpy.data.actions)
+    missing = str(tmp_path / "nope.c3d")
+    with pytest.raises(RuntimeError, match="nope.c3d"):
+        bpy.ops.synergist.import_mocap(filepath=missing)
+    bad = tmp_path / "bad.c3d"
+    bad.write_bytes(b"\0" * 100)
+    with pytest.raises(RuntimeError, match="bad.c3d"):
+        bpy.ops.synergist.import_emg(filepath=str(bad))

@@ -1,0 +1,214 @@
+"""Simulation from the Blender scene (real bpy): the sim Action, the user's Action untouched,
+a cancelled background job changes nothing, live updates, MJCF export."""
+
+import threading
+import time
+
+import bpy
+import mujoco
+import numpy as np
+import pytest
+
+import synergist
+from synergist.addon import armature, controls as ctl, demo_rig, fcurves, jobs, live, simulate_scene
+from synergist.analysis import demo_data
+from synergist.sim import demo_targets
+from synergist.sim.keys import reduce_keys
+
+
+def build_demo_scene(tol=None, seed=0):
+    """The demo arm keyed from the planted synergies' simulated angles (2 s at 100 Hz), and
+    its controls object keyed with the planted W and C (every frame, or reduced to ``tol``)."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.fps = 100
+    W = demo_data.planted_W()
+    C = demo_data.planted_C("7m", np.random.default_rng(seed))
+    q = demo_targets.target_angles(W, C)
+    T = C.shape[1]
+    rig = demo_rig.create_arm_rig("DemoArm", demo_data.segment_lengths())
+    mocap = fcurves.new_action("T1 mocap")
+    demo_rig.key_arm_angles(rig, mocap, q)
+    # A non-rotation channel that the sim Action must keep.
+    fc = fcurves.ensure(mocap, 'pose.bones["upper_arm.R"].location', index=2, group="upper_arm.R", id_data=rig)
+    fcurves.write_keys(fc, [1, T], [0.0, 0.01])
+    scene.synergist.armature = rig
+    obj = ctl.ensure_controls(bpy.context, "Demo", demo_data.MUSCLES, 2, W)
+    act = ctl.trial_action(obj, "T1", "7m")
+    fcurves.assign(obj, act)
+    frames = 1.0 + np.arange(T)
+    idx = np.arange(T) if tol is None else reduce_keys(frames, C, tol)
+    for i in range(2):
+        ctl.set_coefficient_keys(obj, act, i + 1, frames[idx], C[i, idx])
+        for j, m in enumerate(demo_data.MUSCLES):
+            ctl.set_weight_keys(obj, act, m, i + 1, [1.0], [W[j, i]])
+    scene.frame_start, scene.frame_end = 1, T
+    return scene, rig, obj, mocap, q
+
+
+def action_snapshot(action, id_data):
+    return {(fc.data_path, fc.array_index): np.concatenate(fcurves.read_keys(fc))
+            for fc in fcurves.all_fcurves(action, id_data)}
+
+
+def assert_same(a, b):
+    assert a.keys() == b.keys()
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k])
+
+
+def test_simulate_bakes_sim_action_and_leaves_user_action_untouched():
+    scene, rig, obj, mocap, q = build_demo_scene()
+    before = action_snapshot(mocap, rig)
+    action, out = simulate_scene.simulate_scene(scene)
+    assert action.name == "DemoArm Synergist sim" and action != mocap
+    assert_same(before, action_snapshot(mocap, rig))
+    assert fcurves.active_action(rig) == action and scene.synergist_sim.target_action == mocap
+    # The planted synergies reproduce the planted motion: the whole chain (muscle map, frames,
+    # q0, model from the rig) is consistent.
+    assert min(out.r2.values()) > 0.999, out.r2
+    np.testing.assert_allclose(armature.target_angles(simulate_scene.bone_map(scene), action,
+                                                      simulate_scene.scene_frames(scene)), out.q, atol=1e-4)
+    # Other channels of the target are carried over into the sim Action.
+    assert fcurves.find(action, 'pose.bones["upper_arm.R"].location', 2, id_data=rig) is not None
+    # Simulating again replaces the sim Action instead of piling up copies.
+    simulate_scene.simulate_scene(scene)
+    assert [a.name for a in bpy.data.actions if "Synergist sim" in a.name] == ["DemoArm Synergist sim"]
+    assert_same(before, action_snapshot(mocap, rig))
+
+
+def test_wrong_muscle_map_is_a_one_line_error():
+    scene, *_ = build_demo_scene(tol=0.01)
+    scene.synergist_sim.emg_m3 = "Biceps"
+    with pytest.raises(synergist.errors.SynergistError, match="no weights for muscle 'Biceps'"):
+        simulate_scene.gather(scene)
+    with pytest.raises(RuntimeError, match="no weights for muscle 'Biceps'"):  # the operator's report
+        bpy.ops.synergist.simulate()
+    assert bpy.data.actions.get("DemoArm Synergist sim") is None
+
+
+def test_operator_runs_headless_and_reduced_keys_still_fit():
+    scene, rig, obj, mocap, q = build_demo_scene(tol=0.005)
+    assert bpy.ops.synergist.simulate() == {"FINISHED"}
+    s = scene.synergist_sim
+    assert s.has_result and s.sim_action.name == "DemoArm Synergist sim"
+    assert min(s.r2) > 0.95, tuple(s.r2)
+    # Switching back shows the target (untouched), forward shows the sim.
+    assert bpy.ops.synergist.show_motion(which="TARGET") == {"FINISHED"}
+    assert fcurves.active_action(rig) == mocap
+    s.show_sim = True
+    assert fcurves.active_action(rig) == s.sim_action
+
+
+def test_cancelled_background_simulation_changes_nothing():
+    scene, rig, obj, mocap, q = build_demo_scene(tol=0.01)
+    before_mocap = action_snapshot(mocap, rig)
+    before_ctl = action_snapshot(fcurves.active_action(obj), obj)
+    actions_before = {a.name for a in bpy.data.actions}
+    inp = simulate_scene.gather(scene)
+    gate, ran = threading.Event(), []
+
+    def fn(progress, cancelled):
+        gate.wait(5.0)  # hold the worker until the test has pressed "Esc"
+        out = simulate_scene.compute(inp, progress=progress, cancelled=cancelled)
+        ran.append(out)
+        return out
+
+    job = jobs.Job(fn, "Simulate").start()
+    job.cancel()
+    gate.set()
+    job._thread.join(5.0)
+    assert job.done and isinstance(job.error, jobs.Cancelled)
+    assert ran == [None]  # compute saw the cancel and returned nothing
+    assert simulate_scene.apply_job(scene, inp, job) is None  # the apply step applies nothing
+    assert {a.name for a in bpy.data.actions} == actions_before
+    assert fcurves.active_action(rig) == mocap
+    assert_same(before_mocap, action_snapshot(mocap, rig))
+    assert_same(before_ctl, action_snapshot(fcurves.active_action(obj), obj))
+    # The same path not cancelled applies.
+    job2 = jobs.Job(lambda p, c: simulate_scene.compute(inp, progress=p, cancelled=c)).start()
+    job2._thread.join(5.0)
+    assert simulate_scene.apply_job(scene, inp, job2).name == "DemoArm Synergist sim"
+
+
+def test_live_update_follows_a_key_edit_within_100_ms():
+    scene, rig, obj, mocap, q = build_demo_scene(tol=0.01)
+    simulate_scene.simulate_scene(scene)
+    scene.synergist_sim.live = True  # enables the handler and does a first update
+    try:
+        sim_action = scene.synergist_sim.sim_action
+        path = 'pose.bones["forearm.R"].rotation_euler'
+        fc_sim = fcurves.find(sim_action, path, 0, id_data=rig)
+        c1 = fcurves.find(fcurves.active_action(obj), ctl.path(ctl.synergy_prop(1)), id_data=obj)
+        times = []
+        for k in range(5):
+            before = fcurves.read_keys(fc_sim)[1].copy()
+            key = c1.keyframe_points[len(c1.keyframe_points) // 2]
+            key.co.y = float(np.clip(key.co.y * (0.85 if k % 2 else 1.1), 0, 1))
+            key.handle_left.y = key.handle_right.y = key.co.y
+            c1.update()
+            t0 = time.perf_counter()
+            live.on_depsgraph_update(scene)  # what Blender calls after the edit
+            times.append((time.perf_counter() - t0) * 1000)
+            after = fcurves.read_keys(fc_sim)[1]
+            assert np.abs(after - before).max() > 1e-4  # the rig's sim motion changed
+            assert live.last_error() == ""
+        # No change: no re-simulation.
+        assert live.update_now(scene) is None
+        print(f"live update ms: median {np.median(times):.1f}, max {max(times):.1f}")
+        assert np.median(times) < 100.0
+        # The baked keys equal a fresh full simulation of the edited curves.
+        _, out = simulate_scene.simulate_scene(scene)
+        np.testing.assert_allclose(fcurves.read_keys(fcurves.find(scene.synergist_sim.sim_action, path, 0,
+                                                                  id_data=rig))[1], out.q[:, 1], atol=1e-5)
+    finally:
+        scene.synergist_sim.live = False
+    assert live.on_depsgraph_update not in bpy.app.handlers.depsgraph_update_post
+
+
+def test_export_mjcf_loads_in_mujoco(tmp_path):
+    from synergist.operators.export_mjcf import export_scene_mjcf
+
+    scene, rig, *_ = build_demo_scene(tol=0.05)
+    path = export_scene_mjcf(scene, tmp_path / "arm.xml")
+    model = mujoco.MjModel.from_xml_path(str(path))
+    assert model.nu == 6 and model.njnt == 3
+    assert bpy.ops.synergist.export_mjcf(filepath=str(tmp_path / "op.xml")) == {"FINISHED"}
+    assert (tmp_path / "op.xml").read_text() == path.read_text()
+
+
+def test_simulation_panel_draws_mapping_results_and_adaptation():
+    from layout_recorder import draw_panel
+    from synergist.panels.simulation_panel import SYNERGIST_PT_simulation
+
+    scene, rig, *_ = build_demo_scene(tol=0.01)
+    rec = draw_panel(SYNERGIST_PT_simulation)
+    assert [c[1][1] for c in rec.calls if c[0] == "prop_search"] == ["bone_upper_arm", "bone_forearm", "bone_hand"]
+    assert [p for p in rec.names("prop") if p.startswith("emg_")] == [f"emg_m{k}" for k in range(1, 7)]
+    for op in ("synergist.simulate", "synergist.adapt", "synergist.export_mjcf", "synergist.detect_bones"):
+        assert op in rec.names("operator")
+    labels = [c[2].get("text", "") for c in rec.calls if c[0] == "label"]
+    assert any("upper_arm.R, forearm.R, hand.R" in t for t in labels)
+    simulate_scene.simulate_scene(scene)
+    labels = [c[2].get("text", "") for c in draw_panel(SYNERGIST_PT_simulation).calls if c[0] == "label"]
+    assert any(t.startswith("r² sho 1.000") for t in labels), labels
+    assert bpy.ops.synergist.detect_bones() == {"FINISHED"}
+    assert scene.synergist_sim.bone_hand == "hand.R"
+
+
+def test_adaptation_headless_improves_a_perturbed_model():
+    import json
+
+    from synergist.addon import adapt_scene
+    from synergist.sim import adapt as sim_adapt
+
+    scene, rig, *_ = build_demo_scene(tol=0.005)
+    bmap = simulate_scene.bone_map(scene)
+    desc = armature.description_from_rig(bmap)
+    scene.synergist_sim.adapted_desc = json.dumps(sim_adapt.perturb(desc, 0.2, seed=3))
+    scene.synergist_sim.adapt_starts = 1
+    action, res = adapt_scene.adapt_scene(scene, dofs=("elbow",), max_iter=10)
+    print("adapt r2 elbow", res.r2_before["elbow"], "->", res.r2_after["elbow"], f"{res.seconds:.1f} s")
+    assert res.r2_after["elbow"] > res.r2_before["elbow"]
+    assert json.loads(scene.synergist_sim.adapted_desc) == res.desc
+    assert scene.synergist_sim.r2[1] == pytest.approx(res.r2_after["elbow"], abs=1e-3)

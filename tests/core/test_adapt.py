@@ -1,0 +1,106 @@
+"""Muscle-parameter adaptation (Eq 4.8) on the demo, and the simulate / adapt verbs."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from synergist.addon import cli
+from synergist.analysis import demo_data
+from synergist.errors import SynergistError
+from synergist.sim import adapt as A
+from synergist.sim import demo_targets
+from synergist.sim import description as D
+
+
+@pytest.fixture(scope="module")
+def throw():
+    W, trials = demo_data.make_trials(seed=0)
+    trial = trials[-1]  # a 7 m throw
+    return W, trial["C"], demo_targets.target_angles(W, trial["C"])
+
+
+def test_perturb_is_plus_minus_fraction_and_seeded():
+    d0 = D.default_description()
+    d1 = A.perturb(d0, 0.3, seed=5)
+    assert d1 == A.perturb(d0, 0.3, seed=5) and d1 != A.perturb(d0, 0.3, seed=6)
+    for m0, m1 in zip(d0["muscles"], d1["muscles"]):
+        for key in ("F0_N", "r_m"):
+            assert m1[key] / m0[key] == pytest.approx(1.3) or m1[key] / m0[key] == pytest.approx(0.7)
+        assert 0.8 - 1e-12 <= m1["l_mr_m"] / m1["l_o_m"] <= 1.2 + 1e-12
+        assert m1["l_mr_m"] != m0["l_mr_m"]
+    for q0, q1 in zip(d0["dofs"], d1["dofs"]):
+        assert abs(q1["rest_angle_rad"] / q0["rest_angle_rad"] - 1) == pytest.approx(0.3)
+
+
+def test_adaptation_recovers_the_demo_from_30_percent_perturbation(throw):
+    W, C, q = throw
+    start = A.perturb(D.default_description(), 0.3, seed=1)
+    res = A.adapt(start, W, C, q, starts=4, seed=1)
+    assert res.seed == 1 and res.seconds > 0
+    for dof in D.DOFS:
+        assert res.r2_after[dof] >= 0.95, res.r2_after
+        assert res.r2_after[dof] > res.r2_before[dof]
+        assert res.per_dof[dof]["r2_isolated_after"] >= 0.95
+    assert min(res.r2_before.values()) < 0.5  # the perturbation really hurt
+    # Eq 4.8 bounds hold in the result
+    d0 = D.default_description()
+    for m0, m in zip(d0["muscles"], res.desc["muscles"]):
+        assert m["F0_N"] > 0
+        assert np.sign(m["r_m"]) == np.sign(m0["r_m"])
+        assert 0.8 - 1e-9 <= m["l_mr_m"] / m["l_o_m"] <= 1.2 + 1e-9
+    for d in res.desc["dofs"]:
+        assert -math.pi <= d["rest_angle_rad"] <= math.pi
+    json.dumps(res.desc)
+    json.dumps(res.per_dof)
+
+
+def test_adapting_one_dof_leaves_the_others(throw):
+    W, C, q = throw
+    start = A.perturb(D.default_description(), 0.3, seed=2)
+    res = A.adapt(start, W, C, q, starts=1, seed=0, dofs=("wrist",), max_iter=3, scatter=8)
+    for name in ("m1", "m2", "m3", "m4"):
+        assert D.muscle(res.desc, name) == D.muscle(start, name)
+    assert D.muscle(res.desc, "m5") != D.muscle(start, "m5")
+    assert set(res.per_dof) == {"wrist"}
+
+
+def test_adapt_rejects_bad_input(throw):
+    W, C, q = throw
+    with pytest.raises(SynergistError, match="target angles"):
+        A.adapt(D.default_description(), W, C, q[:-1])
+    with pytest.raises(SynergistError, match="DoF"):
+        A.adapt(D.default_description(), W, C, q, dofs=("knee",))
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    return demo_data.write_dataset(out, seed=0)
+
+
+def test_simulate_verb(dataset, tmp_path):
+    out = tmp_path / "sim.json"
+    xml = tmp_path / "arm.xml"
+    rc = cli.main(["simulate", "--truth", str(dataset.parent), "--out", str(out), "--model-out", str(xml),
+                   "--trial", "throw_2m_01,throw_7m_06"])
+    assert rc == 0
+    result = json.loads(out.read_text())
+    assert set(result["trials"]) == {"throw_2m_01", "throw_7m_06"}
+    assert min(result["r2"].values()) > 0.999
+    assert result["realtime_factor"] > 1 and result["seed"] == 0
+    assert xml.read_text().startswith("<mujoco")
+    assert cli.main(["simulate", "--truth", str(dataset.parent), "--trial", "nope"]) == 1
+
+
+def test_adapt_verb(dataset, tmp_path):
+    out, desc_out = tmp_path / "adapt.json", tmp_path / "desc.json"
+    rc = cli.main(["adapt", "--truth", str(dataset), "--trial", "throw_4m_01", "--starts", "1",
+                   "--out", str(out), "--desc-out", str(desc_out), "--seed", "3"])
+    assert rc == 0
+    result = json.loads(out.read_text())
+    assert result["seed"] == 3 and result["trial"] == "throw_4m_01"
+    assert min(result["r2_after"].values()) > 0.99  # unperturbed start: already at the optimum
+    D.validate(json.loads(desc_out.read_text()))
+    assert cli.main(["adapt", "--truth", str(dataset), "--perturb", "1.5"]) == 1

@@ -1,0 +1,167 @@
+"""Study manifests (CSV, TOML): the file route and one-line errors naming the line."""
+
+import numpy as np
+import pytest
+
+from synergist.analysis import demo_study, study
+from synergist.errors import SynergistError
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    st, _ = demo_study.make_study(n_subjects=3, trials_per_condition=2, seed=5)
+    out = tmp_path_factory.mktemp("study")
+    return st, demo_study.write_files(out / "toml", st), demo_study.write_files(out / "csv", st, fmt="csv")
+
+
+def test_toml_and_csv_give_the_same_study(files):
+    st, toml_path, csv_path = files
+    a, b = study.read_manifest(toml_path), study.read_manifest(csv_path)
+    for s in (a, b):
+        assert s.muscles == st.muscles and s.conditions == st.conditions
+        assert [x.name for x in s.subjects] == [x.name for x in st.subjects]
+        assert [len(x.trials) for x in s.subjects] == [6, 6, 6]
+    assert a.subjects[1].height_m == pytest.approx(st.subjects[1].height_m, abs=1e-4)
+    assert b.subjects[2].mass_kg == pytest.approx(st.subjects[2].mass_kg, abs=0.01)
+
+
+def test_file_route_loads_envelopes_and_markers(files):
+    st, toml_path, _ = files
+    s = study.read_manifest(toml_path)
+    sub, trial = s.subjects[0], s.subjects[0].trials[0]
+    study.load_trial(trial, sub, s)
+    ref = st.subjects[0].trials[0]
+    assert trial.A.shape == np.asarray(ref.A).shape and trial.rate_hz == ref.rate_hz
+    # the EMG chain recovers the planted envelopes' shapes from the raw 1 kHz EMG
+    rho = [np.corrcoef(trial.A[i], ref.A[i])[0, 1] for i in range(len(s.muscles))]
+    assert min(rho) > 0.7
+    assert trial.hand_m == pytest.approx(ref.hand_m, abs=1e-6)  # mm in the file -> m
+    res = study.analyse(s, n=2, restarts=2, progress=None)
+    assert res["clustering"]["best_k"] == 2
+    v = [res["release_speed_by_condition"][c] for c in res["conditions"]]
+    assert np.all(np.diff(v) > 0)
+
+
+def _write(tmp_path, name, text):
+    p = tmp_path / name
+    p.write_text(text)
+    (tmp_path / "a.c3d").write_bytes(b"x")
+    return p
+
+
+CSV_HEAD = "file,subject,condition,height_m\n"
+
+
+def _csv_rows(n=2, conds=("2m", "7m")):
+    return "".join(f"a.c3d,S01,{c},1.8\n" for c in conds for _ in range(n))
+
+
+def _one_line(exc):
+    msg = str(exc.value)
+    assert "\n" not in msg
+    return msg
+
+
+def test_csv_missing_file_names_the_line(tmp_path):
+    p = _write(tmp_path, "m.csv", "# comment\n" + CSV_HEAD + _csv_rows() + "b.c3d,S01,7m,1.8\n")
+    with pytest.raises(SynergistError) as exc:
+        study.read_manifest(p)
+    msg = _one_line(exc)
+    assert "line 7" in msg and "'b.c3d'" in msg and "does not exist" in msg
+
+
+def test_csv_unknown_field_and_bad_height(tmp_path):
+    p = _write(tmp_path, "m.csv", "file,subject,condition,height_m,heigth\n")
+    with pytest.raises(SynergistError, match=r"line 1: unknown field 'heigth'"):
+        study.read_manifest(p)
+    p = _write(tmp_path, "n.csv", CSV_HEAD + "a.c3d,S01,2m,tall\n")
+    with pytest.raises(SynergistError, match=r"line 2: height_m 'tall' is not a number"):
+        study.read_manifest(p)
+    p = _write(tmp_path, "o.csv", CSV_HEAD + "a.c3d,S01,2m,1.8\na.c3d,S01,2m,1.9\n")
+    with pytest.raises(SynergistError, match=r"line 3: subject S01 height 1.9 m differs from 1.8 m on line 2"):
+        study.read_manifest(p)
+
+
+def test_csv_condition_with_one_trial_names_its_line(tmp_path):
+    p = _write(tmp_path, "m.csv", CSV_HEAD + _csv_rows() + "a.c3d,S01,4m,1.8\n")
+    with pytest.raises(SynergistError) as exc:
+        study.read_manifest(p)
+    msg = _one_line(exc)
+    assert "line 6" in msg and "1 trial(s) in condition '4m'" in msg and "S01" in msg
+
+
+TOML = """[study]
+muscles = ["DeltA", "Bic"]
+
+[[subject]]
+name = "S01"
+height_m = 1.8
+{extra}
+[[trial]]
+file = "a.c3d"
+subject = "S01"
+condition = "2m"
+
+[[trial]]
+file = "a.c3d"
+subject = "S01"
+condition = "2m"
+
+[[trial]]
+file = "{file}"
+subject = "{subject}"
+condition = "7m"
+
+[[trial]]
+file = "a.c3d"
+subject = "S01"
+condition = "7m"
+"""
+
+
+def test_toml_errors_name_the_line(tmp_path):
+    ok = _write(tmp_path, "ok.toml", TOML.format(extra="", file="a.c3d", subject="S01"))
+    assert len(study.read_manifest(ok).subjects[0].trials) == 4
+    cases = [
+        (dict(extra="heigth_m = 1.9", file="a.c3d", subject="S01"), "line 7: unknown subject field 'heigth_m'"),
+        (dict(extra="", file="missing.c3d", subject="S01"), "line 19: file 'missing.c3d' does not exist"),
+        (dict(extra="", file="a.c3d", subject="S09"), "line 18: trial of unknown subject 'S09'"),
+    ]
+    for i, (kw, expected) in enumerate(cases):
+        p = _write(tmp_path, f"bad{i}.toml", TOML.format(**kw))
+        with pytest.raises(SynergistError) as exc:
+            study.read_manifest(p)
+        assert expected in _one_line(exc)
+    one = TOML.format(extra="", file="a.c3d", subject="S01").rsplit("[[trial]]", 1)[0]
+    p = _write(tmp_path, "one.toml", one)
+    with pytest.raises(SynergistError) as exc:
+        study.read_manifest(p)
+    assert "line 18: subject S01 has 1 trial(s) in condition '7m'" in _one_line(exc)
+
+
+def test_in_memory_study_validation():
+    s = study.Study(muscles=["DeltA", "Bic"])
+    s.add_subject("S01", 1.8)
+    with pytest.raises(SynergistError, match="unknown subject 'S02'"):
+        s.add_trial("S02", study.Trial(name="t", condition="2m"))
+    for c in ("2m", "2m", "7m"):
+        s.add_trial("S01", study.Trial(name="t", condition=c))
+    with pytest.raises(SynergistError, match="1 trial\\(s\\) in condition '7m'"):
+        s.validate()
+    with pytest.raises(SynergistError, match="height_m must be positive"):
+        s.add_subject("S02", -1.0)
+
+
+def test_study_verb_on_a_manifest(files, tmp_path, capsys):
+    from synergist.addon import cli
+
+    _, toml_path, _ = files
+    assert cli.main(["study", str(toml_path), "--out", str(tmp_path / "o"), "--n", "2", "--restarts", "2",
+                     "--no-plots"]) == 0
+    assert "best k = 2" in capsys.readouterr().out
+    assert (tmp_path / "o" / "study.json").is_file()
+    bad = tmp_path / "bad.csv"
+    bad.write_text("file,subject,condition,height_m\nnope.c3d,S01,2m,1.8\n")
+    assert cli.main(["study", str(bad), "--out", str(tmp_path / "p")]) == 1
+    err = capsys.readouterr().err
+    assert "line 2: file 'nope.c3d' does not exist" in err and err.count("\n") == 1
