@@ -1,7 +1,8 @@
 """Map an armature's right arm to the muscle-driven model, and the one angle convention.
 
 Bone mapping: :func:`detect_arm_bones` finds (upper arm, forearm, hand) in common rigs
-(the demo arm / Rigify metarig ``upper_arm.R``..., Rigify deform ``DEF-upper_arm.R``...,
+(the demo arm / Rigify metarig ``upper_arm.R``..., generated Rigify ``upper_arm_fk.R``... or
+``DEF-upper_arm.R``...,
 Mixamo ``mixamorig:RightArm``... with any ``prefix:`` namespace, CMU/BVH ``RightArm``...,
 Unreal ``upperarm_r``...); the panel's bone pickers override it.
 
@@ -35,11 +36,12 @@ from ..errors import SynergistError
 SEGMENTS = ("upper_arm", "forearm", "hand")
 
 # Candidate (upper arm, forearm, hand) names, in priority order; matched case-insensitively,
-# ignoring a "namespace:" prefix (Mixamo's mixamorig:, mixamorig1:, ...).
+# ignoring a "namespace:" prefix (Mixamo's mixamorig:, mixamorig1:, ...). In a generated Rigify
+# rig the FK controls carry the keys (the DEF- bones follow them by constraints).
 RIG_PATTERNS = (
     ("rigify", ("upper_arm.R", "forearm.R", "hand.R")),
+    ("rigify fk", ("upper_arm_fk.R", "forearm_fk.R", "hand_fk.R")),  # keyed controls first
     ("rigify deform", ("DEF-upper_arm.R", "DEF-forearm.R", "DEF-hand.R")),
-    ("rigify fk", ("upper_arm_fk.R", "forearm_fk.R", "hand_fk.R")),
     ("mixamo", ("RightArm", "RightForeArm", "RightHand")),
     ("unreal", ("upperarm_r", "lowerarm_r", "hand_r")),
     ("generic", ("UpperArm.R", "LowerArm.R", "Hand.R")),

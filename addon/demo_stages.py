@@ -66,6 +66,10 @@ def stage_simulate(ctx):
     n_frames = np.asarray(truth["trials"][0]["angles_rad"]).shape[1]
     _select(scene, rig, obj, trial, n_frames)
     action, out = simulate_scene.simulate_scene(scene)
+    from ..sim import model as sim_model
+
+    sim_model.export_mjcf(simulate_scene.description(scene, simulate_scene.bone_map(scene, rig)),
+                          ctx.out / "arm_from_rig.xml")
     times = []
     for _ in range(5):
         t0 = time.perf_counter()
@@ -76,7 +80,7 @@ def stage_simulate(ctx):
     ctx.report["blender_simulate"] = {
         "trial": trial, "source": source, "controls": obj.name,
         "synergy_action": fcurves.active_action(obj).name, "target_action": scene.synergist_sim.target_action.name,
-        "sim_action": action.name, "r2": out.r2, "sim_ms": round(out.seconds * 1000.0, 2),
+        "sim_action": action.name, "model": "arm_from_rig.xml", "r2": out.r2, "sim_ms": round(out.seconds * 1000.0, 2),
         "live_update_ms_median": round(float(np.median(times)), 2), "seed": ctx.seed}
     ctx.log(f"blender simulate ({source}): r2 " + ", ".join(f"{d} {out.r2[d]:.4f}" for d in DOFS)
             + f"; live update {np.median(times):.1f} ms")

@@ -25,13 +25,16 @@ _state = {"enabled": False, "scene": None, "fingerprint": None, "static": None, 
 
 
 def fingerprint(controls_obj):
-    """Fingerprint (str) of the synergy and weight keys of the controls' active Action."""
+    """Fingerprint (str) of the synergy and weight keys of the controls' active Action and of
+    the synergy/weight properties that have no F-curve (their static values count too)."""
     action = fcurves.active_action(controls_obj)
-    if action is None:
-        return ""
-    curves = [fc for fc in fcurves.all_fcurves(action, controls_obj)
+    curves = [] if action is None else [fc for fc in fcurves.all_fcurves(action, controls_obj)
               if fc.data_path.startswith(('["synergy_', '["weight_'))]
-    return action.name + ":" + fcurves.keys_fingerprint(sorted(curves, key=lambda f: (f.data_path, f.array_index)))
+    keyed = {fc.data_path for fc in curves}
+    static = sorted((k, round(float(controls_obj[k]), 6)) for k in controls_obj.keys()
+                    if k.startswith(("synergy_", "weight_")) and f'["{k}"]' not in keyed)
+    curves.sort(key=lambda f: (f.data_path, f.array_index))
+    return f"{getattr(action, 'name', '')}:{fcurves.keys_fingerprint(curves)}:{static!r}"
 
 
 def _static_inputs(scene):

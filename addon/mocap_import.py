@@ -243,6 +243,16 @@ def _arm_bones(rig):
     return names
 
 
+def _exclude_others(context, keep):
+    """Exclude the view layer's top-level collections not in ``keep``; returns those excluded."""
+    out = []
+    for lc in context.view_layer.layer_collection.children:
+        if lc.collection not in keep and not lc.exclude:
+            lc.exclude = True
+            out.append(lc)
+    return out
+
+
 def drive_arm_from_markers(context, coll, rig=None, action_name=None):
     """Bake the arm bones of ``rig`` (made if None) from the markers in collection ``coll``.
 
@@ -279,27 +289,32 @@ def drive_arm_from_markers(context, coll, rig=None, action_name=None):
         rig.pose.bones[name].rotation_mode = "XYZ"
     if fcurves.active_action(rig) is not None:
         rig.animation_data.action = None
-    # Evaluate and collect the constrained pose as local (basis) transforms.
+    # Evaluate and collect the constrained pose as local (basis) transforms. Other collections
+    # are excluded from the view layer meanwhile, so each frame evaluates only this arm.
+    excluded = _exclude_others(context, {coll, *rig.users_collection})
     n = frames.size
     rot = np.zeros((len(bones), n, 3))
     loc = np.zeros((n, 3))
     prev = [None] * len(bones)
     frame_now = scene.frame_current
-    for k, f in enumerate(frames):
-        scene.frame_set(int(np.floor(f)), subframe=float(f - np.floor(f)))
-        ev = rig.evaluated_get(context.evaluated_depsgraph_get())
-        for b, name in enumerate(bones):
-            pb = ev.pose.bones[name]
-            basis = rig.convert_space(pose_bone=rig.pose.bones[name], matrix=pb.matrix,
-                                      from_space="POSE", to_space="LOCAL")
-            e = basis.to_euler("XYZ", prev[b]) if prev[b] is not None else basis.to_euler("XYZ")
-            prev[b] = e
-            rot[b, k] = tuple(e)
-            if b == 0:
-                loc[k] = tuple(basis.to_translation())
-    scene.frame_set(frame_now)
-    for pb, c in added:
-        pb.constraints.remove(c)
+    try:
+        for k, f in enumerate(frames):
+            scene.frame_set(int(np.floor(f)), subframe=float(f - np.floor(f)))
+            ev = rig.evaluated_get(context.evaluated_depsgraph_get())
+            for b, name in enumerate(bones):
+                basis = rig.convert_space(pose_bone=rig.pose.bones[name], matrix=ev.pose.bones[name].matrix,
+                                          from_space="POSE", to_space="LOCAL")
+                e = basis.to_euler("XYZ", prev[b]) if prev[b] is not None else basis.to_euler("XYZ")
+                prev[b] = e  # Euler-compatible with the previous frame: no 2 pi jumps
+                rot[b, k] = tuple(e)
+                if b == 0:
+                    loc[k] = tuple(basis.to_translation())
+    finally:
+        for lc in excluded:
+            lc.exclude = False
+        for pb, c in added:
+            pb.constraints.remove(c)
+        scene.frame_set(frame_now)
     action = fcurves.new_action(action_name or f"{trial} arm")
     action.use_fake_user = True
     fcurves.assign(rig, action)

@@ -205,8 +205,7 @@ def apply(scene, inp, res, undo=True):
     frames, values = _new_curves(inp, res)
     for i in range(len(values)):
         ctl.set_coefficient_keys(obj, action, i + 1, frames[i], values[i])
-    if hasattr(ctl, "mark_written"):
-        ctl.mark_written(obj, action)
+    # Not ctl.mark_written: the optimised curves count as user edits, so a re-extraction keeps them.
     s = scene.synergist_sim
     s.opt_r2_before = [res.r2_before.get(d, float("nan")) for d in sim_desc.DOFS]
     s.opt_r2_after = [res.r2_after.get(d, float("nan")) for d in sim_desc.DOFS]

@@ -17,8 +17,15 @@ _AXIS_ITEMS = [(k, k, f"Flexion about the bone's local {k} axis") for k in ("X",
 _DOF_NAMES = "Shoulder, elbow, wrist"
 
 
+def _invalidate(self, context):
+    """The mapping, model or target changed: live mode re-gathers its cached inputs."""
+    from . import live
+
+    live.invalidate()
+
+
 def _emg_prop(model_muscle):
-    return StringProperty(name=model_muscle, default=MUSCLE_EMG[model_muscle],
+    return StringProperty(name=model_muscle, default=MUSCLE_EMG[model_muscle], update=_invalidate,
                           description=f"Muscle (EMG / weight name) whose activation drives model muscle {model_muscle}")
 
 
@@ -36,18 +43,18 @@ def _live_update(self, context):
 
 class SYNERGIST_PG_sim(bpy.types.PropertyGroup):
     # Bone mapping (names on scene.synergist.armature; empty = auto-detect)
-    bone_upper_arm: StringProperty(name="Upper arm", description="Upper-arm bone (shoulder hinge); empty = auto-detect")
-    bone_forearm: StringProperty(name="Forearm", description="Forearm bone (elbow hinge); empty = auto-detect")
-    bone_hand: StringProperty(name="Hand", description="Hand bone (wrist hinge); empty = auto-detect")
-    axis_upper_arm: EnumProperty(name="Axis", items=_AXIS_ITEMS, default="X",
+    bone_upper_arm: StringProperty(update=_invalidate, name="Upper arm", description="Upper-arm bone (shoulder hinge); empty = auto-detect")
+    bone_forearm: StringProperty(update=_invalidate, name="Forearm", description="Forearm bone (elbow hinge); empty = auto-detect")
+    bone_hand: StringProperty(update=_invalidate, name="Hand", description="Hand bone (wrist hinge); empty = auto-detect")
+    axis_upper_arm: EnumProperty(update=_invalidate, name="Axis", items=_AXIS_ITEMS, default="X",
                                  description="Shoulder flexion axis in the upper-arm bone's local space")
-    axis_forearm: EnumProperty(name="Axis", items=_AXIS_ITEMS, default="X",
+    axis_forearm: EnumProperty(update=_invalidate, name="Axis", items=_AXIS_ITEMS, default="X",
                                description="Elbow flexion axis in the forearm bone's local space")
-    axis_hand: EnumProperty(name="Axis", items=_AXIS_ITEMS, default="X",
+    axis_hand: EnumProperty(update=_invalidate, name="Axis", items=_AXIS_ITEMS, default="X",
                             description="Wrist flexion axis in the hand bone's local space")
-    height_m: FloatProperty(name="Height", default=1.769, min=0.5, max=2.5, unit="LENGTH",
+    height_m: FloatProperty(update=_invalidate, name="Height", default=1.769, min=0.5, max=2.5, unit="LENGTH",
                             description="Subject height, m (scales de Leva's segment masses and inertias)")
-    mass_kg: FloatProperty(name="Mass", default=72.4, min=10.0, max=300.0,
+    mass_kg: FloatProperty(update=_invalidate, name="Mass", default=72.4, min=10.0, max=300.0,
                            description="Subject body mass, kg (de Leva's segment mass fractions)")
     emg_m1: _emg_prop("m1")
     emg_m2: _emg_prop("m2")
@@ -57,7 +64,7 @@ class SYNERGIST_PG_sim(bpy.types.PropertyGroup):
     emg_m6: _emg_prop("m6")
 
     # Target and result
-    target_action: PointerProperty(name="Target", type=bpy.types.Action,
+    target_action: PointerProperty(update=_invalidate, name="Target", type=bpy.types.Action,
                                    description="The rig's animation to match (empty: its active Action)")
     sim_action: PointerProperty(name="Simulation", type=bpy.types.Action,
                                 description="The Action holding the simulated joint angles")
@@ -72,7 +79,7 @@ class SYNERGIST_PG_sim(bpy.types.PropertyGroup):
     live_ms: FloatProperty(name="Live update", default=0.0, description="Time of the last live update, ms")
 
     # Adaptation (thesis Eq 4.8)
-    adapted_desc: StringProperty(name="Adapted model", default="",
+    adapted_desc: StringProperty(update=_invalidate, name="Adapted model", default="",
                                  description="JSON of the adapted arm description (empty: the default from the rig)")
     adapt_starts: bpy.props.IntProperty(name="Starts", default=4, min=1, max=64,
                                         description="Multiple starts of the local optimiser")

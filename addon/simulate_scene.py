@@ -200,7 +200,7 @@ def _new_sim_action(scene, rig, inp):
         bpy.data.actions.remove(old)
     action.name = name
     action.use_fake_user = True
-    fcurves.assign(rig, action)  # the slot for the rig must exist before curves are removed
+    fcurves.fcurve_collection(action, rig, ensure=True)  # a slot for the rig (4.4+)
     paths = set()
     for bone in inp.bones:
         paths.update(_rotation_paths(bone))
@@ -229,6 +229,8 @@ def apply(scene, inp, out, rebuild=True):
     s.sim_seconds = out.seconds
     if s.show_sim:
         fcurves.assign(rig, action)
+    elif s.target_action is not None and fcurves.active_action(rig) != s.target_action:
+        fcurves.assign(rig, s.target_action)
     return action
 
 

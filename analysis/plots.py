@@ -72,6 +72,12 @@ def write_png(path, rgba):
     return str(path)
 
 
+def blender_pixels(rgba):
+    """An RGBA uint8 array as the flat float32 list ``bpy.types.Image.pixels`` takes (rows
+    bottom-up, values 0..1): ``image.pixels.foreach_set(blender_pixels(rgba))``."""
+    return (np.ascontiguousarray(rgba[::-1], dtype=np.float32) / 255.0).ravel()
+
+
 def read_png(path):
     """Read back a PNG written by :func:`write_png` (8-bit RGBA, filter 0) as an array."""
     with open(path, "rb") as handle:

@@ -19,6 +19,8 @@ from scipy.spatial import distance
 
 from ..errors import SynergistError
 
+KMEANS_ITERATIONS = 30  # kmeans2 runs a fixed number of Lloyd iterations (no early stop)
+
 # Table 3.3 (Kaufman & Rousseeuw): lower bound of each band -> interpretation.
 SILHOUETTE_BANDS = ((0.71, "strong"), (0.51, "reasonable"), (0.25, "weak"), (-np.inf, "none"))
 
@@ -76,7 +78,7 @@ def mean_silhouette(X, labels, metric="euclidean"):
     return float(np.mean(silhouette_samples(X, labels, metric=metric)))
 
 
-def kmeans(X, k, seed=0, restarts=10, iterations=100):
+def kmeans(X, k, seed=0, restarts=10, iterations=KMEANS_ITERATIONS):
     """k-means++ (squared Euclidean): the best of ``restarts`` kmeans2 runs by inertia.
 
     Run r uses ``kmeans2(X, k, iter=iterations, minit="++", seed=seed + r)``; runs that leave a

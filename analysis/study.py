@@ -440,6 +440,25 @@ def _subset_job(mats, idx, n, restarts, seed, nmf_kw):
                          seed=seed, **nmf_kw)[0]
 
 
+def _factorise_job(A, k, restarts, seed, nmf_kw):
+    from . import nmf
+
+    return nmf.factorise(A, k, restarts=restarts, seed=seed, **nmf_kw)
+
+
+def _sweep_result(models, rule):
+    """An nmf.SweepResult from the models N = 1..len(models), as nmf.sweep builds it."""
+    from . import nmf
+
+    infos = [m[2] for m in models]
+    r2, vaf = [i["r2"] for i in infos], [i["vaf"] for i in infos]
+    chosen = nmf.choose_order(r2, vaf, rule)
+    return nmf.SweepResult(n=chosen, W=models[chosen - 1][0], C=models[chosen - 1][1], rule=rule, r2=r2,
+                           vaf=vaf, r2_muscle=[i["r2_muscle"] for i in infos],
+                           vaf_muscle=[i["vaf_muscle"] for i in infos], loss=[i["loss"] for i in infos],
+                           models=models)
+
+
 NMF_DEFAULTS = {"tol": 1e-4}  # stop at a relative loss decrease < 1e-4 per iteration
 
 
@@ -485,7 +504,6 @@ def analyse(study, n=None, n_max=None, rule="slope", restarts=10, seed=0, ks=Non
         rule = "vaf"
     nmf_kw = dict(NMF_DEFAULTS if nmf_kw is None else nmf_kw)
     workers = int(workers or os.cpu_count() or 1)
-    from . import nmf
 
     say(f"study {study.name}: {len(study.subjects)} subjects, "
         f"{sum(len(s.trials) for s in study.subjects)} trials, {D} muscles, {workers} workers")
@@ -513,11 +531,12 @@ def analyse(study, n=None, n_max=None, rule="slope", restarts=10, seed=0, ks=Non
             n = int(np.argmax(counts))  # the most frequent order; ties go to the smaller N
         # Method 1 (d'Avella 2003): NMF on every trial of every subject, and the subsets.
         A_all = np.concatenate([np.concatenate(jobs[s.name]["mats"], axis=1) for s in study.subjects], axis=1)
-        fut_all = pool.submit(nmf.sweep, A_all, n_max, rule, restarts, seed, **nmf_kw)
+        # One job per model order, so that the largest factorisation uses every worker.
+        fut_all = [pool.submit(_factorise_job, A_all, k, restarts, seed, nmf_kw) for k in range(1, n_max + 1)]
         fut_sub = {name: [pool.submit(_subset_job, jobs[s.name]["mats"], [muscles.index(m) for m in sub],
                                       n, restarts, seed, nmf_kw) for s in study.subjects]
                    for name, sub in study.subsets.items() if n < len(sub)}
-        sweep_all = fut_all.result()
+        sweep_all = _sweep_result([f.result() for f in fut_all], rule)
         say(f"  all subjects: N = {sweep_all.n} by {rule}, using N = {n} "
             f"(r2 {sweep_all.r2[n - 1]:.3f}) [{A_all.shape[1]} samples]")
         subset_W = {name: [f.result() for f in fs] for name, fs in fut_sub.items()}
@@ -532,6 +551,7 @@ def analyse(study, n=None, n_max=None, rule="slope", restarts=10, seed=0, ks=Non
     result = {"name": study.name, "source": study.source, "muscles": muscles, "conditions": conditions,
               "n": n, "settings": {"seed": seed, "n_max": n_max, "rule": rule, "restarts": restarts,
                                    "points": points, "kmeans_restarts": kmeans_restarts,
+                                   "kmeans_iterations": strategy.KMEANS_ITERATIONS,
                                    "standardise": standardise, "workers": workers,
                                    "executor": executor, "nmf": nmf_kw}}
     # Per subject: W_s ordered like W_All, coefficients per condition, kinematics.

@@ -7,8 +7,7 @@ from bpy.props import CollectionProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
 from ..addon import channel_ui
-from ..addon.jobs import JobOperator, error_line
-from ..errors import SynergistError
+from ..addon.jobs import JobOperator
 
 
 class SYNERGIST_OT_import_emg(JobOperator, bpy.types.Operator, ImportHelper):

@@ -196,25 +196,33 @@ class KeyProblem:
     def evaluate(self, x):
         """Dict with C, a (T x 6), states, q (T x 3) and the residual r for one x."""
         key = np.asarray(x, dtype=float).tobytes()
-        if key in self._cache:
-            return self._cache[key]
+        if key not in self._cache:
+            self._cache = {key: self._evaluate_batch(np.asarray(x, dtype=float).reshape(-1, 1))[0]}
+        return self._cache[key]
+
+    def _evaluate_batch(self, X):
+        """Evaluate the columns of X (n x B) with one batched rollout; list of dicts."""
         if self.cancel is not None and self.cancel():
             raise Cancelled()
-        f, v = self.unpack(x)
-        C = self.curves(f, v)
-        a = S.activations_from_synergies(self.W, C)
-        states = self.sim.run(a[None])[0]
-        q = self.sim.angles(states)
-        r_q = ((q[self.idx] - self.tq) * self.row_scale).T.ravel()
-        r = np.concatenate([r_q, self.s_orig * (C - self.C_orig).ravel(), self.s_eff * a.ravel()])
-        out = {"C": C, "a": a, "states": states, "q": q, "r": r, "frames": f, "values": v}
-        self._cache = {key: out}  # the solver asks for the Jacobian at its last residual
-        return out
+        outs = []
+        for b in range(X.shape[1]):
+            f, v = self.unpack(X[:, b])
+            C = self.curves(f, v)
+            outs.append({"C": C, "a": S.activations_from_synergies(self.W, C), "frames": f, "values": v})
+        states = self.sim.run(np.stack([o["a"] for o in outs]))
+        for o, st in zip(outs, states):
+            q = self.sim.angles(st)
+            r_q = ((q[self.idx] - self.tq) * self.row_scale).T.ravel()
+            o.update(states=st, q=q, r=np.concatenate(
+                [r_q, self.s_orig * (o["C"] - self.C_orig).ravel(), self.s_eff * o["a"].ravel()]))
+        return outs
 
     def residual(self, X):
-        """Vectorised residual for mujoco.minimize: X (n x B) -> (m x B)."""
+        """Vectorised residual for mujoco.minimize: X (n x B) -> (m x B), one rollout batch."""
         X = np.asarray(X, dtype=float).reshape(len(self.lower), -1)
-        return np.stack([self.evaluate(X[:, b])["r"] for b in range(X.shape[1])], axis=1)
+        if X.shape[1] == 1:
+            return self.evaluate(X[:, 0])["r"][:, None]  # cached for the Jacobian that follows
+        return np.stack([o["r"] for o in self._evaluate_batch(X)], axis=1)
 
     def objective(self, x):
         r = self.evaluate(x)["r"]
@@ -261,7 +269,7 @@ def optimise_keys(model, W, key_frames, key_values, target_idx, target_q, rate_h
                   n_frames=None, weights=None, dofs=DOFS, reg_orig=REG_ORIG,
                   reg_effort=REG_EFFORT, C_orig=None, optimise_frames=False, max_iter=30,
                   ftol=1e-3, atol=1e-5, q0=None, qd0=None, threads=2, progress=None, cancel=None, seed=0,
-                  q_reference=None):
+                  q_reference=None, jacobian="tangent"):
     """Optimise the values (and optionally frames) of the c_i keys so that the muscle-driven
     motion hits the target angles.
 
@@ -278,7 +286,9 @@ def optimise_keys(model, W, key_frames, key_values, target_idx, target_q, rate_h
     ``sim.simulate.simulate`` (default q0: the target at frame 0 when frame 0 is keyed, else
     the model's keyframe pose); ``progress(fraction, msg)``; ``cancel() -> bool``; ``seed``
     recorded only (the method is deterministic); ``q_reference`` (T x 3) rad optional dense
-    reference for the ``r2_dense_*`` figures. Returns an :class:`OptResult`.
+    reference for the ``r2_dense_*`` figures; ``jacobian``: "tangent" (default, see module doc)
+    or "fd" (mujoco.minimize's finite differences over one batched rollout per Jacobian, the
+    peer of bench/optimise.py). Returns an :class:`OptResult`.
     """
     t0 = time.perf_counter()
     prob = KeyProblem(model, W, key_frames, key_values, target_idx, target_q, rate_hz, n_frames,
@@ -286,6 +296,8 @@ def optimise_keys(model, W, key_frames, key_values, target_idx, target_q, rate_h
                       threads, cancel)
     if max_iter < 0:
         raise SynergistError(f"optimise: max_iter = {max_iter!r} must be >= 0")
+    if jacobian not in ("tangent", "fd"):
+        raise SynergistError(f"optimise: jacobian = {jacobian!r} must be 'tangent' or 'fd'")
     x0 = prob.x0()
     iters = [0]
 
@@ -322,7 +334,8 @@ def optimise_keys(model, W, key_frames, key_values, target_idx, target_q, rate_h
         if cancel is not None and cancel():
             raise Cancelled()
         x, trace = mjmin.least_squares(x0, prob.residual, bounds=[prob.lower, prob.upper],
-                                       jacobian=prob.jacobian, max_iter=int(max_iter),
+                                       jacobian=prob.jacobian if jacobian == "tangent" else None,
+                                       eps=1e-6, max_iter=int(max_iter),
                                        verbose=mjmin.Verbosity.SILENT, iter_callback=on_iter,
                                        xtol=1e-6, gtol=1e-10)
     except Cancelled:

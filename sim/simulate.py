@@ -4,7 +4,8 @@ Excitations are sampled at ``rate_hz`` (the 100 Hz mocap rate) and held (zero-or
 over the model's 1 ms physics steps; the joint angles come back at the same sample times
 t_k = k / rate_hz, k = 0..T-1 (q[0] is the initial pose, so T samples need (T-1) * steps
 per sample physics steps). All stepping runs inside ``mujoco.rollout`` (C++), with
-persistent ``Rollout`` objects (thread pools) and one ``MjData`` per thread, reused.
+persistent ``Rollout`` objects (thread pools) and one ``MjData`` per thread, reused
+(cached per model: do not simulate one model from two Python threads at once).
 """
 
 import time

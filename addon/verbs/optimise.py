@@ -34,6 +34,9 @@ def add_arguments(parser):
     parser.add_argument("--truth", default=None,
                         help="demo ground_truth.json or its folder (default: the embedded demo)")
     parser.add_argument("--synergies", default=None, help="synergies JSON (W, muscles, trials[name, C])")
+    from .. import blend_inputs
+
+    blend_inputs.add_argument(parser)  # --blend FILE: rig, synergies and targets from a .blend
     parser.add_argument("--targets", default=None,
                         help="targets JSON: frames or times_s, angles_rad (M x 3), optional weights")
     parser.add_argument("--trial", default=None, help=f"trial name (default {DEMO_TRIAL} or the last)")
@@ -136,6 +139,7 @@ def optimise_throw(desc, W, C_start, target_idx, target_q, rate_hz=100.0, method
         table.append({"stage": "after c_i optimisation + filter (stepwise, Eq 4.9-4.13)", **res.r2_after})
         out["stepwise"] = {
             "r2_before": res.r2_before, "r2_after": res.r2_after, "r2_before_filter": res.r2_raw,
+            "r2_after_mujoco_activation": res.r2_after_mujoco, "direct_activation": res.direct,
             "seconds": res.seconds, "evaluations": res.evaluations,
             "speedup_vs_thesis": hours * 3600.0 / res.seconds if hours else None,
             **_curves_report(C_start, res.C, rate_hz)}
@@ -184,7 +188,7 @@ def _targets(args, trial, rate_hz):
 def run(args):
     from ...sim import description
 
-    if args.truth:
+    if args.truth or args.blend is not None:
         from .simulate import load_inputs
 
         args.trial = args.trial or None
@@ -200,7 +204,7 @@ def run(args):
     if len(trials) != 1:
         raise SynergistError("optimise: give exactly one trial with --trial")
     trial = trials[0]
-    start = args.start or ("given" if args.synergies else "perturbed")
+    start = args.start or ("given" if args.synergies or args.blend is not None else "perturbed")
     C_start = perturb_coefficients(trial["C"], args.seed) if start == "perturbed" else np.clip(trial["C"], 0, 1)
     idx, tq, weights = _targets(args, trial, rate)
     desc_initial = None

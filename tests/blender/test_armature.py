@@ -46,6 +46,7 @@ def _rig(name, bone_names, roll=math.pi / 2, extra=()):
 @pytest.mark.parametrize("names, kind", [
     (("upper_arm.R", "forearm.R", "hand.R"), "rigify"),
     (("DEF-upper_arm.R", "DEF-forearm.R", "DEF-hand.R"), "rigify deform"),
+    (("upper_arm_fk.R", "forearm_fk.R", "hand_fk.R"), "rigify fk"),
     (("mixamorig:RightArm", "mixamorig:RightForeArm", "mixamorig:RightHand"), "mixamo"),
     (("RightArm", "RightForeArm", "RightHand"), "mixamo"),  # CMU/BVH names
 ])

@@ -52,3 +52,15 @@ def test_bvh_roundtrip_from_demo_arm(empty_scene, tmp_path):
     # Hence the same elbow angle, which the demo arm keys as q_elbow.
     elbow = np.arccos(np.clip(np.sum(b[:, 0] * b[:, 1], axis=1), -1, 1))
     np.testing.assert_allclose(elbow, np.abs(q[np.array(frames) - 1, 1]), atol=3e-3)
+
+
+def test_fbx_path_imports_an_armature(empty_scene, tmp_path):
+    """The FBX branch of Import Mocap: a file from Blender's FBX exporter comes back as an armature."""
+    rig = demo_rig.create_arm_rig("DemoArm", demo_data.segment_lengths())
+    demo_rig.key_arm_angles(rig, fcurves.new_action("T mocap"), np.full((10, 3), 0.3))
+    path = tmp_path / "arm.fbx"
+    assert bpy.ops.export_scene.fbx(filepath=str(path), object_types={"ARMATURE"}) == {"FINISHED"}
+    before = set(bpy.data.objects)
+    assert bpy.ops.synergist.import_mocap(filepath=str(path)) == {"FINISHED"}
+    new = [o for o in bpy.data.objects if o not in before and o.type == "ARMATURE"]
+    assert len(new) == 1 and {b.name for b in new[0].data.bones} >= set(demo_rig.BONES)

@@ -228,3 +228,32 @@ def test_job_progress_cancel_and_modal_apply(empty_scene, demo_dataset):
     assert ("progress", 100) in ctx.window_manager.calls
     obj = controls.find_controls(bpy.context)
     assert obj is not None and len(controls.trial_actions(obj)) == 6 and s.job_status.endswith("done")
+
+
+def test_curve_operators_trial_weights(extracted):
+    obj, result = extracted
+    scene = bpy.context.scene
+    actions = controls.trial_actions(obj)
+    target = actions[5]
+    assert bpy.ops.synergist.select_trial(action=target.name) == {"FINISHED"}
+    assert fcurves.active_action(obj) == target
+    assert (scene.frame_start, scene.frame_end) == (1, 200)
+    # Key all weights at two frames with different values: W(t) varies between them.
+    scene.frame_set(50)
+    assert bpy.ops.synergist.key_weights() == {"FINISHED"}
+    fc = fcurves.find(target, '["weight_WrstE_2"]', id_data=obj)
+    scene.frame_set(150)
+    assert bpy.ops.synergist.key_weights() == {"FINISHED"}
+    fc.keyframe_points[-1].co.y = 0.0
+    fc.update()
+    _, W, _ = controls.sample_synergies(obj, [50.0, 150.0])
+    j = controls.muscles_of(obj).index("WrstE")
+    assert W[0, j, 1] == pytest.approx(result["W"][j][1], abs=1e-6) and W[0, j, 1] > 0.0
+    assert W[1, j, 1] == 0.0
+    assert bpy.ops.synergist.bake_activations() == {"FINISHED"}
+    # Back to constant weights at the extracted W.
+    assert bpy.ops.synergist.reset_weights() == {"FINISHED"}
+    assert len(fc.keyframe_points) == 1
+    _, W, _ = controls.sample_synergies(obj, [50.0, 150.0])
+    np.testing.assert_allclose(W[0], np.asarray(result["W"]), atol=1e-6)
+    np.testing.assert_allclose(W[1], np.asarray(result["W"]), atol=1e-6)

@@ -109,3 +109,22 @@ def test_import_mocap_operator_and_errors(empty_scene, demo_dataset, tmp_path):
     bad.write_bytes(b"\0" * 100)
     with pytest.raises(RuntimeError, match="bad.c3d"):
         bpy.ops.synergist.import_emg(filepath=str(bad))
+
+
+def test_real_emg_extraction_by_label(empty_scene):
+    """The real 2 kHz recording: default channel choice (known muscles, no dead sensors) runs
+    through the extraction; C is resampled to the 100 Hz mocap rate."""
+    from synergist.addon import controls, extract_scene
+
+    channel_ui.add_recordings(bpy.context, [str(REAL)], condition="box")
+    s = empty_scene.synergist
+    used = [c.muscle for c in s.channels if c.include]
+    assert set(used) == {"DeltA", "DeltM", "DeltP", "Bic", "TrpLg", "TrapU", "TrapL", "Lasti"}
+    s.n_mode, s.n_fixed, s.restarts, s.character = "FIXED", 3, 2, "Real"
+    empty_scene.render.fps = 100
+    obj = extract_scene.extract_to_controls(bpy.context)
+    assert controls.muscles_of(obj) == used and controls.n_of(obj) == 3
+    (action,) = controls.trial_actions(obj)
+    C, rate, _ = controls.get_dense(action)
+    assert rate == 100.0 and C.shape == (3, 580)
+    assert all(f"weight_{m}_3" in obj.keys() for m in used)

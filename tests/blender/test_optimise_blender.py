@@ -7,7 +7,6 @@ import bpy
 import numpy as np
 import pytest
 
-import synergist
 from synergist.addon import armature, controls as ctl, demo_rig, fcurves, jobs, optimise_scene, simulate_scene
 from synergist.analysis import demo_data
 from synergist.sim import demo_targets

@@ -139,9 +139,10 @@ def test_live_update_follows_a_key_edit_within_100_ms():
         sim_action = scene.synergist_sim.sim_action
         path = 'pose.bones["forearm.R"].rotation_euler'
         fc_sim = fcurves.find(sim_action, path, 0, id_data=rig)
-        c1 = fcurves.find(fcurves.active_action(obj), ctl.path(ctl.synergy_prop(1)), id_data=obj)
         times = []
         for k in range(5):
+            # fetched anew each time: the controls' own handler rewrites that Action's curves
+            c1 = fcurves.find(fcurves.active_action(obj), ctl.path(ctl.synergy_prop(1)), id_data=obj)
             before = fcurves.read_keys(fc_sim)[1].copy()
             key = c1.keyframe_points[len(c1.keyframe_points) // 2]
             key.co.y = float(np.clip(key.co.y * (0.85 if k % 2 else 1.1), 0, 1))
@@ -212,3 +213,36 @@ def test_adaptation_headless_improves_a_perturbed_model():
     assert res.r2_after["elbow"] > res.r2_before["elbow"]
     assert json.loads(scene.synergist_sim.adapted_desc) == res.desc
     assert scene.synergist_sim.r2[1] == pytest.approx(res.r2_after["elbow"], abs=1e-3)
+
+
+def test_verbs_read_their_inputs_from_a_blend(tmp_path, capsys):
+    import argparse
+
+    from synergist.addon import blend_inputs, cli
+
+    scene, rig, obj, mocap, q = build_demo_scene()
+    path = tmp_path / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    W, trials, rate, desc = blend_inputs.load_inputs(argparse.Namespace(blend=str(path), trial=None, desc=None))
+    np.testing.assert_allclose(W, demo_data.planted_W(), atol=1e-6)  # rows m1..m6 = DeltA..WrstE
+    assert rate == 100.0 and [t["name"] for t in trials] == ["T1"]
+    np.testing.assert_allclose(trials[0]["q"], q, atol=1e-4)
+    assert desc["segments"][0]["length_m"] == pytest.approx(demo_data.segment_lengths()["upper_arm"], rel=1e-5)
+    assert cli.main(["simulate", "--blend", str(path)]) == 0
+    out = capsys.readouterr().out
+    r2 = {line.split()[1]: float(line.split()[2]) for line in out.splitlines() if line.startswith("r2 ")}
+    assert min(r2.values()) > 0.999, out
+    assert cli.main(["simulate", "--blend", str(tmp_path / "missing.blend")]) == 1
+
+
+def test_scene_rate_not_dividing_1khz_simulates_at_100_hz():
+    scene, rig, obj, mocap, q = build_demo_scene(tol=0.01)
+    scene.render.fps = 24  # 1000 / 24 is no whole number of physics steps
+    scene.synergist_sim.show_sim = False  # bake without showing: the rig keeps its target
+    inp = simulate_scene.gather(scene)
+    assert inp.rate_hz == 100.0 and inp.sim_frames[1] - inp.sim_frames[0] == pytest.approx(0.24)
+    action, out = simulate_scene.simulate_scene(scene)
+    assert out.q.shape == (200, 3) and np.all(np.isfinite(out.q))
+    fc = fcurves.find(action, 'pose.bones["hand.R"].rotation_euler', 0, id_data=rig)
+    np.testing.assert_array_equal(fcurves.read_keys(fc)[0], np.arange(1.0, 201.0))
+    assert fcurves.active_action(rig) == mocap

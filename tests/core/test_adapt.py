@@ -104,3 +104,28 @@ def test_adapt_verb(dataset, tmp_path):
     assert min(result["r2_after"].values()) > 0.99  # unperturbed start: already at the optimum
     D.validate(json.loads(desc_out.read_text()))
     assert cli.main(["adapt", "--truth", str(dataset), "--perturb", "1.5"]) == 1
+
+
+class _Ctx:
+    def __init__(self, out, truth):
+        self.out, self.seed, self.report, self.data = out, 0, {}, {"truth": truth}
+
+    def log(self, msg):
+        pass
+
+
+def test_demo_stages(dataset, tmp_path):
+    from synergist.addon.verbs import adapt as adapt_verb
+    from synergist.addon.verbs import simulate as simulate_verb
+
+    ctx = _Ctx(tmp_path, demo_data.load_truth(dataset))
+    simulate_verb.demo_stage_simulate(ctx)
+    assert (tmp_path / "arm.xml").exists()
+    sim = ctx.report["simulate"]
+    assert set(sim["r2"]) == set(D.DOFS) and min(sim["r2_min"].values()) > 0.999
+    assert sim["realtime_factor"] > 1
+    adapt_verb.demo_stage_adapt(ctx)
+    rep = ctx.report["adapt"]
+    assert min(rep["r2_after"].values()) >= 0.95 and rep["seconds"] > 0 and rep["perturb"] == 0.3
+    assert json.loads((tmp_path / "arm_adapted.json").read_text())["muscles"][0]["name"] == "m1"
+    json.dumps(ctx.report)

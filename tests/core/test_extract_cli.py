@@ -78,6 +78,7 @@ def test_processed_csv(tmp_path, capsys):
     t = np.arange(300) / 100.0
     W = demo_data.planted_W()
     C = np.stack([np.exp(-0.5 * ((t - 1.0) / 0.2) ** 2), np.exp(-0.5 * ((t - 2.0) / 0.3) ** 2)])
+    C[C < 0.05] = 0.0
     A = W @ C
     p = tmp_path / "env_4m.csv"
     lines = ["time," + ",".join(demo_data.MUSCLES)]
@@ -88,8 +89,9 @@ def test_processed_csv(tmp_path, capsys):
     out = json.loads((tmp_path / "synergies.json").read_text())
     assert out["n_synergies"] == 2 and out["trials"][0]["condition"] == "4m"
     assert out["settings"]["steps"]["lowpass_hz"] is None
+    # W has no zeros, so an exact W C is not unique (a wider cone also fits): 0.98 as for EMG.
     cos, _ = extract.match_synergies(W, np.array(out["W"]))
-    assert cos.min() > 0.99
+    assert cos.min() > 0.98 and out["r2"][1] > 0.9999
 
 
 @pytest.mark.parametrize("args, msg", [

@@ -4,6 +4,7 @@ import json
 import math
 
 import mujoco
+import mujoco.rollout
 import numpy as np
 import pytest
 

@@ -206,14 +206,26 @@ def test_stepwise_keeps_exact_coefficients_and_filters(arm, throw):
     W, _, _ = throw
     T = 40
     C_const = np.tile([[0.3], [0.2]], (1, T))
+    # the arm moves from the model's keyframe pose (= q_t[0], the default start)
     q_t = simulate.simulate(arm, simulate.activations_from_synergies(W, C_const)).q
-    q_t = q_t + 0.0  # the arm moves from the model's keyframe pose
-    res = stepwise.optimise_stepwise(arm, W, C_const, np.arange(T), q_t,
-                                     q0=simulate.simulate(arm, np.zeros((2, 6))).q[0])
+    res = stepwise.optimise_stepwise(arm, W, C_const, np.arange(T), q_t)
     np.testing.assert_array_equal(res.C_raw, C_const)
     np.testing.assert_allclose(res.q_raw, q_t, atol=1e-12)
     assert min(res.r2_raw.values()) > 0.999999
     np.testing.assert_allclose(res.C, np.clip(activation.apply_filter(res.C_raw, initial="steady"), 0, 1))
+
+
+def test_stepwise_tracks_like_the_thesis(arm, throw):
+    """Direct activations (the thesis's model): the per-step search itself tracks closely;
+    the filtered curves are smoother than the raw ones."""
+    W, C, q_t = throw
+    C0 = perturbed(C)
+    res = stepwise.optimise_stepwise(arm, W, C0, np.arange(C.shape[1]), q_t)
+    assert min(res.r2_raw.values()) >= 0.95, res.r2_raw
+    assert min(res.r2_before.values()) < 0.9
+    rough = lambda X: np.abs(np.diff(X, 2, axis=1)).mean()  # noqa: E731
+    assert rough(res.C) < 0.5 * rough(res.C_raw)
+    assert set(res.r2_after_mujoco) == set(res.r2_after)
 
 
 def test_stepwise_improves_each_step_and_cancels(arm, throw):
@@ -245,3 +257,29 @@ def test_xcorr_peak_and_lag():
     assert same["lag_s"] == [0.0, 0.0] and same["peak"] == pytest.approx([1.0, 1.0])
     wide = xcorr.xcorr_peak(c, np.exp(-0.5 * ((t - 100) / 30) ** 2))
     assert wide["peak"] < 0.95 and wide["lag_s"] == 0.0
+
+
+# --- the headless verb ----------------------------------------------------------------------
+def test_optimise_verb_writes_table_and_xcorr(tmp_path, capsys):
+    import json
+
+    from synergist.addon import cli
+
+    out = tmp_path / "opt.json"
+    assert cli.main(["optimise", "--method", "both", "--no-adapt", "--out", str(out)]) == 0
+    rep = json.loads(out.read_text())
+    assert [r["stage"][:14] for r in rep["table_4_2"]] == ["initial synerg", "initial synerg",
+                                                           "after c_i opti", "after c_i opti"]
+    kf, sw = rep["keyframes"], rep["stepwise"]
+    assert min(kf["r2_after"].values()) >= 0.99 and kf["seconds"] > 0
+    assert min(kf["r2_before"].values()) < 0.9
+    for r in (kf, sw):
+        assert len(r["xcorr_peak"]) == rep["n_synergies"] == 2 == len(r["xcorr"]["r"])
+        assert all(0 < p <= 1 + 1e-9 for p in r["xcorr_peak"])
+        assert len(r["xcorr"]["lags_s"]) == 2 * rep["n_frames"] - 1
+    # the start is the planted curves 80 ms late: the new c_1 peaks about 80 ms earlier
+    assert kf["xcorr_lag"][0] == pytest.approx(-0.08, abs=0.021)
+    assert rep["seed"] == 0 and "keyframes" in capsys.readouterr().out
+    assert cli.main(["optimise", "--no-adapt", "--key-step", "0"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "key step" in err and "\n" not in err

@@ -42,7 +42,7 @@ def test_interpretation_bands():
 def test_kmeans_is_scipy_kmeans2_best_of_runs():
     X, _ = _blobs(seed=2, k=3, spread=0.6)
     cents, labels, inertia = strategy.kmeans(X, 3, seed=5, restarts=4)
-    runs = [vq.kmeans2(X, 3, iter=100, minit="++", seed=5 + r) for r in range(4)]
+    runs = [vq.kmeans2(X, 3, iter=strategy.KMEANS_ITERATIONS, minit="++", seed=5 + r) for r in range(4)]
     inertias = [np.sum((X - c[lab]) ** 2) for c, lab in runs]
     best = int(np.argmin(inertias))
     assert inertia == pytest.approx(inertias[best])

@@ -54,7 +54,7 @@ def test_clustering_matches_scipy_run_directly(demo):
     pool = np.asarray(clus["pool"])
     settings = res["settings"]
     for k in (2, 3):
-        runs = [vq.kmeans2(pool, k, iter=100, minit="++", seed=SEED + r) for r in range(settings["kmeans_restarts"])]
+        runs = [vq.kmeans2(pool, k, iter=strategy.KMEANS_ITERATIONS, minit="++", seed=SEED + r) for r in range(settings["kmeans_restarts"])]
         runs = [(c, lab) for c, lab in runs if np.unique(lab).size == k]
         cents, labels = min(runs, key=lambda cl: np.sum((pool - cl[0][cl[1]]) ** 2))
         from sklearn.metrics import silhouette_score

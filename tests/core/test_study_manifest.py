@@ -165,3 +165,21 @@ def test_study_verb_on_a_manifest(files, tmp_path, capsys):
     assert cli.main(["study", str(bad), "--out", str(tmp_path / "p")]) == 1
     err = capsys.readouterr().err
     assert "line 2: file 'nope.c3d' does not exist" in err and err.count("\n") == 1
+
+
+def test_csv_channel_mapping_picks_channels_by_label(files, tmp_path):
+    st, _, csv_path = files
+    lines = csv_path.read_text().splitlines()
+    head = [ln for ln in lines if ln and not ln.startswith("#")]
+    mapping = "Bic=Bic;DeltA=DeltA;WrstE=WrstE"
+    rows = [head[0] + ",channels"] + [f"{csv_path.parent}/{ln.split(',', 1)[0]},{ln.split(',', 1)[1]},{mapping}"
+                                       for ln in head[1:]]
+    p = tmp_path / "mapped.csv"
+    p.write_text("\n".join(rows) + "\n")
+    s = study.read_manifest(p)
+    assert s.muscles == ["Bic", "DeltA", "WrstE"]
+    sub = s.subjects[0]
+    study.load_trial(sub.trials[0], sub, s)
+    ref = np.asarray(st.subjects[0].trials[0].A)
+    for row, src in enumerate([2, 0, 5]):
+        assert np.corrcoef(sub.trials[0].A[row], ref[src])[0, 1] > 0.7

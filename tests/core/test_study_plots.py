@@ -70,3 +70,10 @@ def test_text_and_dendrogram():
     d = hierarchy.dendrogram(hierarchy.linkage(X, "average"), no_plot=True)
     img = plots.dendrogram_plot(d, leaf_labels=["A", "B", "C", "D"], size=(300, 200))
     assert (img[..., 0] < 100).sum() > 200
+
+
+def test_blender_pixels_flip_rows():
+    rgba = np.zeros((2, 1, 4), np.uint8)
+    rgba[0, 0] = [255, 0, 0, 255]  # top row red
+    px = plots.blender_pixels(rgba)
+    assert px.dtype == np.float32 and px.tolist() == [0, 0, 0, 0, 1, 0, 0, 1]  # bottom row first
