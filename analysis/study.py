@@ -13,6 +13,7 @@ that release the GIL); ``progress`` receives one line per finished step.
 """
 
 import concurrent.futures as cf
+import contextlib
 import csv
 import json
 import os
@@ -459,6 +460,37 @@ def _sweep_result(models, rule):
                            models=models)
 
 
+class _SingleThreadBLAS:
+    """Best effort: numpy's bundled OpenBLAS runs one thread while a worker pool is busy, so
+    that pool workers x BLAS threads do not oversubscribe the cores (a no-op where numpy is
+    built otherwise, e.g. inside Blender)."""
+
+    def __enter__(self):
+        self.lib, self.before = None, None
+        try:
+            import ctypes
+            import glob
+
+            libs = glob.glob(os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs", "libopenblas*"))
+            if libs:
+                lib = ctypes.CDLL(libs[0])
+                for suffix in ("64_", ""):
+                    get = getattr(lib, f"openblas_get_num_threads{suffix}", None)
+                    put = getattr(lib, f"openblas_set_num_threads{suffix}", None)
+                    if get is not None and put is not None:
+                        self.lib, self.before, self.put = lib, int(get()), put
+                        put(1)
+                        break
+        except OSError:
+            self.lib = None
+        return self
+
+    def __exit__(self, *exc):
+        if self.lib is not None:
+            self.put(self.before)
+        return False
+
+
 NMF_DEFAULTS = {"tol": 1e-4}  # stop at a relative loss decrease < 1e-4 per iteration
 
 
@@ -515,7 +547,7 @@ def analyse(study, n=None, n_max=None, rule="slope", restarts=10, seed=0, ks=Non
         pool_ctx = cf.ThreadPoolExecutor(max_workers=workers)
     else:
         raise SynergistError(f"executor {executor!r}: use 'thread' or 'process'")
-    with pool_ctx as pool:
+    with pool_ctx as pool, (_SingleThreadBLAS() if workers > 1 else contextlib.nullcontext()):
         futures = {pool.submit(_subject_job, s, study, n_max, rule, restarts, seed, nmf_kw): s
                    for s in study.subjects}
         jobs = {}

@@ -36,7 +36,11 @@ class ArmRollout:
         if self.info["servos"]:
             raise SynergistError("optimisation: arms with kinematic DoFs "
                                  f"({', '.join(self.info['servos'])}) are not supported")
-        self.n_sub = S._steps_per_sample(model, rate_hz)
+        k = 1.0 / (float(rate_hz) * model.opt.timestep) if rate_hz and rate_hz > 0 else 0.0
+        self.n_sub = int(round(k))
+        if self.n_sub < 1 or abs(k - self.n_sub) > 1e-6:
+            raise SynergistError(f"optimisation: rate {rate_hz!r} Hz is not a whole fraction of "
+                                 f"the {1.0 / model.opt.timestep:g} Hz physics rate")
         self.rate_hz = float(rate_hz)
         self.threads = max(1, int(threads))
         self.q0 = None if q0 is None else np.asarray(q0, dtype=float)

@@ -96,8 +96,30 @@ def test_parallel_equals_sequential():
         for s in res["subjects"]:
             s.pop("seconds")
         res["settings"].pop("workers")
-    assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+    assert _leaves(a)[0] == _leaves(b)[0]  # same structure, strings and integers
+    assert np.allclose(_leaves(a)[1], _leaves(b)[1], rtol=1e-9, atol=1e-12)  # BLAS threads may round
     assert a["settings"]["seed"] == 1
+
+
+def _leaves(obj, path=""):
+    """(sorted exact leaves, float leaves in key order) of a JSON-like result."""
+    exact, floats = [], []
+    if isinstance(obj, dict):
+        for k in sorted(obj):
+            e, f = _leaves(obj[k], f"{path}/{k}")
+            exact += e
+            floats += f
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj):
+            e, f = _leaves(v, f"{path}/{i}")
+            exact += e
+            floats += f
+    elif isinstance(obj, float):
+        floats.append(obj)
+        exact.append(path)
+    else:
+        exact.append((path, obj))
+    return exact, floats
 
 
 def test_outputs_json_and_figures(demo, tmp_path):
