@@ -31,6 +31,8 @@ bench: $(STAMP)
 	$(PY) bench/nmf.py
 	$(PY) bench/sim.py
 	$(PY) bench/optimise.py
+	$(PY) bench/study.py
+	$(PY) bench/live.py
 
 clean:
 	rm -rf out dist wheels
