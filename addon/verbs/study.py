@@ -20,7 +20,9 @@ def add_arguments(parser):
     parser.add_argument("--restarts", type=int, default=10, help="NMF restarts per model (default 10)")
     parser.add_argument("--seed", type=int, default=0, help="seed of NMF and k-means (default 0)")
     parser.add_argument("--workers", type=int, default=None, help="parallel workers (default: CPU count)")
-    parser.add_argument("--executor", default="thread", choices=["thread", "process"])
+    parser.add_argument("--executor", default="auto", choices=["auto", "thread", "process"],
+                        help="auto: processes under python -m synergist (1.7x faster on 2 cores, "
+                             "bench/study.py), threads inside a Blender binary")
     parser.add_argument("--no-plots", action="store_true", help="write study.json only")
     parser.add_argument("--demo", type=int, default=None, metavar="SUBJECTS",
                         help="analyse a synthetic study of SUBJECTS subjects instead of a manifest")
@@ -36,8 +38,14 @@ def run(args):
         st = study.read_manifest(args.manifest)
     else:
         raise SynergistError("give a MANIFEST (.csv or .toml) or --demo SUBJECTS")
+    executor = args.executor
+    if executor == "auto":
+        import os
+        import sys
+
+        executor = "process" if os.path.basename(sys.executable).startswith("python") else "thread"
     result = study.analyse(st, n=args.n, n_max=args.n_max, rule=args.rule, restarts=args.restarts,
-                           seed=args.seed, workers=args.workers, executor=args.executor)
+                           seed=args.seed, workers=args.workers, executor=executor)
     paths = study.write_outputs(result, args.out, figures=not args.no_plots)
     clus = result["clustering"]
     print(f"N = {result['n']}; best k = {clus['best_k']} (silhouette {clus['best_silhouette']:.3f}, "
