@@ -30,6 +30,9 @@ MODULES = [
     "operators.optimise",
     "panels.simulation_panel",
     "panels.optimisation_panel",
+    "addon.study_properties",
+    "operators.study",
+    "panels.study_panel",
 ]
 
 _cli_handle = None

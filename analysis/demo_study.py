@@ -111,8 +111,10 @@ def write_files(out_dir, study, fmt="toml"):
     rows = []
     for s in study.subjects:
         (out / s.name).mkdir(parents=True, exist_ok=True)
+        # One scale per subject (not per trial), so the files keep the rise of energy with distance.
+        peak = max(float(np.max(tr.A)) for tr in s.trials)
         for tr in s.trials:
-            A = np.asarray(tr.A) / np.max(tr.A)
+            A = np.asarray(tr.A) / peak
             emg = demo_data.raw_emg(A, rng, mocap_rate_hz=tr.rate_hz)
             hand = np.asarray(tr.hand_m)
             markers = np.stack([hand + off for off in ([0, 0, -0.6], [0, 0, -0.3], [0, 0, -0.08])] + [hand], axis=1)

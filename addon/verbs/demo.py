@@ -24,6 +24,7 @@ STAGES = [
     ("blender_simulate", "synergist.addon.demo_stages:stage_simulate"),
     ("blender_optimise", "synergist.addon.demo_stages:stage_optimise"),
     ("study", "synergist.addon.verbs.study:demo_stage"),
+    ("blender_study", "synergist.addon.study_scene:demo_stage"),
     ("plots", "synergist.addon.demo_plots:stage_plots"),
 ]
 

@@ -24,7 +24,7 @@ def demo_out(tmp_path_factory):
 def test_report_has_every_stage(demo_out):
     rep = json.loads((demo_out / "report.json").read_text())
     for stage in ("data", "scene", "extract", "synergies", "simulate", "adapt", "optimise",
-                  "blender_simulate", "blender_optimise", "study", "plots"):
+                  "blender_simulate", "blender_optimise", "study", "blender_study", "plots"):
         assert stage in rep, stage
         assert stage in rep["stages"], stage
     assert rep["seed"] == 0
@@ -52,3 +52,5 @@ def test_blend_holds_the_pipeline(demo_out):
     assert rep["blender_simulate"]["sim_action"] in bpy.data.actions
     assert rep["blender_optimise"]["backup_action"] in bpy.data.actions
     assert len([a for a in bpy.data.actions if a.name.endswith(" mocap")]) == 18
+    assert "Synergist study.json" in bpy.data.texts
+    assert any(img.name.startswith("Synergist study ") for img in bpy.data.images)

@@ -40,6 +40,9 @@ def test_file_route_loads_envelopes_and_markers(files):
     assert res["clustering"]["best_k"] == 2
     v = [res["release_speed_by_condition"][c] for c in res["conditions"]]
     assert np.all(np.diff(v) > 0)
+    # the files keep the planted rise of coefficient energy with distance (one scale per subject)
+    energy = np.array([res["energy_by_condition"][c] for c in res["conditions"]])  # conditions x N
+    assert np.all(np.diff(energy, axis=0) > 0), res["energy_by_condition"]
 
 
 def _write(tmp_path, name, text):
