@@ -118,7 +118,9 @@ def compute(spec, progress=lambda f, m="": None, cancelled=lambda: False):
         return None
     ex = pipeline.extract(trials, emg_settings(spec, rate), n="auto" if fixed is None else int(fixed),
                           rule=p["rule"], n_max=n_max, restarts=int(p["restarts"]), seed=int(p["seed"]),
-                          threshold=p["vaf_threshold"] if p["rule"] == "vaf" else None)
+                          threshold=p["vaf_threshold"] if p["rule"] == "vaf" else None,
+                          progress=lambda k, total: progress(0.4 + 0.55 * k / total,
+                                                             f"NMF: N = {k} of {total} done"))
     if cancelled():
         return None
     W = np.asarray(ex.W)

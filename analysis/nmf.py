@@ -5,15 +5,20 @@ norm), C N x samples. :func:`factorise` minimises ||A - W C||_F^2 subject to W, 
 Eq 3.7) from several seeded random starts and keeps the best; :func:`sweep` does N = 1..N_max
 and picks the model order with one of the rules in :data:`RULES`.
 
-Algorithm: HALS (hierarchical alternating least squares, Cichocki & Phan 2009), i.e. exact
-coordinate descent on one column of W or one row of C at a time, with all restarts stacked
-into one batched numpy computation. Two exact cases need no iterations: N = 1 (the leading
-singular pair of a non-negative A is non-negative: Perron-Frobenius) and N = muscles
-(W = I, C = A, zero error). For long A (more than ``screen_samples`` columns) the restarts are
-first run on every q-th column, where q keeps at least ``screen_samples`` columns; the worse half
-of the restarts is dropped at each of a few checkpoints (successive halving) and only the
-survivors are refined on the full A to convergence. ``screen=False`` runs every restart on the
-full A to convergence instead (slower, same answer in practice: see bench/nmf.py).
+Algorithm: extrapolated HALS (hierarchical alternating least squares, Cichocki & Phan 2009;
+extrapolation of Ang & Gillis 2019), i.e. exact coordinate descent on one row of C or one
+column of W at a time, with all restarts stacked into one batched numpy computation. The W
+updates need only the Gram matrices A C^T (m x N) and C C^T (N x N), so each iteration does
+three W sweeps for one C sweep (C, N x samples, is the expensive factor). Two exact cases
+need no iterations: N = 1 (the leading singular pair of a non-negative A is non-negative:
+Perron-Frobenius) and N = muscles (W = I, C = A, zero error). With ``screen=True`` (default)
+the restarts are first run on every q-th column of A, q = samples // ``screen_samples``: 10
+iterations, drop the worse half, repeat until one restart is left (successive halving). The
+survivor is then converged coarse-to-fine on every q/2-th, q/4-th, ... column and finally on
+all of A (each level starts from the previous one, its C held between the coarse columns;
+the coarse levels stop at 10 x ``tol``, the last at ``tol``). ``screen=False`` runs every
+restart on the full A to convergence instead (slower, same answer in practice: see
+tests/core/test_nmf.py; bench/nmf.py compares the default with scikit-learn).
 
 Quality (thesis Eq 2.12): r2 = 1 - SS_err / SS_tot with SS_tot about the grand mean of A (as
 in musclesyneRgies), VAF = 1 - SS_err / sum(A^2) (about zero); per muscle, SS_tot is taken
@@ -90,61 +95,94 @@ def _check_n(A, n, what="n"):
 
 
 # ----------------------------------------------------------------------------- HALS
-def _hals(A, W, C, max_iter, tol, nA2, window=10):
+def _hals(A, W, C, max_iter, tol, nA2, window=10, w_sweeps=3):
     """Extrapolated HALS on A (m x T) from W (R x m x n), C (R x n x T) stacked restarts.
 
-    HALS sweeps (C rows, then W columns) from extrapolated points W + beta (W - W_prev),
-    C + beta (C - C_prev), with beta adapted per restart as in Ang & Gillis (2019, "Accelerating
-    nonnegative matrix factorization algorithms using extrapolation"): grown by 5 % while the
-    error falls, cut by 1.5 and the step taken without extrapolation when it rises. Stops when
-    every restart's best ||A - W C||^2 fell by less than ``tol`` (relative) over ``window``
-    iterations. Returns (best loss (R,), W (R x m x n), C (R x n x T), iterations).
+    Each iteration: one HALS sweep over the rows of C, then ``w_sweeps`` sweeps over the
+    columns of W (cheap: they need only the m x n and n x n Gram matrices), both from
+    extrapolated points W + beta (W - W_prev), C + beta (C - C_prev), with beta adapted per
+    restart as in Ang & Gillis (2019, "Accelerating nonnegative matrix factorization
+    algorithms using extrapolation"): grown by 5 % while the error falls, cut by 1.5 and the
+    step taken without extrapolation when it rises. Stops when every restart's best
+    ||A - W C||^2 fell by less than ``tol`` (relative) over ``window`` iterations.
+    Returns (best loss (R,), W (R x m x n), C (R x n x T), iterations).
     """
     R, m, n = W.shape
     T = A.shape[1]
-    At = np.ascontiguousarray(A.T)
-    Wh, Ch = W.copy(), C.copy()  # points the sweeps start from (extrapolated)
-    Wp, Cp = W, C  # previous plain iterates
+    diag = np.eye(n, dtype=bool)
+
+    def stacked(X):
+        # [A; X] per restart: one GEMM X [A; X]^T then gives both A X^T and X X^T.
+        S = np.empty((R, m + n, T))
+        S[:, :m] = A
+        S[:, m:] = X
+        return S
+
+    Sh, Sp = stacked(C), stacked(C)  # extrapolated point the C sweep starts from; previous C
+    Ch, Cp = Sh[:, m:], Sp[:, m:]
+    Wh, Wp = W.copy(), W.copy()
+    Wb, Cb = W.copy(), C.copy()
+    WtA = np.empty((R, n, T))
+    row = np.empty((R, 1, T))
     beta = np.full(R, 0.5)
     beta_max = np.ones(R)
     prev = np.full(R, np.inf)
     best = np.full(R, np.inf)
-    Wb, Cb = W.copy(), C.copy()
     history = []
     it = 0
     for it in range(1, max_iter + 1):
-        # C step (in place on Ch): WtA for all restarts as one GEMM.
-        WtA = (Wh.transpose(0, 2, 1).reshape(-1, m) @ A).reshape(R, n, T)
+        # C sweep, each row in closed form: c_k = max(eps, (w_k^T A - sum_{j != k}
+        # (w_k^T w_j) c_j) / w_k^T w_k); the 1 / w_k^T w_k scaling is folded into one GEMM.
         WtW = np.matmul(Wh.transpose(0, 2, 1), Wh)
-        Cn = Ch
+        d = np.maximum(np.diagonal(WtW, axis1=1, axis2=2), _EPS)  # R x n
+        G = WtW / d[:, :, None]
+        G[:, diag] = 0.0
+        np.matmul((Wh / d[:, None, :]).transpose(0, 2, 1).reshape(-1, m), A,
+                  out=WtA.reshape(R * n, T))
         for k in range(n):
-            ck = Cn[:, k, :]
-            num = WtA[:, k, :] - np.matmul(WtW[:, k:k + 1, :], Cn)[:, 0, :]
-            ck += num / np.maximum(WtW[:, k, k], _EPS)[:, None]
+            ck = Ch[:, k:k + 1, :]
+            np.matmul(G[:, k:k + 1, :], Ch, out=row)
+            np.subtract(WtA[:, k:k + 1, :], row, out=ck)
             np.maximum(ck, _EPS, out=ck)
-        # W step needs only A C^T (one GEMM) and C C^T.
-        ACt = (Cn.reshape(-1, T) @ At).reshape(R, n, m).transpose(0, 2, 1)
-        CCt = np.matmul(Cn, Cn.transpose(0, 2, 1))
+        Cn, Sn = Ch, Sh
+        # W sweeps need only C [A; C]^T = [C A^T, C C^T].
+        P = np.matmul(Cn, Sn.transpose(0, 2, 1))  # R x n x (m + n)
+        ACt = P[:, :, :m].transpose(0, 2, 1)  # R x m x n
+        CCt = P[:, :, m:]
         # ||A - Wh Cn||^2 of the feasible pair (Wh, Cn), from the Gram matrices.
         loss = nA2 - 2.0 * np.einsum("rmn,rmn->r", Wh, ACt) + np.einsum("rij,rij->r", WtW, CCt)
         better = loss < best
-        if better.any():
+        if better.all():
+            best[:] = loss
+            Wb[:] = Wh
+            Cb[:] = Cn
+        elif better.any():
             best[better] = loss[better]
             Wb[better] = Wh[better]
             Cb[better] = Cn[better]
+        e = np.maximum(np.diagonal(CCt, axis1=1, axis2=2), _EPS)
+        H = CCt / e[:, None, :]  # column k scaled by 1 / c_k c_k^T
+        H[:, diag] = 0.0
+        B = ACt / e[:, None, :]
         Wn = Wh
-        for k in range(n):
-            wk = Wn[:, :, k]
-            num = ACt[:, :, k] - np.matmul(Wn, CCt[:, :, k:k + 1])[:, :, 0]
-            wk += num / np.maximum(CCt[:, k, k], _EPS)[:, None]
-            np.maximum(wk, _EPS, out=wk)
+        for _ in range(w_sweeps):
+            for k in range(n):
+                wk = Wn[:, :, k]
+                np.subtract(B[:, :, k], np.matmul(Wn, H[:, :, k:k + 1])[:, :, 0], out=wk)
+                np.maximum(wk, _EPS, out=wk)
         rise = loss > prev
         beta = np.where(rise, beta / 1.5, np.minimum(beta_max, 1.05 * beta))
         beta_max = np.where(rise, 1.5 * beta, np.minimum(1.0, 1.01 * beta_max))
         b = np.where(rise, 0.0, beta)[:, None, None]
-        Wh = np.maximum(Wn + b * (Wn - Wp), _EPS)
-        Ch = np.maximum(Cn + b * (Cn - Cp), _EPS)
-        Wp, Cp = Wn, Cn
+        # Next extrapolated point, written over the previous iterate (no new arrays).
+        for Xn, Xp in ((Wn, Wp), (Cn, Cp)):
+            np.subtract(Xn, Xp, out=Xp)
+            Xp *= b
+            Xp += Xn
+            np.maximum(Xp, _EPS, out=Xp)
+        Wh, Wp = Wp, Wn
+        Sh, Sp = Sp, Sn
+        Ch, Cp = Cp, Cn
         prev = loss
         history.append(best.copy())
         if it > window and np.all(history[-window - 1] - best <= tol * np.abs(best)):
@@ -214,45 +252,51 @@ def factorise(A, n, restarts=20, seed=0, *, tol=1e-7, max_iter=1000, screen=True
     return W, C, info
 
 
+def _upsample(C, stride_from, stride_to, T):
+    """C on columns 0, s, 2s, ... of A (s = stride_from) moved to stride_to: hold each value."""
+    cols = len(range(0, T, stride_to))
+    idx = np.minimum(np.arange(cols) * stride_to // stride_from, C.shape[2] - 1)
+    return np.ascontiguousarray(C[:, :, idx])
+
+
 def _fit_hals(A, n, restarts, seed, tol, max_iter, screen, screen_samples, nA2):
     m, T = A.shape
     W, C = _random_starts(A, n, restarts, seed)
     iters = 0
-    if screen and restarts > 1:
-        # Screen on every q-th column, halving the restarts every `step` iterations, then
-        # converge the survivor there; with q > 1 it is refined on all of A below.
+    k = 0
+    if not screen:
+        loss, W, C, k = _hals(A, W, C, max_iter, tol, nA2)
+        iters = k
+        method = "extrapolated HALS, every restart to convergence"
+    else:
+        # Successive halving on every q-th column.
         q = max(1, T // screen_samples)
         As = np.ascontiguousarray(A[:, ::q])
-        Cs = np.ascontiguousarray(C[:, :, ::q])
+        C = np.ascontiguousarray(C[:, :, ::q])
         nAs2 = float(np.einsum("ij,ij->", As, As))
-        Ws, step = W, 20
-        while len(Ws) > 1:
-            loss, Ws, Cs, k = _hals(As, Ws, Cs, step, 0.0, nAs2)
+        while len(W) > 1:
+            loss, W, C, k = _hals(As, W, C, 10, 0.0, nAs2)
             iters += k
-            keep = np.argsort(loss, kind="stable")[: len(Ws) // 2]
-            Ws, Cs = Ws[keep], Cs[keep]
-        if q == 1:
-            W_all, C_all = Ws, Cs
-            method = "extrapolated HALS, restarts screened by successive halving"
-        else:
-            loss, Ws, Cs, k = _hals(As, Ws, Cs, max_iter, tol, nAs2)
+            keep = np.argsort(loss, kind="stable")[: len(W) // 2]
+            W, C = W[keep], C[keep]
+        # Converge the survivor coarse-to-fine: strides q // 2, q // 4, ..., 1 (just 1 if q = 1).
+        s = q
+        while True:
+            s_next = s // 2 if s > 1 else 1
+            As = np.ascontiguousarray(A[:, ::s_next])
+            C = _upsample(C, s, s_next, T)
+            nAs2 = float(np.einsum("ij,ij->", As, As))
+            loss, W, C, k = _hals(As, W, C, max_iter, tol * (10 if s_next > 1 else 1), nAs2)
             iters += k
-            # Full-length C: hold each screened sample for q columns.
-            Cf = np.repeat(Cs, q, axis=2)[:, :, :T]
-            if Cf.shape[2] < T:
-                Cf = np.concatenate([Cf, np.repeat(Cf[:, :, -1:], T - Cf.shape[2], axis=2)], axis=2)
-            W_all, C_all = Ws, np.ascontiguousarray(Cf)
-            method = (f"extrapolated HALS, restarts screened by successive halving on every "
-                      f"{q}th sample")
-    else:
-        W_all, C_all = W, C
-        method = "extrapolated HALS, every restart to convergence"
-    loss, W_all, C_all, k = _hals(A, W_all, C_all, max_iter, tol, nA2)
-    iters += k
-    losses = [_final_loss(A, W_all[r], C_all[r]) for r in range(len(W_all))]
+            s = s_next
+            if s == 1:
+                break
+        method = ("extrapolated HALS, restarts screened by successive halving"
+                  + (f" on every {q}th sample, then refined coarse-to-fine" if q > 1 else ""))
+    losses = [_final_loss(A, W[r], C[r]) for r in range(len(W))]
     b = int(np.argmin(losses))
-    return W_all[b], C_all[b], {"method": method, "iterations": int(iters),
-                                "converged": bool(k < max_iter)}
+    return W[b], C[b], {"method": method, "iterations": int(iters),
+                        "converged": bool(k < max_iter)}
 
 
 # ----------------------------------------------------------------------------- model order
@@ -319,7 +363,8 @@ def choose_order(r2, vaf, rule="slope", threshold=None, n=None):
     raise SynergistError(f"rule {rule!r}: unknown model-order rule (choose from {', '.join(RULES)})")
 
 
-def sweep(A, n_max, rule="slope", restarts=20, seed=0, *, threshold=None, n=None, **kw):
+def sweep(A, n_max, rule="slope", restarts=20, seed=0, *, threshold=None, n=None, progress=None,
+          **kw):
     """Factorise A for N = 1..n_max and choose N by ``rule`` (see :func:`choose_order`).
 
     ``threshold``: VAF threshold (rule vaf) or MSE threshold (rule mse); ``n``: rule fixed.
@@ -334,7 +379,11 @@ def sweep(A, n_max, rule="slope", restarts=20, seed=0, *, threshold=None, n=None
         raise SynergistError(f"rule {rule!r}: unknown model-order rule (choose from {', '.join(RULES)})")
     if rule == "fixed" and (n is None or not 1 <= int(n) <= n_max):
         raise SynergistError(f"n={n}: rule 'fixed' needs 1 <= n <= n_max={n_max}")
-    models = [factorise(A, k, restarts=restarts, seed=seed, **kw) for k in range(1, n_max + 1)]
+    models = []
+    for k in range(1, n_max + 1):
+        models.append(factorise(A, k, restarts=restarts, seed=seed, **kw))
+        if progress is not None:  # progress(done, total) after each order; it may raise to cancel
+            progress(k, n_max)
     infos = [mod[2] for mod in models]
     r2 = [i["r2"] for i in infos]
     vaf = [i["vaf"] for i in infos]

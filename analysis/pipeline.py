@@ -112,11 +112,12 @@ def load_trials(paths, *, channels=None, muscles=None, condition=None, subject=N
 
 
 def extract(trials, settings=None, *, n="auto", rule="slope", n_max=None, restarts=20, seed=0,
-            threshold=None, excluded=None):
+            threshold=None, excluded=None, progress=None):
     """EMG chain + NMF sweep on ``trials`` (recordings.Trial list, all with the same muscles).
 
     ``n``: "auto" (choose by ``rule``) or an int (fixed order; the curves are still computed).
     ``n_max``: largest N of the sweep (default: the number of muscles, at most 10).
+    ``progress(done, total)`` is called after each order N of the sweep (it may raise to cancel).
     Returns an :class:`Extraction`.
     """
     t0 = time.perf_counter()
@@ -146,7 +147,7 @@ def extract(trials, settings=None, *, n="auto", rule="slope", n_max=None, restar
     if rule_used == "slope" and n_max < 3:
         raise SynergistError(f"rule 'slope' needs at least 3 muscles to compare orders, got {D}")
     res = nmf.sweep(A, n_max, rule=rule_used, restarts=restarts, seed=seed, threshold=threshold,
-                    n=n if rule_used == "fixed" else None)
+                    n=n if rule_used == "fixed" else None, progress=progress)
     out = []
     start = 0
     for e in envs:

@@ -54,11 +54,12 @@ def main():
     A = envelope_matrix()
     print(f"A: {A.shape[0]} x {A.shape[1]} (seed {SEED})")
     ns = list(range(1, 7))
-    times = []
+    times, cpu = [], []
     for _ in range(3):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         ours = {n: nmf.factorise(A, n, restarts=20, seed=SEED)[2]["loss"] for n in ns}
         times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
     t_ours = float(np.median(times))
     sk_ns = [2, 5] if quick else ns
     t = time.perf_counter()
@@ -70,7 +71,8 @@ def main():
         p = peer.get(n)
         diff = f"{(ours[n] - p) / p:+.2e}" if p else ""
         print(f"{n:>2} {ours[n]:16.6f} {p if p is not None else float('nan'):16.6f} {diff:>10}")
-    print(f"synergist sweep N=1..6 x 20 restarts: median of 3 runs {t_ours:.3f} s ({', '.join(f'{x:.3f}' for x in times)})")
+    print(f"synergist sweep N=1..6 x 20 restarts: median of 3 runs {t_ours:.3f} s ({', '.join(f'{x:.3f}' for x in times)}; "
+          f"CPU time, all threads: median {np.median(cpu):.3f} s)")
     if quick:
         t1 = time.perf_counter()
         for n in sk_ns:

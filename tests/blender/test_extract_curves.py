@@ -257,3 +257,27 @@ def test_curve_operators_trial_weights(extracted):
     _, W, _ = controls.sample_synergies(obj, [50.0, 150.0])
     np.testing.assert_allclose(W[0], np.asarray(result["W"]), atol=1e-6)
     np.testing.assert_allclose(W[1], np.asarray(result["W"]), atol=1e-6)
+
+
+def test_cancel_reaches_inside_the_nmf_sweep(empty_scene, demo_dataset):
+    """Esc during the sweep stops it after the current order N, not after the whole sweep."""
+    from synergist.addon import channel_ui
+
+    channel_ui.add_recordings(bpy.context, _demo_files(demo_dataset, 3))
+    s = empty_scene.synergist
+    s.n_mode, s.restarts = "AUTO", 2
+    spec = extract_scene.build_spec(bpy.context)
+    seen = []
+    job = jobs.Job(lambda p, c: extract_scene.compute(spec, p, c))
+
+    def progress(fraction, message=""):
+        seen.append(message)
+        if message.startswith("NMF: N = 2"):
+            job.cancel()
+        job.progress(fraction, message)
+
+    with pytest.raises(jobs.Cancelled):
+        extract_scene.compute(spec, progress, job.cancelled)
+    nmf_steps = [m for m in seen if m.startswith("NMF")]
+    assert nmf_steps[-1].startswith("NMF: N = 2") and len(nmf_steps) == 2
+    assert controls.find_controls(bpy.context) is None

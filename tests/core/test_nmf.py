@@ -15,19 +15,24 @@ REF = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "synergy-
 def planted(seed=0, m=6, n=2, T=1500, noise=0.0):
     rng = np.random.default_rng(seed)
     W = rng.random((m, n)) ** 2
+    # Muscle k belongs to synergy k alone and each synergy is alone in part of every cycle
+    # (bumps of compact support): then W C is the only exact NMF of A (up to scale and order).
+    W[:n] = np.diag(0.5 + rng.random(n))
     W /= np.linalg.norm(W, axis=0)
     t = np.arange(T)
-    # Bumps that overlap in part: each synergy is alone somewhere, so the NMF is unique.
     phase = (t % 100) / 100.0
-    C = np.stack([np.exp(-0.5 * ((phase - (k + 0.5) / n) / (0.35 / n)) ** 2) for k in range(n)])
+    hw = 0.7 / n  # half-width of a bump: neighbours overlap, each is alone near its centre
+    C = np.stack([np.clip(np.cos(0.5 * np.pi * (phase - (k + 0.5) / n) / hw), 0, None) ** 2
+                  for k in range(n)])
     C *= 1.0 + 0.5 * np.sin(2 * np.pi * t / 700.0)
     A = W @ C + noise * rng.random((m, T))
     return A, W, C
 
 
-def test_recovers_planted_exact_factors():
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_recovers_planted_exact_factors(seed):
     A, W0, _ = planted(T=1200)
-    W, C, info = nmf.factorise(A, 2, restarts=5, seed=1)
+    W, C, info = nmf.factorise(A, 2, restarts=5, seed=seed)
     cos = W0.T @ W
     assert min(cos.max(axis=1)) > 0.995
     assert info["r2"] > 0.9999 and info["vaf"] > 0.9999
