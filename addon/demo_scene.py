@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import SynergistError
+
 REAL_C3D = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "real" / "markers_analogs.c3d"
 
 
@@ -27,6 +29,21 @@ def ensure_registered():
         register()
 
 
+def _check(result, what):
+    """Operators report their own one-line errors; the demo turns a failure into a SynergistError."""
+    if result != {"FINISHED"}:
+        raise SynergistError(f"demo: {what} returned {sorted(result)}")
+
+
+def new_empty_scene():
+    """An empty file with the preferences (and so this extension) kept: unlike
+    read_factory_settings, which would disable the extension inside a real Blender."""
+    import bpy
+
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    ensure_registered()
+
+
 def _op_files(paths):
     paths = [Path(p).resolve() for p in paths]
     return {"directory": str(paths[0].parent) + "/", "files": [{"name": p.name} for p in paths]}
@@ -37,8 +54,7 @@ def stage_scene(ctx):
 
     from . import demo_rig, fcurves, mocap_import
 
-    ensure_registered()
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    new_empty_scene()
     truth = ctx.data["truth"]
     scene = bpy.context.scene
     s = scene.synergist
@@ -46,7 +62,7 @@ def stage_scene(ctx):
     files = [Path(truth["dir"]) / t["file"] for t in truth["trials"]]
     # Markers of every trial as empties (the operator's code path; the scene rate follows).
     res = bpy.ops.synergist.import_mocap(rate_mode="ADAPT", drive_arm=False, **_op_files(files))
-    assert res == {"FINISHED"}, res
+    _check(res, "importing the demo markers")
     # The demo arm keyed from the ground-truth angles (the simulation stages' targets).
     rig = demo_rig.create_arm_rig("DemoArm", truth["segment_lengths_m"])
     actions = []
@@ -86,7 +102,7 @@ def stage_scene(ctx):
     bvh_rig.location.x += 0.6  # beside the demo arm
     report["bvh_rig"] = bvh_rig.name
     # EMG recordings and channel list (the Add EMG Recordings operator).
-    assert bpy.ops.synergist.import_emg(subject=truth["subject"]["id"], **_op_files(files)) == {"FINISHED"}
+    _check(bpy.ops.synergist.import_emg(subject=truth["subject"]["id"], **_op_files(files)), "importing the demo EMG")
     report["recordings"] = len(s.recordings)
     report["channels"] = {c.label: c.muscle for c in s.channels if c.include}
     scene.frame_start, scene.frame_end = 1, int(q_true.size)
@@ -105,8 +121,7 @@ def stage_synergies(ctx):
     ensure_registered()
     s = bpy.context.scene.synergist
     s.n_mode, s.n_rule, s.n_max, s.restarts, s.seed = "AUTO", "SLOPE", 5, 5, ctx.seed
-    res = bpy.ops.synergist.extract()
-    assert res == {"FINISHED"}, res
+    _check(bpy.ops.synergist.extract(), "extracting synergies")
     obj = controls.find_controls(bpy.context)
     summary = controls.get_result(obj)
     truth = ctx.data["truth"]

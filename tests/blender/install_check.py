@@ -7,7 +7,7 @@ import sys
 
 import bpy
 
-zip_path = sys.argv[-1]
+zip_path = sys.argv[-1]  # argv: ... DEMO_OUT ZIP
 out = {}
 out["install"] = sorted(bpy.ops.extensions.package_install_files(
     filepath=zip_path, repo="user_default", enable_on_install=True))
@@ -19,6 +19,11 @@ registration = sys.modules.get(module + ".addon.registration")
 out["cli_registered"] = registration is not None and registration._cli_handle is not None
 cli = sys.modules.get(module + ".addon.cli")
 out["cli_version_rc"] = cli.blender_handler(["version"]) if cli else None
+# The whole demo through the installed extension's command-line handler (what
+# `blender -b -c synergist demo` runs), with the extension staying enabled throughout.
+demo_out = sys.argv[-2]
+out["demo_rc"] = cli.blender_handler(["demo", "--out", demo_out]) if cli else None
+out["enabled_after_demo"] = module in bpy.context.preferences.addons
 out["operators"] = sorted(name for name in dir(bpy.types) if name.startswith("SYNERGIST_OT_"))
 out["panels"] = sorted(name for name in dir(bpy.types) if name.startswith("SYNERGIST_PT_"))
 import mujoco  # noqa: E402  (from the extension's wheels or the venv; both are 4.0.1)

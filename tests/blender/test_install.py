@@ -34,7 +34,9 @@ def test_zip_contents(linux_zip):
 
 def test_install_enable_disable(linux_zip, tmp_path):
     env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "profile"))
-    proc = subprocess.run([sys.executable, str(ROOT / "tests/blender/install_check.py"), str(linux_zip)],
+    demo_out = tmp_path / "demo"
+    proc = subprocess.run([sys.executable, str(ROOT / "tests/blender/install_check.py"), str(demo_out),
+                           str(linux_zip)],
                           env=env, capture_output=True, text=True, timeout=600, cwd=tmp_path)
     lines = [l for l in proc.stdout.splitlines() if l.startswith("RESULT ")]
     assert proc.returncode == 0 and lines, proc.stdout[-2000:] + proc.stderr[-2000:]
@@ -47,6 +49,10 @@ def test_install_enable_disable(linux_zip, tmp_path):
     assert site and (site[0] / "scipy").is_dir() and (site[0] / "mujoco").is_dir()
     assert r["cli_registered"] and r["cli_version_rc"] == 0
     assert r["mujoco"] == "4.0.1"
+    assert r["demo_rc"] == 0 and r["enabled_after_demo"]
+    report = json.loads((demo_out / "report.json").read_text())
+    assert report["extract"]["n_synergies"] == 2 and "study" in report and "optimise" in report
+    assert (demo_out / "demo.blend").stat().st_size > 100_000
     assert r["operators"], "the extension registers no operators"
     assert not r["enabled_after_disable"]
     assert r["operators_after_disable"] == []
