@@ -5,7 +5,10 @@ x forward, y left, z up; every angle is 0 with the arm hanging straight down and
 for flexion, which rotates the distal segment forward/up about the lateral (-y) axis.
 Three muscle-driven hinges (shoulder, elbow, wrist flexion(+)/extension(-), thesis 4.2),
 two antagonist muscles on each, on fixed tendons with constant moment arm ``r_m`` (the
-thesis's pulley routing, Eq 4.3-4.7). Optional extra hinges ("kinematic_dofs", e.g. shoulder
+thesis's pulley routing, Eq 4.3-4.7; ``settings.moment_arms = "constant"``) or, with
+``"wrapping"`` (:func:`with_moment_arms`), on tendons wrapping a cylinder of radius |r_m| at
+the joint, whose moment arm is r_m while wrapped and grows with the angle once the tendon
+leaves the cylinder beyond ``settings.unwrap_angle_rad`` (``sim/wrapping.py``). Optional extra hinges ("kinematic_dofs", e.g. shoulder
 abduction) follow given trajectories through stiff position servos.
 
 Segment parameters: de Leva (1996), "Adjustments to Zatsiorsky-Seluyanov's segment inertia
@@ -147,6 +150,17 @@ def add_kinematic_dof(desc, name, segment="upper_arm", axis=(1.0, 0.0, 0.0), ran
     return out
 
 
+def with_moment_arms(desc, mode="wrapping", unwrap_angle_rad=None):
+    """A copy of ``desc`` with ``settings.moment_arms = mode`` ("constant" or "wrapping") and,
+    if given, ``settings.unwrap_angle_rad`` (rad, the angle q* past which a wrapping tendon
+    leaves its cylinder; default ``sim/wrapping.UNWRAP_ANGLE_RAD``)."""
+    out = copy.deepcopy(desc)
+    out.setdefault("settings", {})["moment_arms"] = mode
+    if unwrap_angle_rad is not None:
+        out["settings"]["unwrap_angle_rad"] = unwrap_angle_rad
+    return validate(out)
+
+
 def muscle(desc, name):
     """The muscle entry ``name`` (m1..m6) of ``desc``."""
     for m in desc["muscles"]:
@@ -197,4 +211,7 @@ def validate(desc):
     mode = desc.get("settings", {}).get("moment_arms", "constant")
     if mode not in ("constant", "wrapping"):
         raise SynergistError(f"arm description: settings.moment_arms {mode!r} must be 'constant' or 'wrapping'")
+    q_star = desc.get("settings", {}).get("unwrap_angle_rad", 1.2)
+    if not isinstance(q_star, (int, float)) or not math.isfinite(q_star) or not 0.05 <= q_star <= math.pi - 0.05:
+        raise SynergistError(f"arm description: settings.unwrap_angle_rad = {q_star!r} is not in [0.05, pi - 0.05] rad")
     return desc

@@ -3,9 +3,13 @@
 One body per segment (upper arm, forearm, hand) hanging along -z from the fixed shoulder
 point; each carries its muscle-driven hinge (axis -y, flexion > 0) and, optionally, extra
 kinematic hinges driven by position servos (``kinematic_dofs``). Six fixed tendons of
-coefficient -r (constant moment arm r, Eq 4.3) carry MuJoCo ``<muscle>`` actuators with
-explicit force F0 and ``lengthrange`` from ``sim/muscle.lengthrange`` (never the compiler's
-automatic computation: ``<lengthrange mode="none"/>``). 1 ms step; integrator
+coefficient -r (constant moment arm r, Eq 4.3; ``settings.moment_arms = "constant"``, the
+default) or, with ``"wrapping"``, six spatial tendons wrapping a cylinder of radius |r| at
+their joint (posture-dependent moment arms, geometry in ``sim/wrapping.py``) carry MuJoCo
+``<muscle>`` actuators with explicit force F0 and ``lengthrange`` from
+``sim/muscle.lengthrange`` (never the compiler's automatic computation:
+``<lengthrange mode="none"/>``; for wrapping tendons the rest length is measured on a first
+compilation). 1 ms step; integrator
 ``settings.integrator``, "auto": Euler (the cheapest) for the muscle-driven arm, and
 ``implicitfast`` when servos are present (their stiff damping needs implicit integration); contacts and,
 unless ``settings.joint_limits``, the constraint solver are disabled (nothing collides, and
@@ -25,6 +29,7 @@ import mujoco
 from ..errors import SynergistError
 from . import description as D
 from . import muscle as M
+from . import wrapping as W
 
 
 def _f(x):
@@ -36,8 +41,11 @@ def _v(xs):
 
 
 def rest_length(desc, name):
-    """Actuator (fixed-tendon) length (m) of muscle ``name`` at its DoF's rest angle: -r q_r."""
+    """Actuator (tendon) length (m) of muscle ``name`` at its DoF's rest angle: -r q_r for the
+    fixed tendons; measured on the compiled model for wrapping ones (sim/wrapping.py)."""
     m = D.muscle(desc, name)
+    if wrapping(desc):
+        return W.rest_length(build_model(desc), name, D.dof(desc, m["dof"])["rest_angle_rad"])
     return -m["r_m"] * D.dof(desc, m["dof"])["rest_angle_rad"]
 
 
@@ -54,11 +62,27 @@ def _servo(joint, kp, kv):
             f'    <velocity name="kinv_{joint}" joint="{joint}" kv="{_f(kv)}"/>']
 
 
+def wrapping(desc):
+    """True if ``desc`` asks for wrapping tendons (``settings.moment_arms == "wrapping"``)."""
+    return desc.get("settings", {}).get("moment_arms", "constant") == "wrapping"
+
+
 def to_mjcf(desc):
-    """The MJCF text (str) of the arm described by ``desc``."""
+    """The MJCF text (str) of the arm described by ``desc``.
+
+    Wrapping tendons (sim/wrapping.py) take two passes: the MJCF is compiled once with
+    placeholder lengthranges to measure the tendon lengths at the rest angles, then
+    regenerated with the explicit lengthranges computed from them."""
     D.validate(desc)
-    if desc.get("settings", {}).get("moment_arms", "constant") != "constant":
-        raise SynergistError("arm description: settings.moment_arms 'wrapping' is not implemented yet; use 'constant'")
+    if not wrapping(desc):
+        return _mjcf(desc, {m["name"]: muscle_lengthrange(desc, m["name"]) for m in desc["muscles"]})
+    W.unwrap_angle(desc)
+    first = _compile(_mjcf(desc, {m["name"]: (0.0, 1.0) for m in desc["muscles"]}))
+    return _mjcf(desc, W.measure_lengthranges(first, desc))
+
+
+def _mjcf(desc, lengthranges):
+    wrap = wrapping(desc)
     limits = bool(desc.get("settings", {}).get("joint_limits", False))
     curve = desc["muscle_curve"]
     flags = 'contact="disable"' + ("" if limits else ' constraint="disable"')
@@ -80,7 +104,8 @@ def to_mjcf(desc):
         "       Segments: de Leva 1996 (J Biomech 29:1223), males, scaled to"
         f" {desc['subject']['height_m']:.4g} m, {desc['subject']['mass_kg']:.4g} kg.",
         "       Muscles: Holzbaur, Murray, Delp 2005 (Ann Biomed Eng 33:829), Table 2: F0, l_o.",
-        "       Fixed tendons: constant moment arm r (coef = -r, thesis Eq 4.3-4.7).",
+        ("       Spatial tendons wrapping joint cylinders of radius |r| (sim/wrapping.py)." if wrap else
+         "       Fixed tendons: constant moment arm r (coef = -r, thesis Eq 4.3-4.7)."),
         "       lengthrange set explicitly: L_opt = l_o and l_norm(q_r) = l_mr / l_o (sim/muscle.py). -->",
         '  <compiler angle="radian" autolimits="true">',
         '    <lengthrange mode="none"/>',
@@ -93,7 +118,9 @@ def to_mjcf(desc):
     indent = "    "
     pos = desc["shoulder_pos_m"]
     closers = []
-    for seg, dof in zip(desc["segments"], desc["dofs"]):
+    for i, (seg, dof) in enumerate(zip(desc["segments"], desc["dofs"])):
+        if wrap:  # origin sites of this joint's muscles, in the parent (world for the shoulder)
+            lines += W.origin_lines(desc, dof["name"], pos, _v, indent)
         lines.append(f'{indent}<body name="{seg["name"]}" pos="{_v(pos)}">')
         for k in kin:
             if k["segment"] == seg["name"]:
@@ -107,6 +134,8 @@ def to_mjcf(desc):
         lines.append(f'{indent}  <geom type="capsule" fromto="0 0 0 0 0 {_f(-seg["length_m"])}" size="0.025" '
                      'contype="0" conaffinity="0" mass="0"/>')
         lines.append(f'{indent}  <site name="{seg["name"]}_end" pos="0 0 {_f(-seg["length_m"])}"/>')
+        if wrap:
+            lines += W.distal_lines(desc, dof, _v, indent + "  ")
         closers.append(f"{indent}</body>")
         pos = [0.0, 0.0, -seg["length_m"]]
         indent += "  "
@@ -116,11 +145,14 @@ def to_mjcf(desc):
     for seg, dof in zip(desc["segments"], desc["dofs"]):
         qpos += [0.0 for k in kin if k["segment"] == seg["name"]] + [dof.get("q0_rad", 0.0)]
     lines += ["  <keyframe>", f'    <key name="q0" qpos="{_v(qpos)}"/>', "  </keyframe>", "  <tendon>"]
-    for m in desc["muscles"]:
-        lines.append(f'    <fixed name="t_{m["name"]}"><joint joint="{m["dof"]}" coef="{_f(-m["r_m"])}"/></fixed>')
+    if wrap:
+        lines += W.tendon_lines(desc)
+    else:
+        for m in desc["muscles"]:
+            lines.append(f'    <fixed name="t_{m["name"]}"><joint joint="{m["dof"]}" coef="{_f(-m["r_m"])}"/></fixed>')
     lines += ["  </tendon>", "  <actuator>"]
     for m in desc["muscles"]:
-        lr = muscle_lengthrange(desc, m["name"])
+        lr = lengthranges[m["name"]]
         lines.append(f'    <!-- {m["name"]} ({m["emg"]}): {m["source"]}, F0 {m["F0_N"]:.6g} N, '
                      f'l_o {m["l_o_m"]:.6g} m; l_mr {m["l_mr_m"]:.6g} m, r {m["r_m"]:.6g} m -->')
         f0 = 0.0 if m["dof"] in servo else m["F0_N"]  # a servo-driven DoF's muscles are switched off
@@ -153,7 +185,10 @@ def servo_gains(desc, dof_name, omega_rad_s=SERVO_OMEGA_RAD_S):
 
 def build_model(desc):
     """Compile ``desc`` into a ``mujoco.MjModel``."""
-    xml = to_mjcf(desc)
+    return _compile(to_mjcf(desc))
+
+
+def _compile(xml):
     try:
         return mujoco.MjModel.from_xml_string(xml)
     except ValueError as exc:
@@ -179,9 +214,12 @@ def set_muscle(model, desc_muscle, rest_angle_rad, curve_range=(0.75, 1.05)):
     if a < 0 or t < 0:
         raise SynergistError(f"arm model: no muscle actuator {name!r} on tendon t_{name}")
     r = desc_muscle["r_m"]
-    model.wrap_prm[model.tendon_adr[t]] = -r
-    model.actuator_lengthrange[a] = M.lengthrange(desc_muscle["l_o_m"], desc_muscle["l_mr_m"], -r * rest_angle_rad,
-                                                  curve_range)
+    if W.is_wrapping(model, name):  # cylinder radius, sites, measured rest length
+        W.set_geometry(model, name, r, rest_angle_rad, desc_muscle["l_o_m"], desc_muscle["l_mr_m"], curve_range)
+    else:
+        model.wrap_prm[model.tendon_adr[t]] = -r
+        model.actuator_lengthrange[a] = M.lengthrange(desc_muscle["l_o_m"], desc_muscle["l_mr_m"],
+                                                      -r * rest_angle_rad, curve_range)
     model.actuator_gainprm[a, 2] = desc_muscle["F0_N"]
     model.actuator_biasprm[a, 2] = desc_muscle["F0_N"]
 

@@ -2,35 +2,49 @@
 
 Used when ``settings.moment_arms`` is ``"wrapping"`` (``sim/model.py``; the default
 ``"constant"`` keeps the thesis's fixed tendons, Eq 4.3-4.7). Geometry of muscle m on hinge
-j (all in the plane normal to the hinge axis, the sagittal plane of the default arm):
+j, in the plane normal to the hinge axis (the sagittal plane of the default arm); angles psi
+are measured at the joint centre from the proximal segment's direction (up) towards the
+"front" f = axis x (-z), the side the distal segment moves to in flexion:
 
 * a cylinder ``wrap_<m>`` of radius R = |r_m| on the hinge axis through the joint centre
   (in the distal body; a wrap object only: no mass, no contacts);
-* the origin site ``<m>_origin`` on the proximal segment, the insertion site
-  ``<m>_insertion`` on the distal segment, both on the segment axis at the same distance
-  ``d = R / sin(q*/2)`` from the joint centre (the trunk above the shoulder for the
-  shoulder muscles), q* = ``settings.unwrap_angle_rad`` (default :data:`UNWRAP_ANGLE_RAD`);
-  the distance scales with R, so the moment arm below is proportional to r everywhere;
-* a side site ``<m>_side`` (distal body, distance d) on the "front" (the side the distal
-  segment moves to in flexion, axis x (-z)) for a flexor (r > 0) and behind for an extensor
-  (r < 0): the tendon wraps on that side.
+* origin site ``<m>_origin`` on the proximal segment and insertion site ``<m>_insertion``
+  on the distal segment, both at the distance ``d = R / sin(q*/2)`` from the joint centre,
+  q* = ``settings.unwrap_angle_rad`` (default :data:`UNWRAP_ANGLE_RAD` = 1.2 rad, so
+  d = 1.77 R: 8.9 cm for the 5 cm deltoid, 2.1 cm for the 1.2 cm wrist extensor). Flexors
+  (r > 0) attach on the segment axes; extensors (r < 0) beta = max(0, (q_hi + 0.1 - pi/2)/2)
+  off the axes towards the back (q_hi: the DoF's upper range end; beta = 0.84, 0.57, 0 rad
+  for shoulder, elbow, wrist), which moves their wrapped range up (below). All distances
+  scale with R, so the moment arm below is proportional to r everywhere;
+* a side site ``<m>_side`` (distal body, at d on +f for a flexor, -f for an extensor): the
+  tendon wraps on the muscle's side.
 
-The tendon length (m) then is, with q the joint angle (rad, 0 = segment straight on):
-wrapped, L = 2 sqrt(d^2 - R^2) + R (pi -/+ q - 2 acos(R / d)) (flexor -, extensor +), and
-straight, L = 2 d cos(q / 2). The moment arm rho = -dL/dq (m; sign = action, as r_m) is
+Tendon length (m) with q the joint angle (rad, 0 = straight): wrapped, a flexor
+L = 2 sqrt(d^2 - R^2) + R (pi - q - 2 acos(R/d)); straight, L = 2 d cos(q/2). The moment arm
+rho = -dL/dq (m, sign = action as r_m; :func:`moment_arm`) is
 
-* flexor: rho = R for q <= q*, rho = d sin(q / 2) for q > q* (grows to d at q = pi);
-* extensor: rho = -R for q >= -q*, rho = -d sin(|q| / 2) for q < -q*;
+* flexor: rho = r for q <= q*, then d sin(q/2) (1.19 r at 1.48 rad, 1.49 r at 2 rad);
+* extensor, u = q - 2 beta: rho = r for u >= -q*, then -d sin(|u|/2); i.e. the shoulder
+  extensor is r above 0.47 rad, the elbow's above -0.05 rad (its whole range), the wrist's
+  above -1.2 rad;
 
-continuous at +-q*, where the straight line from origin to insertion just touches the
-cylinder. With the default q* = 1.2 rad (d = 1.77 R) the flexor's moment arm is r up to
-69 deg of flexion and 1.19 r at 85 deg (the demo throw's largest shoulder and elbow angles);
-the extensors stay wrapped (rho = r) except below -69 deg, at the end of the wrist's range.
+continuous at the unwrap angle (the straight line just touches the cylinder). In the demo
+throw (shoulder 0.77-1.48, elbow 0.65-1.51 rad) the shoulder and elbow flexors leave their
+cylinders above 1.2 rad (moment arm up to +19 %); all other muscles stay wrapped.
 
-Lengthrange: the rest length L(q_r) is measured from the compiled model (``mj_fwdPosition``
-with the DoF at q_r, every other joint at qpos0) and ``sim/muscle.lengthrange`` inverts
-MuJoCo's length mapping with it, exactly as for the fixed tendons: two passes, the MJCF is
-compiled once with placeholder lengthranges to measure, then regenerated with the numbers.
+Limitation (measured with MuJoCo 4.0.1, tests/core/test_moment_arms.py): far into the
+antagonist's direction MuJoCo's wrap jumps to the other side of the cylinder (the length
+jumps, the moment arm changes sign): flexors below -pi/2 (outside every joint range),
+extensors above about pi/2 + beta: the shoulder extensor above 2.42 rad and the elbow
+extensor above 2.14 rad, inside those joints' documented ranges (3.14, 2.62 rad), so poses
+beyond those angles are not modelled; the wrist extensor's jump (1.57 rad) lies beyond the
+wrist's range. With kinematic DoFs, rest lengths are measured with them at 0.
+
+Lengthrange: the rest length L(q_r) is measured on the compiled model (``mj_fwdPosition``
+with the DoF at q_r, every other joint at qpos0, ``ten_length``) and ``sim/muscle.lengthrange``
+inverts MuJoCo's length mapping with it, exactly as for the fixed tendons: two passes, the
+MJCF is compiled once with placeholder lengthranges to measure, then regenerated with the
+numbers (so an exported MJCF carries them). :func:`set_geometry` patches a compiled model.
 """
 
 import math
@@ -60,13 +74,15 @@ def attach_distance(r_m, unwrap_angle_rad):
     return abs(r_m) / math.sin(0.5 * unwrap_angle_rad)
 
 
-def moment_arm(q_rad, r_m, unwrap_angle_rad):
-    """The documented moment arm rho(q) (m, sign = action) of a wrapping muscle (module doc)."""
+def moment_arm(q_rad, r_m, unwrap_angle_rad, offset_rad=0.0):
+    """The documented moment arm rho(q) (m, sign = action) of a wrapping muscle of moment arm
+    ``r_m`` (m) with attachments ``offset_rad`` (beta, :func:`offset_angle`) off the axis."""
     q = np.asarray(q_rad, dtype=float)
     d = attach_distance(r_m, unwrap_angle_rad)
-    s = 1.0 if r_m > 0 else -1.0  # flexor +, extensor -
-    free = s * q > unwrap_angle_rad
-    return np.where(free, s * d * np.sin(np.abs(q) / 2), r_m)
+    if r_m > 0:  # flexor
+        return np.where(q > unwrap_angle_rad, d * np.sin(np.abs(q) / 2), r_m)
+    u = q - 2.0 * offset_rad
+    return np.where(u < -unwrap_angle_rad, -d * np.sin(np.abs(u) / 2), r_m)
 
 
 def front(axis):
