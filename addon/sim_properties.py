@@ -56,6 +56,13 @@ class SYNERGIST_PG_sim(bpy.types.PropertyGroup):
                             description="Subject height, m (scales de Leva's segment masses and inertias)")
     mass_kg: FloatProperty(update=_invalidate, name="Mass", default=72.4, min=10.0, max=300.0,
                            description="Subject body mass, kg (de Leva's segment mass fractions)")
+    moment_arms: EnumProperty(
+        update=_invalidate, name="Moment arms", default="CONSTANT",
+        items=[("CONSTANT", "Constant", "Pulley routing with a constant moment arm r (the thesis, Eq 4.3-4.7)"),
+               ("WRAPPING", "Posture-dependent",
+                "Tendons wrapping a cylinder of radius |r| at each joint: r while wrapped, growing "
+                "with the angle past it (sim/wrapping.py)")],
+        description="Muscle routing of the MuJoCo arm")
     emg_m1: _emg_prop("m1")
     emg_m2: _emg_prop("m2")
     emg_m3: _emg_prop("m3")

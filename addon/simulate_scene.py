@@ -81,7 +81,10 @@ def description(scene, bmap):
             return sim_desc.validate(json.loads(s.adapted_desc))
         except ValueError as exc:
             raise SynergistError(f"scene {scene.name}: the stored adapted model is not valid JSON ({exc})") from None
-    return armature.description_from_rig(bmap, height_m=s.height_m, mass_kg=s.mass_kg)
+    desc = armature.description_from_rig(bmap, height_m=s.height_m, mass_kg=s.mass_kg)
+    if s.moment_arms == "WRAPPING":
+        desc = sim_desc.with_moment_arms(desc, "wrapping")
+    return desc
 
 
 def model_for(desc):

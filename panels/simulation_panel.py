@@ -47,6 +47,7 @@ class SYNERGIST_PT_simulation(bpy.types.Panel):
         col = layout.column(align=True)
         col.prop(s, "height_m")
         col.prop(s, "mass_kg")
+        col.prop(s, "moment_arms")
         box = layout.box()
         box.label(text="Model muscle <- EMG muscle")
         for k in range(1, 7):

@@ -246,3 +246,20 @@ def test_scene_rate_not_dividing_1khz_simulates_at_100_hz():
     fc = fcurves.find(action, 'pose.bones["hand.R"].rotation_euler', 0, id_data=rig)
     np.testing.assert_array_equal(fcurves.read_keys(fc)[0], np.arange(1.0, 201.0))
     assert fcurves.active_action(rig) == mocap
+
+
+def test_posture_dependent_moment_arms_from_the_panel_setting():
+    """Moment arms 'Posture-dependent' builds the wrapping-tendon model from the rig; the
+    planted synergies then move the arm differently from the constant-arm targets."""
+    scene, rig, obj, mocap, q = build_demo_scene()
+    s = scene.synergist_sim
+    desc = simulate_scene.description(scene, simulate_scene.bone_map(scene))
+    assert desc["settings"]["moment_arms"] == "constant"
+    s.moment_arms = "WRAPPING"
+    desc = simulate_scene.description(scene, simulate_scene.bone_map(scene))
+    assert desc["settings"]["moment_arms"] == "wrapping"
+    model = simulate_scene.model_for(desc)
+    assert model.ntendon == 6 and all(model.tendon_num[k] > 2 for k in range(6))  # sites + wraps
+    _, out = simulate_scene.simulate_scene(scene)
+    assert np.all(np.isfinite(out.q))
+    assert min(out.r2.values()) < 0.999  # the motion differs from the constant-arm targets
