@@ -17,6 +17,7 @@ demo: $(STAMP)
 
 test: build
 	$(PY) -m pytest -q tests
+	$(MAKE) test-compat
 
 test-core: $(STAMP)
 	$(PY) -m pytest -q tests/core
@@ -37,13 +38,14 @@ bench: $(STAMP)
 clean:
 	rm -rf out dist wheels
 
-# The F-curve bridge under older Blender builds: 4.2 (legacy Action.fcurves) and 4.5 (slotted
-# Actions with the legacy proxy); 5.0 (slotted only) is the main venv.
-COMPAT := .venv-bpy42/.stamp .venv-bpy45/.stamp
-.venv-bpy42/.stamp:
-	$(PYTHON) -m venv .venv-bpy42 && .venv-bpy42/bin/pip install -q bpy==4.2.23 numpy==1.26.4 pytest==9.2.0 && touch $@
-.venv-bpy45/.stamp:
-	$(PYTHON) -m venv .venv-bpy45 && .venv-bpy45/bin/pip install -q bpy==4.5.4 numpy==1.26.4 pytest==9.2.0 && touch $@
-test-compat: $(COMPAT)
-	.venv-bpy42/bin/python -m pytest -q -p no:cacheprovider --noconftest tests/blender/test_fcurves.py
-	.venv-bpy45/bin/python -m pytest -q -p no:cacheprovider --noconftest tests/blender/test_fcurves.py
+# The Blender layer under older Blender builds: 4.2 LTS (legacy Action.fcurves) and 4.5 LTS
+# (slotted Actions with the legacy proxy); 5.0 (slotted only) is the main venv. The install test
+# stays on 5.0 (it needs the builder of the bpy it runs in).
+COMPAT_VERSIONS := 4.2.23 4.5.4
+test-compat: $(STAMP)
+	@for v in $(COMPAT_VERSIONS); do \
+	  PYTHON=$(PYTHON) BPY_VERSION=$$v bash tools/setup_venv.sh || exit 1; \
+	  venv=.venv-bpy$$(echo $$v | cut -d. -f1-2 | tr -d .); \
+	  echo "== Blender $$v ($$venv)"; \
+	  $$venv/bin/python -m pytest -q tests/blender --deselect tests/blender/test_install.py || exit 1; \
+	done

@@ -36,6 +36,11 @@ MODULES = [
 ]
 
 _cli_handle = None
+_registered = False
+
+
+def is_registered():
+    return _registered
 
 
 def _modules():
@@ -44,7 +49,7 @@ def _modules():
 
 
 def register():
-    global _cli_handle
+    global _cli_handle, _registered
     for module in _modules():
         for cls in getattr(module, "CLASSES", ()):
             bpy.utils.register_class(cls)
@@ -54,10 +59,12 @@ def register():
 
     if hasattr(bpy.utils, "register_cli_command"):  # Blender >= 4.2
         _cli_handle = bpy.utils.register_cli_command("synergist", blender_handler)
+    _registered = True
 
 
 def unregister():
-    global _cli_handle
+    global _cli_handle, _registered
+    _registered = False
     if _cli_handle is not None:
         bpy.utils.unregister_cli_command(_cli_handle)
         _cli_handle = None

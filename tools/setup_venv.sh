@@ -1,20 +1,33 @@
 #!/usr/bin/env bash
-# Create or reuse .venv with the pinned requirements and make `synergist` importable from it
+# Create or reuse a venv with the pinned requirements and make `synergist` importable from it
 # (a .pth pointing at .venv/src, where `synergist` links to this checkout).
+# BPY_VERSION=4.2.23 (say) makes .venv-bpy42 with that Blender instead of requirements.txt's.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PYTHON=${PYTHON:-python3.11}
 command -v "$PYTHON" >/dev/null || PYTHON=python3
-if [ ! -x .venv/bin/python ]; then
-  "$PYTHON" -m venv .venv
+venv=.venv
+reqs=requirements.txt
+if [ -n "${BPY_VERSION:-}" ]; then
+  venv=".venv-bpy$(echo "$BPY_VERSION" | cut -d. -f1-2 | tr -d .)"
+  reqs="$venv/requirements.txt"
+  [ -x "$venv/bin/python" ] || "$PYTHON" -m venv "$venv"
+  { grep -v '^bpy==' requirements.txt; echo "bpy==$BPY_VERSION"; } > "$reqs"
 fi
-.venv/bin/python -m pip install -q --disable-pip-version-check -r requirements.txt
+stamp="$venv/.reqs-installed"
+if [ ! -x "$venv/bin/python" ]; then
+  "$PYTHON" -m venv "$venv"
+fi
+if [ ! -f "$stamp" ] || ! cmp -s "$reqs" "$stamp"; then
+  "$venv/bin/python" -m pip install -q --disable-pip-version-check -r "$reqs"
+  cp "$reqs" "$stamp"
+fi
 mkdir -p .venv/src
 ln -sfn "$(pwd)" .venv/src/synergist
-site=$(.venv/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
+site=$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
 echo "$(pwd)/.venv/src" > "$site/synergist-dev.pth"
 # bpy needs a few X/GL client libraries even in background mode; install them if missing.
-if ! .venv/bin/python -c 'import bpy' >/dev/null 2>&1; then
+if ! "$venv/bin/python" -c 'import bpy' >/dev/null 2>&1; then
   echo "bpy does not import; installing the system libraries it needs" >&2
   if command -v apt-get >/dev/null && [ "$(id -u)" = 0 ]; then
     apt-get update -qq && apt-get install -y -qq libxrender1 libxxf86vm1 libxfixes3 libxi6 \
@@ -22,5 +35,5 @@ if ! .venv/bin/python -c 'import bpy' >/dev/null 2>&1; then
   else
     echo "install: libxrender1 libxxf86vm1 libxfixes3 libxi6 libxkbcommon0 libsm6 libgl1 libegl1" >&2
   fi
-  .venv/bin/python -c 'import bpy' || { echo "bpy still does not import" >&2; exit 1; }
+  "$venv/bin/python" -c 'import bpy' || { echo "bpy still does not import" >&2; exit 1; }
 fi

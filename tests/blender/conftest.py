@@ -1,6 +1,7 @@
 """Shared fixtures of the Blender tests (real bpy): register the extension once per session,
 start each test that asks for it from an empty factory file, and a demo dataset on disk."""
 
+import os
 import sys
 from pathlib import Path
 
@@ -14,6 +15,22 @@ ROOT = Path(__file__).resolve().parents[2]
 SHARED_DATA = ROOT.parent / "shared" / "data"
 # pytest runs in importlib mode: make tests/blender/layout_recorder.py importable.
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+_EXIT = {}
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _EXIT["status"] = int(exitstatus)
+
+
+def pytest_unconfigure(config):
+    # The bpy 4.2 module (make test-compat) crashes in its exit cleanup once properties with
+    # Python callbacks were registered; the report is printed by now, so exit with pytest's status.
+    if bpy.app.version < (4, 4, 0) and "status" in _EXIT:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_EXIT["status"])
 
 
 @pytest.fixture(scope="session", autouse=True)
