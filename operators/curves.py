@@ -15,6 +15,15 @@ def _controls_or_report(op, context):
     return obj
 
 
+def _active_trial_or_report(op, context):
+    """(controls object, its active trial Action), or (None, None) after reporting why."""
+    obj = _controls_or_report(op, context)
+    action = fcurves.active_action(obj) if obj else None
+    if obj is not None and action is None:
+        op.report({"ERROR"}, f"{obj.name}: no active trial Action (select a trial first)")
+    return (obj, action) if action is not None else (None, None)
+
+
 def select_trial(context, obj, action):
     """Make ``action`` the controls object's active Action and frame the scene to it."""
     fcurves.assign(obj, action)
@@ -121,8 +130,7 @@ class SYNERGIST_OT_reset_weights(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        obj = _controls_or_report(self, context)
-        action = fcurves.active_action(obj) if obj else None
+        obj, action = _active_trial_or_report(self, context)
         if action is None:
             return {"CANCELLED"}
         try:
@@ -141,8 +149,7 @@ class SYNERGIST_OT_key_weights(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        obj = _controls_or_report(self, context)
-        action = fcurves.active_action(obj) if obj else None
+        obj, action = _active_trial_or_report(self, context)
         if action is None:
             return {"CANCELLED"}
         n = key_weights(obj, action, float(context.scene.frame_current))
@@ -158,8 +165,7 @@ class SYNERGIST_OT_bake_activations(bpy.types.Operator):
     bl_options = {"REGISTER", "UNDO"}
 
     def execute(self, context):
-        obj = _controls_or_report(self, context)
-        action = fcurves.active_action(obj) if obj else None
+        obj, action = _active_trial_or_report(self, context)
         if action is None:
             return {"CANCELLED"}
         controls.bake_activation_view(obj, action, force=True)
