@@ -272,9 +272,56 @@ def keyed_frames(bmap, action):
     return np.array(sorted(frames), dtype=float)
 
 
-def bake_angles(bmap, action, frames, q):
+def quats_to_values(quats, rotation_mode):
+    """Rotation values (T x 3 or T x 4) in ``rotation_mode`` for unit quaternions (T x 4),
+    continuous over T (quaternion hemisphere and Euler branch follow the previous frame)."""
+    q = np.atleast_2d(np.asarray(quats, dtype=float)).copy()
+    if rotation_mode == "QUATERNION":
+        for t in range(1, len(q)):
+            if q[t] @ q[t - 1] < 0:
+                q[t] = -q[t]
+        return q
+    if rotation_mode == "AXIS_ANGLE":
+        out = []
+        for row in q:
+            axis, ang = mathutils.Quaternion(row).to_axis_angle()
+            out.append((ang, *axis))
+        return np.array(out)
+    rotation_channels(rotation_mode)
+    out, prev = [], None
+    for row in q:
+        e = mathutils.Quaternion(row).to_euler(rotation_mode, *(() if prev is None else (prev,)))
+        out.append(tuple(e))
+        prev = e
+    return np.array(out)
+
+
+def _qmul(p, q):
+    """Hamilton products of quaternion arrays (T x 4, w x y z)."""
+    pw, pv, qw, qv = p[:, :1], p[:, 1:], q[:, :1], q[:, 1:]
+    return np.column_stack([pw * qw - np.sum(pv * qv, axis=1, keepdims=True),
+                            pw * qv + qw * pv + np.cross(pv, qv)])
+
+
+def swing_quats(quats, axis):
+    """The swing S (T x 4) of ``quats`` = S T about the bone-local ``axis`` (T the twist, the
+    hinge rotation of the convention): what the pose does off the hinge."""
+    q = np.atleast_2d(np.asarray(quats, dtype=float))
+    a = axis_vector(axis)
+    twist = np.column_stack([q[:, 0], np.outer(q[:, 1:] @ a, a)])
+    n = np.linalg.norm(twist, axis=1, keepdims=True)
+    twist = np.where(n > 1e-12, twist / np.maximum(n, 1e-12), [[1.0, 0.0, 0.0, 0.0]])
+    twist_inv = twist * np.array([1.0, -1.0, -1.0, -1.0])
+    return _qmul(q, twist_inv)
+
+
+def bake_angles(bmap, action, frames, q, swing_from=None):
     """Write hinge angles ``q`` (T x 3, rad) at ``frames`` into ``action`` as LINEAR keys on
-    every rotation channel of the mapped bones (the bones' own rotation modes)."""
+    every rotation channel of the mapped bones (the bones' own rotation modes).
+
+    ``swing_from``: an Action whose rotations off the hinge (the swing of each bone, e.g. the
+    mocap's shoulder abduction and arm rotation) are kept, so only the muscle-driven hinge
+    angle changes: pose = swing(target) * twist(q). None: pure hinge rotations."""
     frames = np.asarray(frames, dtype=float).ravel()
     q = np.asarray(q, dtype=float)
     if q.shape != (frames.size, 3):
@@ -282,7 +329,15 @@ def bake_angles(bmap, action, frames, q):
     for j, (bone, axis) in enumerate(zip(bmap.bones, bmap.axes)):
         mode = bmap.rig.pose.bones[bone].rotation_mode
         path, k = rotation_channels(mode)
-        values = angles_to_values(q[:, j], axis, mode)
+        if swing_from is None:
+            values = angles_to_values(q[:, j], axis, mode)
+        else:
+            swing = swing_quats(values_to_quats(_bone_values(bmap.rig, swing_from, bone, frames), mode), axis)
+            if np.all(np.abs(swing[:, 0]) > 1.0 - 1e-12):  # a pure hinge motion: nothing to keep
+                values = angles_to_values(q[:, j], axis, mode)
+            else:
+                twist = angles_to_values(q[:, j], axis, "QUATERNION")
+                values = quats_to_values(_qmul(swing, twist), mode)
         for i in range(k):
             fc = fcurves.ensure(action, _bone_path(bone, path), index=i, group=bone, id_data=bmap.rig)
             fcurves.set_key_values(fc, frames, values[:, i])

@@ -224,7 +224,8 @@ def apply(scene, inp, out, rebuild=True):
     if action is None or action.name != sim_action_name(rig):
         action = _new_sim_action(scene, rig, inp)
     bmap = armature.BoneMap(rig, inp.bones, inp.axes, "")
-    armature.bake_angles(bmap, action, inp.frames, out.q)
+    target = bpy.data.actions.get(inp.target_name) if inp.target_name else None
+    armature.bake_angles(bmap, action, inp.frames, out.q, swing_from=target)  # keep the mocap's swing
     s.sim_action = action
     if out.r2 is not None:
         s.r2 = [out.r2[d] for d in sim_desc.DOFS]

@@ -263,3 +263,24 @@ def test_posture_dependent_moment_arms_from_the_panel_setting():
     _, out = simulate_scene.simulate_scene(scene)
     assert np.all(np.isfinite(out.q))
     assert min(out.r2.values()) < 0.999  # the motion differs from the constant-arm targets
+
+
+def test_sim_action_keeps_the_mocaps_rotation_off_the_hinge():
+    """Only the hinge angle is muscle-driven: the mocap's swing (here 0.3 rad about the upper
+    arm's local Z, an abduction-like rotation) is carried into the sim Action unchanged."""
+    scene, rig, obj, mocap, q = build_demo_scene()
+    T = q.shape[0]
+    frames = 1.0 + np.arange(T)
+    fc = fcurves.ensure(mocap, 'pose.bones["upper_arm.R"].rotation_euler', index=2, id_data=rig)
+    fcurves.write_keys(fc, frames, np.full(T, 0.3), interpolation="LINEAR")
+    before = action_snapshot(mocap, rig)
+    action, out = simulate_scene.simulate_scene(scene)
+    assert_same(before, action_snapshot(mocap, rig))
+    bmap = simulate_scene.bone_map(scene)
+    # the hinge angles of the sim Action are the simulated ones ...
+    np.testing.assert_allclose(armature.target_angles(bmap, action, frames), out.q, atol=1e-4)
+    # ... and the rotation off the hinge is the mocap's
+    zs = fcurves.evaluate(fcurves.find(action, 'pose.bones["upper_arm.R"].rotation_euler', 2, id_data=rig), frames)
+    np.testing.assert_allclose(zs, 0.3, atol=1e-5)
+    xs = fcurves.evaluate(fcurves.find(action, 'pose.bones["upper_arm.R"].rotation_euler', 0, id_data=rig), frames)
+    np.testing.assert_allclose(xs, out.q[:, 0], atol=1e-4)
