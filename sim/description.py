@@ -19,9 +19,11 @@ fractions of the segment length (hand: wrist joint centre to the 3rd metacarpale
 Muscle parameters: Holzbaur, Murray & Delp (2005), "A model of the upper extremity for
 simulating musculoskeletal surgery and analyzing neuromuscular control", Ann Biomed Eng
 33(6):829-840, Table 2 (peak isometric force F0, optimal fibre length l_o, tendon slack
-length l_t). Checked against the values the thesis names: DELT1 1142.6 N / 0.0976 m,
-DELT3 259.9 N / 0.1367 m, BIClong 624.3 N / 0.1157 m, TRIlong 798.5 N / 0.1340 m,
-FCR 74.0 N / 0.0628 m, ECU 93.2 N / 0.0622 m. The tendon slack lengths (0.0930, 0.0380,
+length l_t): DELT1 1142.6 N / 0.0976 m, DELT3 259.9 N / 0.1367 m, BIClong 624.3 N /
+0.1157 m, TRIlong 798.5 N / 0.1340 m, FCR 74.0 N / 0.0628 m, ECU 93.2 N / 0.0622 m, as the
+issue gives them. DELT1's three values (with l_t 0.0930 m) were checked against a public
+transcription of the model's muscle file; the publication itself was not at hand to check the
+others. The tendon slack lengths (0.0930, 0.0380,
 0.2723, 0.1430, 0.2440, 0.2285 m) are given for the record only: the tendon is rigid
 (Eq 4.4), so l_t is a constant offset of the musculotendon length and does not change forces.
 
