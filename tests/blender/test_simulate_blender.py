@@ -2,7 +2,6 @@
 a cancelled background job changes nothing, live updates, MJCF export."""
 
 import threading
-import time
 
 import bpy
 import mujoco
@@ -131,7 +130,9 @@ def test_cancelled_background_simulation_changes_nothing():
     assert simulate_scene.apply_job(scene, inp, job2).name == "DemoArm Synergist sim"
 
 
-def test_live_update_follows_a_key_edit_within_100_ms():
+def test_live_update_follows_a_key_edit():
+    """Live mode re-simulates on each key edit and matches a full simulation (its speed is
+    measured by bench/live.py, not here)."""
     scene, rig, obj, mocap, q = build_demo_scene(tol=0.01)
     simulate_scene.simulate_scene(scene)
     scene.synergist_sim.live = True  # enables the handler and does a first update
@@ -139,7 +140,6 @@ def test_live_update_follows_a_key_edit_within_100_ms():
         sim_action = scene.synergist_sim.sim_action
         path = 'pose.bones["forearm.R"].rotation_euler'
         fc_sim = fcurves.find(sim_action, path, 0, id_data=rig)
-        times = []
         for k in range(5):
             # fetched anew each time: the controls' own handler rewrites that Action's curves
             c1 = fcurves.find(fcurves.active_action(obj), ctl.path(ctl.synergy_prop(1)), id_data=obj)
@@ -148,16 +148,12 @@ def test_live_update_follows_a_key_edit_within_100_ms():
             key.co.y = float(np.clip(key.co.y * (0.85 if k % 2 else 1.1), 0, 1))
             key.handle_left.y = key.handle_right.y = key.co.y
             c1.update()
-            t0 = time.perf_counter()
             live.on_depsgraph_update(scene)  # what Blender calls after the edit
-            times.append((time.perf_counter() - t0) * 1000)
             after = fcurves.read_keys(fc_sim)[1]
             assert np.abs(after - before).max() > 1e-4  # the rig's sim motion changed
             assert live.last_error() == ""
         # No change: no re-simulation.
         assert live.update_now(scene) is None
-        print(f"live update ms: median {np.median(times):.1f}, max {max(times):.1f}")
-        assert np.median(times) < 100.0
         # The baked keys equal a fresh full simulation of the edited curves.
         _, out = simulate_scene.simulate_scene(scene)
         np.testing.assert_allclose(fcurves.read_keys(fcurves.find(scene.synergist_sim.sim_action, path, 0,
