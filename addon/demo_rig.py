@@ -11,7 +11,7 @@ import math
 import bpy
 import numpy as np
 
-from . import fcurves
+from . import armature, fcurves
 
 BONES = ("upper_arm.R", "forearm.R", "hand.R")
 SEGMENTS = ("upper_arm", "forearm", "hand")
@@ -44,14 +44,10 @@ def create_arm_rig(name, segment_lengths_m, shoulder_m=(0.0, -0.18, 1.447), coll
 
 
 def key_arm_angles(rig, action, q_rad, first_frame=1):
-    """Key flexion angles q (T x 3, rad) on the rig's bones into ``action`` (all Euler axes)."""
+    """Key flexion angles q (T x 3, rad) on the rig's bones into ``action`` and make it the
+    rig's Action (through the one angle convention, ``armature.bake_angles``)."""
     q_rad = np.asarray(q_rad, dtype=float)
-    frames = first_frame + np.arange(q_rad.shape[0], dtype=float)
     fcurves.assign(rig, action)
-    for j, bone in enumerate(BONES):
-        path = f'pose.bones["{bone}"].rotation_euler'
-        for axis in range(3):
-            fc = fcurves.ensure(action, path, index=axis, group=bone, id_data=rig)
-            values = q_rad[:, j] if axis == 0 else np.zeros(q_rad.shape[0])
-            fcurves.write_keys(fc, frames, values, interpolation="LINEAR")
+    bmap = armature.bone_map(rig, BONES)
+    armature.bake_angles(bmap, action, first_frame + np.arange(q_rad.shape[0], dtype=float), q_rad)
     return action
