@@ -12,6 +12,8 @@ from synergist.analysis import demo_data
 from synergist.sim import demo_targets
 from synergist.sim.keys import curve_from_keys, reduce_keys
 
+from planted_controls import key_planted_controls
+
 TARGET_STEP = 5  # the target Action keys every 5th frame only
 
 
@@ -32,17 +34,10 @@ def build_scene(perturb=0.75):
     keyed = np.arange(0, T, TARGET_STEP)
     armature.bake_angles(bmap, mocap, 1.0 + keyed, q[keyed])
     scene.synergist.armature = rig
-    obj = ctl.ensure_controls(bpy.context, "Demo", demo_data.MUSCLES, 2, W)
-    act = ctl.trial_action(obj, "T1", "7m")
-    fcurves.assign(obj, act)
-    frames = 1.0 + np.arange(T)
-    idx = reduce_keys(frames, C, 0.01)  # one key set shared by both curves
+    idx = reduce_keys(1.0 + np.arange(T), C, 0.01)  # one key set shared by both curves
     C_start = C.copy()
     C_start[0] *= perturb
-    for i in range(2):
-        ctl.set_coefficient_keys(obj, act, i + 1, frames[idx], C_start[i, idx])
-        for j, m in enumerate(demo_data.MUSCLES):
-            ctl.set_weight_keys(obj, act, m, i + 1, [1.0], [W[j, i]])
+    obj, act = key_planted_controls(W, C_start, idx)
     scene.frame_start, scene.frame_end = 1, T
     return scene, rig, obj, act, keyed
 

@@ -14,6 +14,8 @@ from synergist.analysis import demo_data
 from synergist.sim import demo_targets
 from synergist.sim.keys import reduce_keys
 
+from planted_controls import key_planted_controls
+
 
 def build_demo_scene(tol=None, seed=0):
     """The demo arm keyed from the planted synergies' simulated angles (2 s at 100 Hz), and
@@ -32,15 +34,8 @@ def build_demo_scene(tol=None, seed=0):
     fc = fcurves.ensure(mocap, 'pose.bones["upper_arm.R"].location', index=2, group="upper_arm.R", id_data=rig)
     fcurves.write_keys(fc, [1, T], [0.0, 0.01])
     scene.synergist.armature = rig
-    obj = ctl.ensure_controls(bpy.context, "Demo", demo_data.MUSCLES, 2, W)
-    act = ctl.trial_action(obj, "T1", "7m")
-    fcurves.assign(obj, act)
-    frames = 1.0 + np.arange(T)
-    idx = np.arange(T) if tol is None else reduce_keys(frames, C, tol)
-    for i in range(2):
-        ctl.set_coefficient_keys(obj, act, i + 1, frames[idx], C[i, idx])
-        for j, m in enumerate(demo_data.MUSCLES):
-            ctl.set_weight_keys(obj, act, m, i + 1, [1.0], [W[j, i]])
+    idx = np.arange(T) if tol is None else reduce_keys(1.0 + np.arange(T), C, tol)
+    obj, act = key_planted_controls(W, C, idx)
     scene.frame_start, scene.frame_end = 1, T
     return scene, rig, obj, mocap, q
 
