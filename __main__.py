@@ -3,7 +3,7 @@
 import os
 import sys
 
-from .addon.cli import main
+from .cli import main
 
 code = main(sys.argv[1:])
 if "bpy" in sys.modules:

@@ -1,1 +1,1 @@
-"""Blender-side glue shared by operators and panels (imports bpy)."""
+"""The Blender layer (imports bpy): props, scene services, bridge, jobs, operators, panels."""

@@ -1,47 +1,53 @@
-"""Long-running work off Blender's main thread, with progress and cancel.
+"""The job protocol: gather (main thread) -> compute (worker thread) -> apply (main thread).
 
-A :class:`Job` runs ``fn(progress, cancelled)`` where ``progress(fraction, message="")`` reports
-0..1 and ``cancelled()`` returns True once the user pressed Esc; ``fn`` must never touch bpy
-(it computes from plain data prepared on the main thread) and returns a result that the caller
-applies on the main thread. :func:`run_sync` runs it in the caller's thread (headless,
-background mode, tests, the demo).
+Every long stage has three steps:
 
-:class:`JobOperator` is the operator mix-in: ``prepare(context) -> fn`` (main thread, reads
-bpy), ``apply(context, result)`` (main thread, writes bpy). In background mode or when called
-via ``execute`` it runs synchronously; from ``invoke`` it runs a worker thread, polls it with a
-window-manager timer, shows progress (``window_manager.progress_*`` and
-``scene.synergist.job_status``), and Esc cancels: a cancelled job applies nothing.
+- ``gather(context) -> inputs`` reads the scene into plain data (main thread, bpy);
+- ``compute(inputs, progress) -> result`` never touches bpy and may run in a worker thread;
+  it reports ``progress(fraction, message)`` (fraction 0..1) and stops by raising
+  :class:`errors.Cancelled` (``progress`` raises it once the user pressed Esc; code that
+  loops without reporting can poll ``progress.cancelled()``);
+- ``apply(context, inputs, result)`` writes the result (main thread). A cancelled or failed
+  compute applies nothing.
+
+:class:`Progress` is the ``progress`` callable; :class:`Job` runs a compute in a thread
+(``start``) or in the caller's thread (``run_sync``). :class:`JobOperator` is the operator
+base for such stages: ``poll`` (refuses while another job runs), progress in the status bar
+and the panels, Esc cancels, status kept on the WindowManager (``wm.synergist_job``: not
+saved in the .blend, not undone). :class:`Operator` is the base of the short operators:
+``run(context)`` with the one error-reporting path (:func:`report_error`).
 """
 
 import threading
 
 import bpy
 
-from ..errors import SynergistError
+from ..errors import Cancelled, SynergistError
+from .bridge import handlers
 
 
-class Cancelled(Exception):
-    """Raised inside a job function to stop early (``cancelled()`` was True)."""
+class Progress:
+    """``progress(fraction, message="")``: records the state (and passes it on to ``report``
+    when given, e.g. a log); raises Cancelled once cancelled."""
 
-
-class Job:
-    def __init__(self, fn, title="Synergist"):
-        self.fn = fn
-        self.title = title
+    def __init__(self, report=None):
         self.fraction = 0.0
         self.message = ""
-        self.result = None
-        self.error = None
-        self.done = False
+        self.report = report
         self._cancel = threading.Event()
         self._lock = threading.Lock()
-        self._thread = None
 
-    def progress(self, fraction, message=""):
+    def __call__(self, fraction, message=""):
         with self._lock:
             self.fraction = min(1.0, max(0.0, float(fraction)))
             if message:
                 self.message = str(message)
+        if self.report is not None:
+            self.report(self.fraction, message)
+        self.check()
+
+    def check(self):
+        """Raise :class:`errors.Cancelled` if cancelled."""
         if self._cancel.is_set():
             raise Cancelled()
 
@@ -51,15 +57,49 @@ class Job:
     def cancel(self):
         self._cancel.set()
 
+    def status(self):
+        with self._lock:
+            return self.fraction, self.message
+
+
+def as_progress(progress):
+    """``progress`` as a :class:`Progress` (None: a silent one; a plain callable
+    ``f(fraction, message)``: wrapped so it still receives every report)."""
+    if isinstance(progress, Progress):
+        return progress
+    return Progress(report=progress)
+
+
+class Job:
+    """Runs ``compute(progress)`` once. After it is done: ``result``; ``error`` (an exception,
+    :class:`errors.Cancelled` when cancelled); ``done``."""
+
+    def __init__(self, compute, title="Synergist"):
+        self.compute = compute
+        self.title = title
+        self.progress = Progress()
+        self.result = None
+        self.error = None
+        self.done = False
+        self._thread = None
+
+    def cancel(self):
+        self.progress.cancel()
+
+    def cancelled(self):
+        return self.progress.cancelled()
+
+    def status(self):
+        return self.progress.status()
+
     def _body(self):
         try:
-            self.result = self.fn(self.progress, self.cancelled)
-            if self._cancel.is_set():
-                raise Cancelled()
-        except Cancelled:
-            self.error = Cancelled()
+            self.result = self.compute(self.progress)
+            self.progress.check()  # a cancel that came during the last step
+        except Cancelled as exc:
+            self.result, self.error = None, exc
         except Exception as exc:  # reported on the main thread
-            self.error = exc
+            self.result, self.error = None, exc
         finally:
             self.done = True
 
@@ -68,72 +108,152 @@ class Job:
         self._thread.start()
         return self
 
+    def join(self, timeout=None):
+        if self._thread is not None:
+            self._thread.join(timeout)
+        return self.done
+
     def run_sync(self):
-        """Run in this thread; return the result or raise the job's error."""
+        """Run in this thread; return the result or raise the job's error (or Cancelled)."""
         self._body()
         if self.error is not None:
             raise self.error
         return self.result
 
-    def status(self):
-        with self._lock:
-            return self.fraction, self.message
-
-
-def run_sync(fn, title="Synergist"):
-    return Job(fn, title).run_sync()
-
 
 def error_line(exc):
+    """The one-line text of an error, as reported to the user."""
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
+def report_error(op, exc):
+    """Report a user-facing error (SynergistError, OSError) on operator ``op``: one line."""
+    op.report({"ERROR"}, error_line(exc))
+    return {"CANCELLED"}
+
+
+def guarded(op, fn, *args):
+    """(True, fn(*args)), or (False, {"CANCELLED"}) after a user-facing error was reported:
+    the one error-reporting path of every operator step."""
+    try:
+        return True, fn(*args)
+    except (SynergistError, OSError) as exc:
+        return False, report_error(op, exc)
+
+
+# -- the running job: one at a time, status on the WindowManager --------------------------------
+
+_running = {"title": "", "owner": None}
+
+
+def running_title():
+    """Title of the job running now, or ''."""
+    return _running["title"]
+
+
+def _claim(owner, title):
+    _running.update(title=title, owner=owner)
+
+
+def _release(owner=None):
+    if owner is None or _running["owner"] is owner:
+        _running.update(title="", owner=None)
+
+
+def status(context=None):
+    """``wm.synergist_job`` (status, progress, running), or None before registration."""
+    wm = (context or bpy.context).window_manager
+    return getattr(wm, "synergist_job", None) if wm is not None else None
+
+
+def _set_status(context, text, fraction=0.0, running=False):
+    st = status(context)
+    if st is not None:
+        st.status, st.progress, st.running = text, fraction, running
+    screen = getattr(context, "screen", None)
+    for area in screen.areas if screen else ():
+        area.tag_redraw()
+
+
 def _interactive(context):
-    return not bpy.app.background and context.window_manager is not None and context.window is not None
+    return (not bpy.app.background and getattr(context, "window_manager", None) is not None
+            and getattr(context, "window", None) is not None)
+
+
+class Operator:
+    """Base of the short operators: subclasses implement ``run(context)`` (returns None or a
+    set like {"FINISHED"}); a SynergistError or OSError becomes one ERROR report."""
+
+    def run(self, context):
+        raise NotImplementedError
+
+    def execute(self, context):
+        ok, ret = guarded(self, self.run, context)
+        return (ret or {"FINISHED"}) if ok else ret
 
 
 class JobOperator:
-    """Mix-in for operators whose work may take longer than half a second."""
+    """Operator base of a long stage (put it before ``bpy.types.Operator``, after ImportHelper).
+
+    Subclasses implement ``gather(context) -> inputs``, ``compute(inputs, progress)`` (a
+    staticmethod, bpy-free) and ``apply(context, inputs, result)`` (returns None or a set). In
+    background mode, or through ``execute`` from a script, the job runs synchronously; from
+    ``invoke`` (and from ``execute`` after a file browser, ``modal_from_execute``) it runs in
+    a worker thread polled by a timer, with progress in the status bar; Esc cancels and a
+    cancelled job changes nothing.
+    """
 
     job_title = "Synergist"
     # File-browser operators (ImportHelper) reach execute(), not invoke(), after the browser:
     # with this set, execute() in an interactive session runs the job modally too.
     modal_from_execute = False
 
-    def prepare(self, context):  # -> fn(progress, cancelled)
+    @classmethod
+    def poll(cls, context):
+        if running_title():
+            cls.poll_message_set(f"{running_title()} is running (Esc cancels it)")
+            return False
+        return cls.can_run(context)
+
+    @classmethod
+    def can_run(cls, context):
+        """Extra poll condition of a subclass (default True)."""
+        return True
+
+    def gather(self, context):
         raise NotImplementedError
 
-    def apply(self, context, result):  # -> {"FINISHED"} or {"CANCELLED"}
+    @staticmethod
+    def compute(inputs, progress):
         raise NotImplementedError
 
-    def _prepare_or_report(self, context):
-        try:
-            return self.prepare(context)
-        except SynergistError as exc:
-            self.report({"ERROR"}, error_line(exc))
-            return None
+    def apply(self, context, inputs, result):
+        raise NotImplementedError
 
-    def _apply_or_report(self, context, result):
-        try:
-            return self.apply(context, result) or {"FINISHED"}
-        except SynergistError as exc:
-            self.report({"ERROR"}, error_line(exc))
-            return {"CANCELLED"}
+    def _refuse_if_busy(self):
+        if running_title():
+            self.report({"ERROR"}, f"{running_title()} is running: wait for it or press Esc")
+            return True
+        return False
+
+    def _apply_or_report(self, context, inputs, result):
+        ok, ret = guarded(self, self.apply, context, inputs, result)
+        return (ret or {"FINISHED"}) if ok else ret
 
     def execute(self, context):
         if self.modal_from_execute and _interactive(context):
             return self._start_modal(context)
-        fn = self._prepare_or_report(context)
-        if fn is None:
+        if self._refuse_if_busy():
             return {"CANCELLED"}
+        ok, inputs = guarded(self, self.gather, context)
+        if not ok:
+            return inputs
+        job = Job(lambda progress: self.compute(inputs, progress), self.job_title)
         try:
-            result = Job(fn, self.job_title).run_sync()
-        except (SynergistError, OSError) as exc:
-            self.report({"ERROR"}, error_line(exc))
-            return {"CANCELLED"}
+            ok, result = guarded(self, job.run_sync)
         except Cancelled:
             return {"CANCELLED"}
-        return self._apply_or_report(context, result)
+        return self._apply_or_report(context, inputs, result) if ok else result
 
     def invoke(self, context, event):
         if not _interactive(context):
@@ -141,30 +261,32 @@ class JobOperator:
         return self._start_modal(context)
 
     def _start_modal(self, context):
-        fn = self._prepare_or_report(context)
-        if fn is None:
+        if self._refuse_if_busy():
             return {"CANCELLED"}
-        self._job = Job(fn, self.job_title).start()
+        ok, inputs = guarded(self, self.gather, context)
+        if not ok:
+            return inputs
+        self._inputs = inputs
+        self._job = Job(lambda progress: self.compute(inputs, progress), self.job_title).start()
         wm = context.window_manager
         self._timer = wm.event_timer_add(0.1, window=context.window)
         wm.progress_begin(0, 100)
-        context.scene.synergist.job_status = f"{self.job_title}: started (Esc cancels)"
+        _claim(self._job, self.job_title)
+        _set_status(context, f"{self.job_title}: started (Esc cancels)", 0.0, True)
         wm.modal_handler_add(self)
         return {"RUNNING_MODAL"}
 
-    def _finish(self, context, status):
+    def _finish(self, context, text):
         wm = context.window_manager
         wm.event_timer_remove(self._timer)
         wm.progress_end()
-        context.scene.synergist.job_status = status
-        context.scene.synergist.job_progress = 0.0
-        for area in context.screen.areas if context.screen else ():
-            area.tag_redraw()
+        _release(self._job)
+        _set_status(context, text)
 
     def modal(self, context, event):
         job = self._job
         if event.type == "ESC":
-            job.cancel()
+            job.cancel()  # the worker stops at its next progress report; its result is dropped
             self._finish(context, f"{self.job_title}: cancelled")
             self.report({"WARNING"}, f"{self.job_title}: cancelled, nothing changed")
             return {"CANCELLED"}
@@ -172,10 +294,8 @@ class JobOperator:
             return {"PASS_THROUGH"}
         fraction, message = job.status()
         context.window_manager.progress_update(int(100 * fraction))
-        context.scene.synergist.job_progress = fraction
-        context.scene.synergist.job_status = f"{self.job_title}: {message or 'working'} ({100 * fraction:.0f} %)"
-        for area in context.screen.areas if context.screen else ():
-            area.tag_redraw()
+        _set_status(context, f"{self.job_title}: {message or 'working'} ({100 * fraction:.0f} %)",
+                    fraction, True)
         if not job.done:
             return {"RUNNING_MODAL"}
         if isinstance(job.error, Cancelled):
@@ -183,7 +303,39 @@ class JobOperator:
             return {"CANCELLED"}
         if job.error is not None:
             self._finish(context, f"{self.job_title}: failed")
-            self.report({"ERROR"}, error_line(job.error))
+            if isinstance(job.error, (SynergistError, OSError)):
+                return report_error(self, job.error)
+            self.report({"ERROR"}, f"{self.job_title}: internal error: {type(job.error).__name__}: "
+                                   f"{error_line(job.error)}")
             return {"CANCELLED"}
         self._finish(context, f"{self.job_title}: done")
-        return self._apply_or_report(context, job.result)
+        return self._apply_or_report(context, self._inputs, job.result)
+
+
+class SYNERGIST_PG_job(bpy.types.PropertyGroup):
+    """The running job's status (on the WindowManager: never saved, never undone)."""
+
+    status: bpy.props.StringProperty(name="Status", default="")
+    progress: bpy.props.FloatProperty(name="Progress", default=0.0, min=0.0, max=1.0, subtype="FACTOR")
+    running: bpy.props.BoolProperty(name="Running", default=False)
+
+
+CLASSES = (SYNERGIST_PG_job,)
+
+
+@bpy.app.handlers.persistent
+def _on_load_pre(*_args):
+    """A file is being loaded: a job of the old file can never apply; forget it."""
+    _release()
+
+
+def register():
+    bpy.types.WindowManager.synergist_job = bpy.props.PointerProperty(type=SYNERGIST_PG_job)
+    handlers.add("load_pre", _on_load_pre)
+
+
+def unregister():
+    _release()
+    handlers.remove("load_pre", _on_load_pre)
+    if hasattr(bpy.types.WindowManager, "synergist_job"):
+        del bpy.types.WindowManager.synergist_job

@@ -11,28 +11,34 @@ import importlib
 import bpy
 
 MODULES = [
-    "addon.preferences",
-    "addon.properties",
-    "addon.controls",
-    "operators.import_mocap",
-    "operators.import_emg",
-    "operators.extract",
-    "operators.curves",
-    "panels.import_panel",
-    "panels.emg_panel",
-    "panels.synergies_panel",
-    "panels.coefficients_panel",
-    "addon.sim_properties",
-    "addon.live",
-    "operators.simulate",
-    "operators.export_mjcf",
-    "operators.adapt",
-    "operators.optimise",
-    "panels.simulation_panel",
-    "panels.optimisation_panel",
-    "addon.study_properties",
-    "operators.study",
-    "panels.study_panel",
+    "addon.jobs",
+    "addon.props.preferences",
+    "addon.props.extract",
+    "addon.props.sim",
+    "addon.props.study",
+    "addon.scene",
+    "addon.scene.controls",
+    "addon.scene.live",
+    "addon.operators.import_mocap",
+    "addon.operators.import_emg",
+    "addon.operators.extract",
+    "addon.operators.curves",
+    "addon.operators.simulate",
+    "addon.operators.export_mjcf",
+    "addon.operators.adapt",
+    "addon.operators.optimise",
+    "addon.operators.backups",
+    "addon.operators.study",
+    "addon.operators.common",
+    "addon.panels.common",
+    "addon.panels.import_panel",
+    "addon.panels.emg_panel",
+    "addon.panels.synergies_panel",
+    "addon.panels.coefficients_panel",
+    "addon.panels.simulation_panel",
+    "addon.panels.optimisation_panel",
+    "addon.panels.study_panel",
+    "addon.panels.arm_pose_panel",
 ]
 
 _cli_handle = None
@@ -55,7 +61,7 @@ def register():
             bpy.utils.register_class(cls)
         if hasattr(module, "register"):
             module.register()
-    from .cli import blender_handler
+    from ..cli import blender_handler
 
     if hasattr(bpy.utils, "register_cli_command"):  # Blender >= 4.2
         _cli_handle = bpy.utils.register_cli_command("synergist", blender_handler)

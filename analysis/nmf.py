@@ -20,9 +20,9 @@ the coarse levels stop at 10 x ``tol``, the last at ``tol``). ``screen=False`` r
 restart on the full A to convergence instead (slower, same answer in practice: see
 tests/core/test_nmf.py; bench/nmf.py compares the default with scikit-learn).
 
-Quality (thesis Eq 2.12): r2 = 1 - SS_err / SS_tot with SS_tot about the grand mean of A (as
-in musclesyneRgies), VAF = 1 - SS_err / sum(A^2) (about zero); per muscle, SS_tot is taken
-about that muscle's mean (r2) or zero (VAF).
+Quality (thesis Eq 2.12, ``analysis/metrics.py``): r2 = 1 - SS_err / SS_tot with SS_tot about
+the grand mean of A (as in musclesyneRgies), VAF = 1 - SS_err / sum(A^2) (about zero); per
+muscle, SS_tot is taken about that muscle's mean (r2) or zero (VAF).
 """
 
 from dataclasses import dataclass, field
@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import SynergistError
+from . import metrics
 
 RULES = ("slope", "vaf", "mse", "fixed")
 _EPS = 1e-16  # floor of the factors: exact zeros freeze a HALS coordinate for good
@@ -37,25 +38,17 @@ _EPS = 1e-16  # floor of the factors: exact zeros freeze a HALS coordinate for g
 
 # ----------------------------------------------------------------------------- quality
 def quality(A, W, C):
-    """Reconstruction quality of W C for A: dict r2, vaf, r2_muscle, vaf_muscle (lists)."""
+    """Reconstruction quality of W C for A (``analysis.metrics``): dict r2 (about the grand
+    mean), vaf, r2_muscle (about each muscle's mean), vaf_muscle (lists), sse."""
     A = np.asarray(A, dtype=float)
-    R = A - W @ C
-    ss_err_m = np.einsum("ij,ij->i", R, R)
-    ss_err = float(ss_err_m.sum())
-    D = A - A.mean()
-    Dm = A - A.mean(axis=1, keepdims=True)
-    ss_tot = float(np.einsum("ij,ij->", D, D))
-    ss_tot_m = np.einsum("ij,ij->i", Dm, Dm)
-    ss_zero_m = np.einsum("ij,ij->i", A, A)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r2_m = np.where(ss_tot_m > 0, 1.0 - ss_err_m / np.where(ss_tot_m > 0, ss_tot_m, 1), np.nan)
-        vaf_m = np.where(ss_zero_m > 0, 1.0 - ss_err_m / np.where(ss_zero_m > 0, ss_zero_m, 1), np.nan)
+    P = W @ C
+    R = A - P
     return {
-        "r2": 1.0 - ss_err / ss_tot if ss_tot > 0 else float("nan"),
-        "vaf": 1.0 - ss_err / float(ss_zero_m.sum()),
-        "r2_muscle": [float(x) for x in r2_m],
-        "vaf_muscle": [float(x) for x in vaf_m],
-        "sse": ss_err,
+        "r2": metrics.r2(P, A),
+        "vaf": metrics.vaf(P, A),
+        "r2_muscle": [float(x) for x in metrics.r2(P, A, axis=1)],
+        "vaf_muscle": [float(x) for x in metrics.vaf(P, A, axis=1)],
+        "sse": float(np.einsum("ij,ij->", R, R)),
     }
 
 

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import defaults
 from ..errors import SynergistError
 from . import emg, nmf, recordings
 
@@ -82,6 +83,9 @@ def load_trials(paths, *, channels=None, muscles=None, condition=None, subject=N
                 window=None, events=None):
     """Trials from files: one per path; ``condition`` None infers it from each file name.
 
+    ``channels`` None (with ``muscles`` None) is the default channel choice of
+    :func:`.emg_channels.default_choice` (via :func:`.recordings.select`): the channels that look
+    like EMG; a file with none is a one-line error listing its labels.
     Returns (trials, excluded) with excluded = [(trial, label, reason)].
     """
     if not paths:
@@ -132,7 +136,7 @@ def extract(trials, settings=None, *, n="auto", rule="slope", n_max=None, restar
     A = np.concatenate([e.data for e in envs], axis=1)
     D = len(muscles)
     if n_max is None:
-        n_max = min(D, 10)
+        n_max = min(D, defaults.EXTRACT["n_max"])
     if n != "auto":
         try:
             n = int(n)

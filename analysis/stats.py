@@ -3,7 +3,8 @@
 - :func:`energy`: the average energy of each combination coefficient over the trials of one
   condition, Eq 3.8: E_i = sum_n |c_i(t_n)|^2 / Ntrials (samples of all trials summed).
 - :func:`xcorr`, :func:`xcorr_peak`: normalised cross-correlation against lag, and its peak with
-  the lag as a fraction of the signal length (delay / length, Tables 3.6-3.8).
+  the lag as a fraction of the signal length (delay / length, Tables 3.6-3.8); the definition
+  and the lag sign (positive: the second signal is later) are ``analysis/metrics.py``'s.
 - :func:`time_normalise`: resample a trial to a fixed number of points (0..100 % of the throw).
 - :func:`ranksum`, :func:`ranksum_pairs`: Wilcoxon rank-sum tests between conditions.
 """
@@ -11,9 +12,10 @@
 import itertools
 
 import numpy as np
-from scipy import signal, stats
+from scipy import stats
 
 from ..errors import SynergistError
+from . import metrics
 
 
 def energy(trials):
@@ -47,42 +49,35 @@ def time_normalise(x, points=101):
 
 
 def xcorr(x, y, demean=False):
-    """Normalised cross-correlation r(lag) of two 1-D signals and the lags in samples.
+    """Normalised cross-correlation of two 1-D signals: ``(lags, r)``, lags in samples.
 
-    Like MATLAB ``xcorr(x, y, 'coeff')``: r(m) = sum_n x(n+m) y(n) / sqrt(sum x^2 sum y^2), so
-    r = 1 at lag 0 for identical signals; a positive lag m means x is y delayed by m samples.
-    ``demean=True`` removes the means first (Pearson-style). Returns (r, lags).
+    ``analysis.metrics.xcorr`` (the one definition): r(k) = sum_n x(n) y(n+k) /
+    sqrt(sum x^2 sum y^2), r = 1 at lag 0 for proportional signals; **a positive lag k means y
+    is x delayed by k samples**. ``demean=True`` removes the means first (Pearson-style).
     """
     x = np.asarray(x, dtype=float).ravel()
     y = np.asarray(y, dtype=float).ravel()
     if x.size < 2 or y.size < 2:
         raise SynergistError("xcorr: signals need at least 2 samples")
-    if demean:
-        x = x - x.mean()
-        y = y - y.mean()
-    norm = np.sqrt(np.dot(x, x) * np.dot(y, y))
-    if norm == 0.0:
-        raise SynergistError("xcorr: a signal is all zero; the normalised correlation is undefined")
-    r = signal.correlate(x, y, mode="full", method="direct") / norm
-    return r, signal.correlation_lags(x.size, y.size, mode="full")
+    return metrics.xcorr(x, y, demean=demean)
 
 
 def xcorr_peak(x, y, demean=False):
     """Peak normalised cross-correlation and its lag as a fraction of the signal length.
 
     Returns (corr, lag_fraction) where lag_fraction = lag_samples / max(len(x), len(y)),
-    signed as in :func:`xcorr` (the "delay / signal length" of Tables 3.6-3.8).
+    signed as in :func:`xcorr` (positive: y later; the "delay / signal length" of Tables 3.6-3.8).
     """
-    r, lags = xcorr(x, y, demean=demean)
-    k = int(np.argmax(r))
-    return float(r[k]), float(lags[k]) / max(np.size(x), np.size(y))
+    xcorr(x, y, demean)  # size checks
+    p = metrics.xcorr_peak(x, y, demean=demean)
+    return p["peak"], p["lag_fraction"]
 
 
 def xcorr_pairs(curves, demean=False):
     """Peak cross-correlation between every pair of labelled curves.
 
     ``curves``: dict label -> 1-D signal (in the given order). Returns a dict
-    "a|b" -> {"corr": float, "lag": float} for each pair a before b.
+    "a|b" -> {"corr": float, "lag": float} for each pair a before b (lag > 0: b later than a).
     """
     out = {}
     for a, b in itertools.combinations(list(curves), 2):

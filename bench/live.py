@@ -1,4 +1,4 @@
-"""Benchmark: one live update of the Blender simulation (addon/live.py) for the demo throw.
+"""Benchmark: one live update of the Blender simulation (addon/scene/live.py) for the demo throw.
 
 The demo arm keyed from the planted synergies' motion (2 s at 100 Hz), its controls object
 keyed with the planted W and reduced C (tolerance 0.01). A live update after a key edit =
@@ -17,7 +17,8 @@ from pathlib import Path
 
 
 import synergist
-from synergist.addon import controls as ctl, fcurves, live, simulate_scene
+from synergist.addon.scene import controls as ctl, live, simulate as simulate_scene
+from synergist.addon.bridge import fcurves
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "blender"))
 from test_simulate_blender import build_demo_scene  # noqa: E402  (the tests' demo scene)

@@ -14,7 +14,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from synergist.analysis import demo_data, emg, nmf
+from synergist.demo import data as demo_data
+from synergist.analysis import emg, nmf
 
 SEED = 0
 

@@ -20,9 +20,12 @@ import time
 
 import numpy as np
 
-from synergist.addon.verbs.optimise import DEMO_TRIAL, perturb_coefficients
-from synergist.analysis import demo_data, emg, nmf
-from synergist.sim import demo_targets, description, model, optimise, stepwise
+from synergist.demo.data import DEMO_TRIAL
+from synergist.sim.reoptimise import perturb_coefficients
+from synergist.demo import data as demo_data
+from synergist.analysis import emg, nmf
+from synergist.demo import targets as demo_targets
+from synergist.sim import description, model, optimise, stepwise
 
 SEED = 0
 
@@ -70,7 +73,7 @@ def main():
         ("keyframes, 2 syn, targets every 10 frames", lambda: optimise.optimise_keys(
             arm, W, kf, C0[:, kf], sparse, q_t[sparse], q_reference=q_t), args.repeats),
         ("peer: keyframes with FD Jacobian, 2 syn, dense", lambda: optimise.optimise_keys(
-            arm, W, kf, C0[:, kf], dense, q_t, q_reference=q_t, jacobian="fd"), 1),
+            arm, W, kf, C0[:, kf], dense, q_t, optimise.OptimiseSettings(jacobian="fd"), q_reference=q_t), 1),
         ("keyframes, 5 syn (NMF), dense targets", lambda: optimise.optimise_keys(
             arm, W5, kf, C5_start[:, kf], dense, q_t, q_reference=q_t), args.repeats),
         ("stepwise (thesis Eq 4.9-4.13), 2 syn", lambda: stepwise.optimise_stepwise(

@@ -21,8 +21,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the folder holdi
 import mujoco  # noqa: E402
 import mujoco.rollout  # noqa: E402
 
-from synergist.analysis import demo_data  # noqa: E402
-from synergist.sim import adapt, demo_targets, description, model, simulate  # noqa: E402
+from synergist.demo import data as demo_data  # noqa: E402
+from synergist.sim import adapt, description, model, simulate  # noqa: E402
+from synergist.demo import targets as demo_targets  # noqa: E402
 
 REPEATS = 30
 

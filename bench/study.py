@@ -30,7 +30,8 @@ def main():
     parser.add_argument("--muscles", default="6,16")
     parser.add_argument("--configs", default="thread:1,thread:2,process:2")
     args = parser.parse_args()
-    from synergist.analysis import demo_study, study
+    from synergist.demo import study as demo_study
+    from synergist.analysis import study
 
     print(f"cpus {os.cpu_count()}  python {sys.version.split()[0]}", flush=True)
     for d in (int(x) for x in args.muscles.split(",")):

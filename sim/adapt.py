@@ -3,8 +3,22 @@
 For each muscle-driven DoF b, with the other two DoFs following the target kinematically
 (stiff position servos, their muscles off), simulate the whole throw driven by the initial
 synergies and minimise sum_n (q_b(t_n) - q_b^d(t_n))^2 over P_b = [F0, l_mr, r] of b's two
-muscles and b's rest angle q_r, subject to F0 > 0, sign(r) fixed by the muscle's action,
-0.8 <= l_mr / l_o <= 1.2 and -180 deg <= q_r <= 180 deg.
+muscles and b's rest angle q_r. The thesis's bounds (F0 > 0, sign(r) fixed by the muscle's
+action, 0.8 <= l_mr / l_o <= 1.2, -180 deg <= q_r <= 180 deg) let a fit on real targets drift to
+muscles no arm has; here every parameter stays in a stated physiological range
+(:data:`PHYSIOLOGICAL_RANGES`, :func:`bounds_for`):
+
+- F0 within 0.5-2 x its published value (Holzbaur et al. 2005, ``description.HOLZBAUR_2005``);
+- l_mr / l_o within 0.8-1.2 (Eq 4.8, the thesis's bound; l_o as published);
+- |r| within 0.5-2 x the model's starting moment arm (``description.MOMENT_ARMS_M``, of the
+  size of Holzbaur's moment arms), sign fixed by the muscle's action: a stated range, not one
+  read from a publication;
+- q_r within the joint's range of motion (the DoF's ``range_rad``; a rest length reached
+  only outside the joint's range has no anatomical meaning; tighter than the thesis's +-180 deg).
+
+A start outside its range is moved onto the range (said in the report). :func:`parameter_table`
+reports each fitted value beside its start and published value, with its range and whether it
+sits on a bound.
 
 Solver: ``mujoco.minimize.least_squares`` (box-bounded Levenberg-Marquardt) whose
 finite-difference Jacobian evaluates all perturbed parameter vectors in one batch; every
@@ -15,12 +29,13 @@ parameters is simulated at once, and the ``starts`` best seed the local solver; 
 result is kept.
 
 Parameter vector per DoF (7 values, scaled to be of order 1):
-[F0_a / F0_a^0, F0_b / F0_b^0, l_mr_a / l_o_a, l_mr_b / l_o_b, |r_a| / 1 cm, |r_b| / 1 cm, q_r (rad)]
-with ^0 the starting values.
+[F0_a / F0_a^pub, F0_b / F0_b^pub, l_mr_a / l_o_a, l_mr_b / l_o_b, |r_a| / 1 cm, |r_b| / 1 cm, q_r (rad)]
+with ^pub the published values.
 """
 
 import copy
 import io
+import re
 import time
 from collections import namedtuple
 
@@ -33,16 +48,82 @@ from . import description as D
 from . import model as Mo
 from . import simulate as S
 
-AdaptResult = namedtuple("AdaptResult", "desc r2_before r2_after seconds seed per_dof")
+AdaptResult = namedtuple("AdaptResult", "desc r2_before r2_after seconds seed per_dof parameters",
+                         defaults=(None,))
 AdaptResult.__doc__ = ("desc: the adapted description; r2_before / r2_after: r^2 per DoF of the full "
                        "muscle-driven arm vs the target before / after; seconds: wall time (s); seed; "
-                       "per_dof: {dof: {r2_isolated_before, r2_isolated_after, cost, starts, params}}.")
+                       "per_dof: {dof: {r2_isolated_before, r2_isolated_after, cost, starts, solver, params}}; "
+                       "parameters: :func:`parameter_table` rows (fitted beside start and published).")
 
-F0_BOUNDS = (0.05, 20.0)  # x F0 at the start
+F0_BOUNDS = (0.5, 2.0)  # x the published F0 (Holzbaur et al. 2005)
 LMR_BOUNDS = (0.8, 1.2)  # x l_o (Eq 4.8)
-R_BOUNDS_CM = (0.1, 15.0)  # |r| in cm, sign fixed by the action
-QR_BOUNDS = (-np.pi, np.pi)  # rad (Eq 4.8)
+R_FACTOR_BOUNDS = (0.5, 2.0)  # x the model's starting |r| (description.MOMENT_ARMS_M)
 FAIL_RESIDUAL_RAD = 10.0  # residual of a diverged simulation
+AT_BOUND_FRACTION = 1e-3  # a value within this fraction of its range from a bound sits on it
+PHYSIOLOGICAL_RANGES = {
+    "F0_N": f"{F0_BOUNDS[0]:g}-{F0_BOUNDS[1]:g} x the published F0 (Holzbaur et al. 2005, Table 2)",
+    "l_mr_m": f"{LMR_BOUNDS[0]:g}-{LMR_BOUNDS[1]:g} x the published l_o (thesis Eq 4.8)",
+    "r_m": (f"{R_FACTOR_BOUNDS[0]:g}-{R_FACTOR_BOUNDS[1]:g} x the model's starting moment arm "
+            "(description.MOMENT_ARMS_M), sign fixed by the muscle's action (a stated range)"),
+    "rest_angle_rad": "the joint's range of motion (the DoF's range_rad)",
+}
+
+
+def bounds_for(desc, name):
+    """Physiological bounds of the muscle ``name`` (m1..m6) of ``desc``:
+    {"F0_N": (lo, hi) N, "l_mr_m": (lo, hi) m, "r_m": (lo, hi) m (signed)} and the published
+    (or model-start) reference of each: {"F0_N": N, "l_mr_m": l_o m, "r_m": m}."""
+    m = D.muscle(desc, name)
+    f0_pub = D.HOLZBAUR_2005[name][1]
+    r_ref = D.MOMENT_ARMS_M[name]
+    r_lo, r_hi = sorted((r_ref * R_FACTOR_BOUNDS[0], r_ref * R_FACTOR_BOUNDS[1]))
+    bounds = {"F0_N": (F0_BOUNDS[0] * f0_pub, F0_BOUNDS[1] * f0_pub),
+              "l_mr_m": (LMR_BOUNDS[0] * m["l_o_m"], LMR_BOUNDS[1] * m["l_o_m"]),
+              "r_m": (r_lo, r_hi)}
+    return bounds, {"F0_N": f0_pub, "l_mr_m": m["l_o_m"], "r_m": r_ref}
+
+
+def rest_angle_bounds(desc, dof_name):
+    """(lo, hi) rad: the rest angle q_r of ``dof_name`` stays in the joint's range of motion."""
+    lo, hi = D.dof(desc, dof_name)["range_rad"]
+    return float(lo), float(hi)
+
+
+def _at_bound(value, lo, hi):
+    tol = AT_BOUND_FRACTION * (hi - lo)
+    return "lower" if value <= lo + tol else "upper" if value >= hi - tol else None
+
+
+def parameter_table(start, fitted, dofs=D.DOFS):
+    """Rows {dof, muscle, parameter, unit, published, start, fitted, lower, upper, range,
+    at_bound ("lower", "upper" or None), start_moved (the start lay outside its range)} for
+    every adapted parameter of ``dofs``: ``start`` and ``fitted`` descriptions."""
+    rows = []
+    for d in dofs:
+        for n in D.muscles_on(fitted, d):
+            bounds, ref = bounds_for(fitted, n)
+            for key, unit in (("F0_N", "N"), ("l_mr_m", "m"), ("r_m", "m")):
+                lo, hi = bounds[key]
+                v0, v = D.muscle(start, n)[key], D.muscle(fitted, n)[key]
+                rows.append({"dof": d, "muscle": n, "parameter": key, "unit": unit,
+                             "published": ref[key] if key != "r_m" else None,
+                             "model_start": ref[key] if key == "r_m" else None,
+                             "start": v0, "fitted": v, "lower": lo, "upper": hi,
+                             "range": PHYSIOLOGICAL_RANGES[key], "at_bound": _at_bound(v, lo, hi),
+                             "start_moved": not lo - 1e-12 <= v0 <= hi + 1e-12})
+        lo, hi = rest_angle_bounds(fitted, d)
+        v0, v = D.dof(start, d)["rest_angle_rad"], D.dof(fitted, d)["rest_angle_rad"]
+        rows.append({"dof": d, "muscle": None, "parameter": "rest_angle_rad", "unit": "rad",
+                     "published": None, "model_start": D.REST_ANGLES_RAD[d], "start": v0, "fitted": v,
+                     "lower": lo, "upper": hi, "range": PHYSIOLOGICAL_RANGES["rest_angle_rad"],
+                     "at_bound": _at_bound(v, lo, hi), "start_moved": not lo - 1e-12 <= v0 <= hi + 1e-12})
+    return rows
+
+
+def on_bounds(rows):
+    """Human-readable notes for the rows of :func:`parameter_table` that sit on a bound."""
+    return [f"{r['muscle'] or r['dof']} {r['parameter']} = {r['fitted']:.4g} {r['unit']} sits on its "
+            f"{r['at_bound']} bound ({r['range']})" for r in rows if r["at_bound"]]
 
 
 def perturb(desc, fraction=0.3, seed=0):
@@ -75,11 +156,13 @@ class _DofProblem:
         self.a, self.q_target, self.rate_hz = a, q_target, rate_hz
         self.kin = {d: q_target[:, i] for i, d in enumerate(D.DOFS) if d != dof}
         ms = [D.muscle(desc, n) for n in self.names]
-        self.f0_ref = np.array([m["F0_N"] for m in ms])
+        self.f0_ref = np.array([D.HOLZBAUR_2005[n][1] for n in self.names])  # published F0 (N)
         self.l_o = np.array([m["l_o_m"] for m in ms])
         self.sign = np.sign([m["r_m"] for m in ms])
-        self.lo = np.array([F0_BOUNDS[0]] * 2 + [LMR_BOUNDS[0]] * 2 + [R_BOUNDS_CM[0]] * 2 + [QR_BOUNDS[0]])
-        self.hi = np.array([F0_BOUNDS[1]] * 2 + [LMR_BOUNDS[1]] * 2 + [R_BOUNDS_CM[1]] * 2 + [QR_BOUNDS[1]])
+        r_cm = [sorted(abs(v) * 100 for v in bounds_for(desc, n)[0]["r_m"]) for n in self.names]
+        q_lo, q_hi = rest_angle_bounds(desc, dof)
+        self.lo = np.array([F0_BOUNDS[0]] * 2 + [LMR_BOUNDS[0]] * 2 + [r[0] for r in r_cm] + [q_lo])
+        self.hi = np.array([F0_BOUNDS[1]] * 2 + [LMR_BOUNDS[1]] * 2 + [r[1] for r in r_cm] + [q_hi])
         self.evaluations = 0
 
     def x_of(self, desc):
@@ -168,23 +251,28 @@ def adapt(desc, W, C, q_target, rate_hz=100.0, starts=4, seed=0, dofs=D.DOFS, th
     rng = np.random.default_rng(seed)
     out = copy.deepcopy(desc)
     out["settings"].pop("servo_dofs", None)
+    start = copy.deepcopy(out)
     r2_before = full_r2(out, a, q_target, rate_hz)
     per_dof = {}
     for d in dofs:
         problem = _DofProblem(out, d, a, q_target, rate_hz, threads)
-        x0 = problem.x_of(out)
+        x0 = np.clip(problem.x_of(out), problem.lo, problem.hi)  # a start outside its range moves onto it
         ss_tot = float(np.sum((q_target[:, problem.b] - q_target[:, problem.b].mean()) ** 2))
+        ss_tot = ss_tot if ss_tot > 0 else 1.0
         r2_iso = lambda x: 1.0 - float(np.sum(problem.residual(x[:, None]) ** 2)) / ss_tot  # noqa: E731
-        best_x, best_cost, tried = x0, np.inf, 0
+        best_x, best_cost, tried, solver = x0, np.inf, 0, []
         r2_iso_before = r2_iso(x0)
         inits = [] if r2_iso_before >= tol_r2 else _starts(problem, x0, starts, scatter, rng)
         if not inits:  # already good enough: keep the given parameters
             best_cost = (1.0 - r2_iso_before) * ss_tot
         for x_init in inits:
             tried += 1
+            log = io.StringIO()
             x, _ = mujoco.minimize.least_squares(x_init, problem.residual, bounds=[problem.lo, problem.hi],
-                                                 max_iter=max_iter, verbose=0, output=io.StringIO(), eps=1e-6)
+                                                 max_iter=max_iter, verbose=mujoco.minimize.Verbosity.FINAL,
+                                                 output=log, eps=1e-6)
             cost = float(np.sum(problem.residual(x[:, None]) ** 2))
+            solver.append({"cost_rad2": cost, **_stop(log.getvalue())})
             if cost < best_cost:
                 best_x, best_cost = x, cost
             if 1.0 - best_cost / ss_tot >= tol_r2:
@@ -192,8 +280,17 @@ def adapt(desc, W, C, q_target, rate_hz=100.0, starts=4, seed=0, dofs=D.DOFS, th
         problem.write(out, best_x)
         per_dof[d] = {"r2_isolated_before": r2_iso_before, "r2_isolated_after": 1.0 - best_cost / ss_tot,
                       "cost_rad2": best_cost, "starts": tried, "rollouts": problem.evaluations,
+                      "solver": solver,
                       "params": {"rest_angle_rad": float(best_x[6]),
                                  **{n: {k: D.muscle(out, n)[k] for k in ("F0_N", "l_mr_m", "r_m")}
                                     for n in problem.names}}}
     r2_after = full_r2(out, a, q_target, rate_hz)
-    return AdaptResult(out, r2_before, r2_after, time.perf_counter() - t_start, seed, per_dof)
+    return AdaptResult(out, r2_before, r2_after, time.perf_counter() - t_start, seed, per_dof,
+                       parameter_table(start, out, dofs))
+
+
+def _stop(text):
+    """{iterations, reason} from mujoco.minimize's final line ("Terminated after N iterations: why.")."""
+    m = re.search(r"Terminated after (\d+) iterations: ([^.]*)", text)
+    return {"iterations": int(m.group(1)), "reason": m.group(2).strip()} if m else \
+        {"iterations": None, "reason": " ".join(text.split()) or "unknown"}

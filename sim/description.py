@@ -35,6 +35,7 @@ planted demo synergies give an overhead throw within the joint ranges; Eq 4.8 ad
 
 import copy
 import math
+import re
 
 from ..errors import SynergistError
 
@@ -184,36 +185,187 @@ def muscles_on(desc, dof_name):
     return [m["name"] for m in desc["muscles"] if m["dof"] == dof_name]
 
 
+NAME_RE = re.compile(r"[A-Za-z0-9_]+")
+# Free text (a muscle's source): letters, digits, spaces and a few signs; never "--", "<", ">",
+# "&" or quotes, so that it cannot close or open anything in an exported MJCF comment.
+TEXT_RE = re.compile(r"[A-Za-z0-9 _.,;:()/+'-]*")
+TEXT_MAX = 200
+INTEGRATORS = ("auto", "Euler", "implicitfast", "implicit", "RK4")
+
+
+def _fail(field, value, what):
+    shown = repr(value)
+    shown = shown if len(shown) <= 60 else shown[:57] + "..."
+    raise SynergistError(f"arm description: {field} = {shown} {what}")
+
+
+def _entry(parent, key, field, kind=dict):
+    if not isinstance(parent, dict) or key not in parent:
+        raise SynergistError(f"arm description: {field} is missing")
+    value = parent[key]
+    if not isinstance(value, kind):
+        _fail(field, value, f"is not a {'table' if kind is dict else 'list'}")
+    return value
+
+
+def _name(value, field):
+    if not isinstance(value, str) or not NAME_RE.fullmatch(value) or len(value) > 64:
+        _fail(field, value, "is not a name of 1-64 letters, digits or underscores ([A-Za-z0-9_]+)")
+    return value
+
+
+def _text(value, field):
+    if not isinstance(value, str) or len(value) > TEXT_MAX or not TEXT_RE.fullmatch(value) or "--" in value:
+        _fail(field, value, f"is not plain text (at most {TEXT_MAX} letters, digits, spaces and .,;:()/+'-; "
+                            "no '--')")
+    return value
+
+
+def _num(value, field, lo=-math.inf, hi=math.inf, lo_open=False, hi_open=False, unit=""):
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if ok:
+        ok = (value > lo if lo_open else value >= lo) and (value < hi if hi_open else value <= hi)
+    if not ok:
+        span = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}"
+        _fail(field, value, f"is not a finite number in {span}{' ' + unit if unit else ''}")
+    return float(value)
+
+
+def _vec(value, field, n, lo=-math.inf, hi=math.inf, unit=""):
+    if not isinstance(value, (list, tuple)) or len(value) != n:
+        _fail(field, value, f"is not a list of {n} numbers")
+    return [_num(v, f"{field}[{i}]", lo, hi, unit=unit) for i, v in enumerate(value)]
+
+
+def _axis(value, field):
+    v = _vec(value, field, 3, -1e3, 1e3)
+    if math.hypot(*v) < 1e-9:
+        _fail(field, value, "is not a non-zero 3-vector")
+
+
+def _range(value, field, lo, hi, unit="rad"):
+    r = _vec(value, field, 2, lo, hi, unit)
+    if not r[0] < r[1]:
+        _fail(field, value, "is not an increasing pair")
+    return r
+
+
 def validate(desc):
-    """Raise SynergistError for a description the model cannot be built from."""
-    try:
-        names = [m["name"] for m in desc["muscles"]]
-        dof_names = [d["name"] for d in desc["dofs"]]
-    except (KeyError, TypeError) as exc:
-        raise SynergistError(f"arm description: missing or malformed entry ({exc})") from None
+    """Check a description the model is built from; returns it unchanged.
+
+    Every name (segments, DoFs, muscles, their EMG labels, kinematic DoFs) must match
+    ``[A-Za-z0-9_]+``, free text (a muscle's ``source``) is plain text (:data:`TEXT_RE`, no
+    ``--``), and every number is finite and within a physical range (``F0_N`` in (0, 1e5] N,
+    lengths in (0, 5] m, moment arms non-zero within 1 m, angles within 2 pi rad, time
+    constants in (0, 1] s, ...). Raises a one-line SynergistError naming the field, e.g.
+    ``arm description: muscles[2].source = '...' is not plain text ...``. Description data are
+    never pasted into XML (``sim/model.py`` builds an MjSpec), so this is the data's check, not
+    an escape mechanism.
+    """
+    if not isinstance(desc, dict):
+        _fail("description", desc, "is not a table")
+    subject = _entry(desc, "subject", "subject")
+    _num(subject.get("height_m"), "subject.height_m", 0.5, 2.5, unit="m")
+    _num(subject.get("mass_kg"), "subject.mass_kg", 10.0, 300.0, unit="kg")
+    _num(desc.get("timestep_s"), "timestep_s", 0.0, 0.01, lo_open=True, unit="s")
+    _vec(desc.get("gravity_m_s2"), "gravity_m_s2", 3, -100.0, 100.0, "m/s^2")
+    _vec(desc.get("shoulder_pos_m"), "shoulder_pos_m", 3, -10.0, 10.0, "m")
+    segments = _entry(desc, "segments", "segments", list)
+    dofs = _entry(desc, "dofs", "dofs", list)
+    muscles = _entry(desc, "muscles", "muscles", list)
+    seg_names = []
+    for i, seg in enumerate(segments):
+        f = f"segments[{i}]"
+        if not isinstance(seg, dict):
+            _fail(f, seg, "is not a table")
+        seg_names.append(_name(seg.get("name"), f"{f}.name"))
+        length = _num(seg.get("length_m"), f"{f}.length_m", 0.0, 5.0, lo_open=True, unit="m")
+        _num(seg.get("mass_kg"), f"{f}.mass_kg", 0.0, 500.0, lo_open=True, unit="kg")
+        _num(seg.get("com_m"), f"{f}.com_m", 0.0, length, unit="m")
+        for k, v in enumerate(_vec(seg.get("inertia_kg_m2"), f"{f}.inertia_kg_m2", 3, 0.0, 100.0, "kg m^2")):
+            if not v > 0:
+                _fail(f"{f}.inertia_kg_m2[{k}]", v, "must be > 0 kg m^2")
+    if len(segments) != len(DOFS) or len(set(seg_names)) != len(seg_names):
+        _fail("segments", seg_names, f"must be {len(DOFS)} segments with distinct names")
+    dof_names = []
+    for i, d in enumerate(dofs):
+        f = f"dofs[{i}]"
+        if not isinstance(d, dict):
+            _fail(f, d, "is not a table")
+        dof_names.append(_name(d.get("name"), f"{f}.name"))
+        if i < len(seg_names) and d.get("segment", seg_names[i]) != seg_names[i]:
+            _fail(f"{f}.segment", d.get("segment"), f"must be {seg_names[i]} (the DoFs follow the segments)")
+        _axis(d.get("axis"), f"{f}.axis")
+        _range(d.get("range_rad"), f"{f}.range_rad", -2 * math.pi, 2 * math.pi)
+        _num(d.get("rest_angle_rad"), f"{f}.rest_angle_rad", -2 * math.pi, 2 * math.pi, unit="rad")
+        _num(d.get("q0_rad", 0.0), f"{f}.q0_rad", -2 * math.pi, 2 * math.pi, unit="rad")
+        _num(d.get("damping_Nms_rad", 0.0), f"{f}.damping_Nms_rad", 0.0, 1e4, unit="N m s/rad")
     if tuple(dof_names) != DOFS:
         raise SynergistError(f"arm description: DoFs {dof_names} must be {list(DOFS)}")
+    names = []
+    for i, m in enumerate(muscles):
+        if not isinstance(m, dict):
+            _fail(f"muscles[{i}]", m, "is not a table")
+        names.append(_name(m.get("name"), f"muscles[{i}].name"))
     if tuple(names) != MUSCLES:
         raise SynergistError(f"arm description: muscles {names} must be {list(MUSCLES)}")
-    for m in desc["muscles"]:
-        for key in ("F0_N", "l_o_m", "l_mr_m", "r_m", "tau_act_s", "tau_deact_s"):
-            v = m.get(key)
-            if not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise SynergistError(f"muscle {m['name']}: {key} = {v!r} is not a finite number")
-        for key in ("F0_N", "l_o_m", "l_mr_m", "tau_act_s", "tau_deact_s"):
-            if m[key] <= 0:
-                raise SynergistError(f"muscle {m['name']}: {key} = {m[key]!r} must be > 0")
-        if m["r_m"] == 0:
-            raise SynergistError(f"muscle {m['name']}: moment arm r_m is 0")
-        if m["dof"] not in DOFS:
-            raise SynergistError(f"muscle {m['name']}: unknown DoF {m['dof']!r}")
-    for d in desc["dofs"]:
-        if not math.isfinite(d.get("rest_angle_rad", float("nan"))):
-            raise SynergistError(f"DoF {d['name']}: rest_angle_rad is not a finite number")
-    mode = desc.get("settings", {}).get("moment_arms", "constant")
+    for i, m in enumerate(muscles):
+        f = f"muscles[{i}] ({m['name']})"
+        _name(m.get("emg", m["name"]), f"{f}.emg")
+        _text(m.get("source", ""), f"{f}.source")
+        if m.get("dof") not in DOFS:
+            _fail(f"{f}.dof", m.get("dof"), f"is not one of {', '.join(DOFS)}")
+        _num(m.get("F0_N"), f"{f}.F0_N", 0.0, 1e5, lo_open=True, unit="N")
+        _num(m.get("l_o_m"), f"{f}.l_o_m", 0.0, 5.0, lo_open=True, unit="m")
+        _num(m.get("l_mr_m"), f"{f}.l_mr_m", 0.0, 5.0, lo_open=True, unit="m")
+        if "l_t_m" in m:
+            _num(m["l_t_m"], f"{f}.l_t_m", 0.0, 5.0, unit="m")
+        r = _num(m.get("r_m"), f"{f}.r_m", -1.0, 1.0, unit="m")
+        if r == 0:
+            _fail(f"{f}.r_m", r, "must be non-zero (moment arm r_m is 0)")
+        _num(m.get("tau_act_s"), f"{f}.tau_act_s", 0.0, 1.0, lo_open=True, unit="s")
+        _num(m.get("tau_deact_s"), f"{f}.tau_deact_s", 0.0, 1.0, lo_open=True, unit="s")
+    curve = _entry(desc, "muscle_curve", "muscle_curve")
+    _range(curve.get("range"), "muscle_curve.range", 0.01, 10.0, unit="l_o")
+    _num(curve.get("lmin"), "muscle_curve.lmin", 0.0, 1.0, lo_open=True, hi_open=True)
+    _num(curve.get("lmax"), "muscle_curve.lmax", 1.0, 10.0, lo_open=True)
+    _num(curve.get("vmax"), "muscle_curve.vmax", 0.0, 100.0, lo_open=True, unit="l_o/s")
+    _num(curve.get("fpmax"), "muscle_curve.fpmax", 0.0, 100.0)
+    _num(curve.get("fvmax"), "muscle_curve.fvmax", 1.0, 100.0, lo_open=True)
+    kin = desc.get("kinematic_dofs", [])
+    if not isinstance(kin, list):
+        _fail("kinematic_dofs", kin, "is not a list")
+    taken = set(DOFS)
+    for i, k in enumerate(kin):
+        f = f"kinematic_dofs[{i}]"
+        if not isinstance(k, dict):
+            _fail(f, k, "is not a table")
+        name = _name(k.get("name"), f"{f}.name")
+        if name in taken:
+            _fail(f"{f}.name", name, "is already used")
+        taken.add(name)
+        if k.get("segment") not in seg_names:
+            _fail(f"{f}.segment", k.get("segment"), f"is not one of {', '.join(seg_names)}")
+        _axis(k.get("axis"), f"{f}.axis")
+        _range(k.get("range_rad"), f"{f}.range_rad", -2 * math.pi, 2 * math.pi)
+        _num(k.get("kp_Nm_rad"), f"{f}.kp_Nm_rad", 0.0, 1e7, unit="N m/rad")
+        _num(k.get("kv_Nms_rad"), f"{f}.kv_Nms_rad", 0.0, 1e6, unit="N m s/rad")
+    settings = desc.get("settings", {})
+    if not isinstance(settings, dict):
+        _fail("settings", settings, "is not a table")
+    if not isinstance(settings.get("joint_limits", False), bool):
+        _fail("settings.joint_limits", settings.get("joint_limits"), "is not true or false")
+    mode = settings.get("moment_arms", "constant")
     if mode not in ("constant", "wrapping"):
         raise SynergistError(f"arm description: settings.moment_arms {mode!r} must be 'constant' or 'wrapping'")
-    q_star = desc.get("settings", {}).get("unwrap_angle_rad", 1.2)
-    if not isinstance(q_star, (int, float)) or not math.isfinite(q_star) or not 0.05 <= q_star <= math.pi - 0.05:
+    if settings.get("integrator", "auto") not in INTEGRATORS:
+        raise SynergistError(f"arm description: settings.integrator {settings.get('integrator')!r} is not "
+                             "auto, Euler, implicitfast, implicit or RK4")
+    servo = settings.get("servo_dofs", [])
+    if not isinstance(servo, (list, tuple)) or any(n not in DOFS for n in servo):
+        raise SynergistError(f"arm description: settings.servo_dofs {servo!r} must list names of {', '.join(DOFS)}")
+    q_star = settings.get("unwrap_angle_rad", 1.2)
+    if not isinstance(q_star, (int, float)) or isinstance(q_star, bool) or not math.isfinite(q_star) \
+            or not 0.05 <= q_star <= math.pi - 0.05:
         raise SynergistError(f"arm description: settings.unwrap_angle_rad = {q_star!r} is not in [0.05, pi - 0.05] rad")
     return desc

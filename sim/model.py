@@ -1,4 +1,10 @@
-"""MJCF generation, compilation and export of the arm described in ``sim/description.py``.
+"""The MuJoCo model of the arm described in ``sim/description.py``, built with ``mujoco.MjSpec``.
+
+The model is built as data, never as text: :func:`build_spec` validates the description
+(``description.validate``: every name against ``[A-Za-z0-9_]+``, every number finite and in
+range, free text without XML/comment syntax) and fills an ``mujoco.MjSpec`` field by field;
+:func:`build_model` compiles it; :func:`to_mjcf` / :func:`export_mjcf` write MJCF with
+``MjSpec.to_xml()``. Nothing from the description is ever pasted into XML, and no file is read.
 
 One body per segment (upper arm, forearm, hand) hanging along -z from the fixed shoulder
 point; each carries its muscle-driven hinge (axis -y, flexion > 0) and, optionally, extra
@@ -6,10 +12,10 @@ kinematic hinges driven by position servos (``kinematic_dofs``). Six fixed tendo
 coefficient -r (constant moment arm r, Eq 4.3; ``settings.moment_arms = "constant"``, the
 default) or, with ``"wrapping"``, six spatial tendons wrapping a cylinder of radius |r| at
 their joint (posture-dependent moment arms, geometry in ``sim/wrapping.py``) carry MuJoCo
-``<muscle>`` actuators with explicit force F0 and ``lengthrange`` from
+muscle actuators with explicit force F0 and ``lengthrange`` from
 ``sim/muscle.lengthrange`` (never the compiler's automatic computation:
-``<lengthrange mode="none"/>``; for wrapping tendons the rest length is measured on a first
-compilation). 1 ms step; integrator
+``compiler.LRopt.mode = mjLRMODE_NONE``; for wrapping tendons the rest length is measured on
+a first compilation). 1 ms step; integrator
 ``settings.integrator``, "auto": Euler (the cheapest) for the muscle-driven arm, and
 ``implicitfast`` when servos are present (their stiff damping needs implicit integration); contacts and,
 unless ``settings.joint_limits``, the constraint solver are disabled (nothing collides, and
@@ -32,14 +38,6 @@ from . import muscle as M
 from . import wrapping as W
 
 
-def _f(x):
-    return format(float(x), ".17g")
-
-
-def _v(xs):
-    return " ".join(_f(x) for x in xs)
-
-
 def rest_length(desc, name):
     """Actuator (tendon) length (m) of muscle ``name`` at its DoF's rest angle: -r q_r for the
     fixed tendons; measured on the compiled model for wrapping ones (sim/wrapping.py)."""
@@ -55,118 +53,132 @@ def muscle_lengthrange(desc, name):
     return M.lengthrange(m["l_o_m"], m["l_mr_m"], rest_length(desc, name), desc["muscle_curve"]["range"])
 
 
-def _servo(joint, kp, kv):
-    # stiff servo = position actuator (kp, no damping) + velocity actuator (kv) whose controls
-    # are the target angle and angular velocity: damping acts on the tracking error only.
-    return [f'    <position name="kin_{joint}" joint="{joint}" kp="{_f(kp)}" kv="0"/>',
-            f'    <velocity name="kinv_{joint}" joint="{joint}" kv="{_f(kv)}"/>']
-
-
 def wrapping(desc):
     """True if ``desc`` asks for wrapping tendons (``settings.moment_arms == "wrapping"``)."""
     return desc.get("settings", {}).get("moment_arms", "constant") == "wrapping"
 
 
-def to_mjcf(desc):
-    """The MJCF text (str) of the arm described by ``desc``.
-
-    Wrapping tendons (sim/wrapping.py) take two passes: the MJCF is compiled once with
-    placeholder lengthranges to measure the tendon lengths at the rest angles, then
-    regenerated with the explicit lengthranges computed from them."""
-    D.validate(desc)
-    if not wrapping(desc):
-        return _mjcf(desc, {m["name"]: muscle_lengthrange(desc, m["name"]) for m in desc["muscles"]})
-    W.unwrap_angle(desc)
-    first = _compile(_mjcf(desc, {m["name"]: (0.0, 1.0) for m in desc["muscles"]}))
-    return _mjcf(desc, W.measure_lengthranges(first, desc))
-
-
-def _mjcf(desc, lengthranges):
-    wrap = wrapping(desc)
-    limits = bool(desc.get("settings", {}).get("joint_limits", False))
-    curve = desc["muscle_curve"]
-    flags = 'contact="disable"' + ("" if limits else ' constraint="disable"')
+def _integrator(desc):
     integrator = desc.get("settings", {}).get("integrator", "auto")
     if integrator == "auto":  # servos need their damping integrated implicitly; muscles alone do not
         has_servo = bool(desc.get("kinematic_dofs")) or bool(desc.get("settings", {}).get("servo_dofs"))
         integrator = "implicitfast" if has_servo else "Euler"
-    if integrator not in ("Euler", "implicitfast", "implicit", "RK4"):
-        raise SynergistError(f"arm description: settings.integrator {integrator!r} is not auto, Euler, "
-                             "implicitfast, implicit or RK4")
+    return {"Euler": mujoco.mjtIntegrator.mjINT_EULER, "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+            "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT, "RK4": mujoco.mjtIntegrator.mjINT_RK4}[integrator]
+
+
+def _comment(desc):
+    """The model's header comment (validated text only: no ``--``, ``<`` or ``>`` can occur)."""
+    lines = ["Generated by synergist.sim.model (mujoco.MjSpec) from a plain description (sim/description.py).",
+             "Segments: de Leva 1996 (J Biomech 29:1223), males, scaled to "
+             f"{desc['subject']['height_m']:.4g} m, {desc['subject']['mass_kg']:.4g} kg.",
+             "Muscles: Holzbaur, Murray, Delp 2005 (Ann Biomed Eng 33:829), Table 2: F0, l_o.",
+             ("Spatial tendons wrapping joint cylinders of radius |r| (sim/wrapping.py)." if wrapping(desc) else
+              "Fixed tendons: constant moment arm r (coef = -r, thesis Eq 4.3-4.7)."),
+             "lengthrange set explicitly: L_opt = l_o and l_norm(q_r) = l_mr / l_o (sim/muscle.py)."]
+    for m in desc["muscles"]:
+        lines.append(f"{m['name']} ({m['emg']}): {m['source']}, F0 {m['F0_N']:.6g} N, l_o {m['l_o_m']:.6g} m; "
+                     f"l_mr {m['l_mr_m']:.6g} m, r {m['r_m']:.6g} m")
+    return "\n".join(" " + ln for ln in lines) + "\n"
+
+
+def _add_servo(spec, joint, kp, kv):
+    # stiff servo = position actuator (kp, no damping) + velocity actuator (kv) whose controls
+    # are the target angle and angular velocity: damping acts on the tracking error only.
+    pos = spec.add_actuator(name=f"kin_{joint}", target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    pos.set_to_position(kp=float(kp), kv=0.0)
+    vel = spec.add_actuator(name=f"kinv_{joint}", target=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    vel.set_to_velocity(kv=float(kv))
+
+
+def _spec(desc, lengthranges):
+    """The ``mujoco.MjSpec`` of a validated ``desc`` with the given {muscle: lengthrange (m)}."""
+    wrap = wrapping(desc)
+    settings = desc.get("settings", {})
+    limits = bool(settings.get("joint_limits", False))
+    curve = desc["muscle_curve"]
     kin = desc.get("kinematic_dofs", [])
-    servo = list(desc.get("settings", {}).get("servo_dofs", []))
-    for name in servo:
-        if name not in D.DOFS:
-            raise SynergistError(f"arm description: settings.servo_dofs names {name!r}, not one of {', '.join(D.DOFS)}")
-    lines = [
-        '<mujoco model="synergist_arm">',
-        "  <!-- Generated by synergist.sim.model from a plain description (sim/description.py).",
-        "       Segments: de Leva 1996 (J Biomech 29:1223), males, scaled to"
-        f" {desc['subject']['height_m']:.4g} m, {desc['subject']['mass_kg']:.4g} kg.",
-        "       Muscles: Holzbaur, Murray, Delp 2005 (Ann Biomed Eng 33:829), Table 2: F0, l_o.",
-        ("       Spatial tendons wrapping joint cylinders of radius |r| (sim/wrapping.py)." if wrap else
-         "       Fixed tendons: constant moment arm r (coef = -r, thesis Eq 4.3-4.7)."),
-        "       lengthrange set explicitly: L_opt = l_o and l_norm(q_r) = l_mr / l_o (sim/muscle.py). -->",
-        '  <compiler angle="radian" autolimits="true">',
-        '    <lengthrange mode="none"/>',
-        "  </compiler>",
-        f'  <option timestep="{_f(desc["timestep_s"])}" gravity="{_v(desc["gravity_m_s2"])}" integrator="{integrator}">',
-        f"    <flag {flags}/>",
-        "  </option>",
-        "  <worldbody>",
-    ]
-    indent = "    "
-    pos = desc["shoulder_pos_m"]
-    closers = []
-    for i, (seg, dof) in enumerate(zip(desc["segments"], desc["dofs"])):
+    servo = list(settings.get("servo_dofs", []))
+    spec = mujoco.MjSpec()
+    spec.modelname = "synergist_arm"
+    spec.comment = _comment(desc)
+    spec.compiler.degree = False
+    spec.compiler.autolimits = True
+    spec.compiler.LRopt.mode = mujoco.mjtLRMode.mjLRMODE_NONE
+    spec.option.timestep = float(desc["timestep_s"])
+    spec.option.gravity = [float(g) for g in desc["gravity_m_s2"]]
+    spec.option.integrator = _integrator(desc)
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    if not limits:
+        spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+    parent = spec.worldbody
+    pos = [float(p) for p in desc["shoulder_pos_m"]]
+    hinge = mujoco.mjtJoint.mjJNT_HINGE
+    for seg, dof in zip(desc["segments"], desc["dofs"]):
         if wrap:  # origin sites of this joint's muscles, in the parent (world for the shoulder)
-            lines += W.origin_lines(desc, dof["name"], pos, _v, indent)
-        lines.append(f'{indent}<body name="{seg["name"]}" pos="{_v(pos)}">')
+            W.add_origins(parent, desc, dof["name"], pos)
+        body = parent.add_body(name=seg["name"], pos=pos)
         for k in kin:
             if k["segment"] == seg["name"]:
-                lines.append(f'{indent}  <joint name="{k["name"]}" type="hinge" axis="{_v(k["axis"])}" '
-                             f'limited="false" range="{_v(k["range_rad"])}"/>')
-        lines.append(f'{indent}  <joint name="{dof["name"]}" type="hinge" axis="{_v(dof["axis"])}" '
-                     f'limited="{str(limits).lower()}" range="{_v(dof["range_rad"])}" '
-                     f'damping="{_f(dof.get("damping_Nms_rad", 0.0))}"/>')
-        lines.append(f'{indent}  <inertial pos="0 0 {_f(-seg["com_m"])}" mass="{_f(seg["mass_kg"])}" '
-                     f'diaginertia="{_v(seg["inertia_kg_m2"])}"/>')
-        lines.append(f'{indent}  <geom type="capsule" fromto="0 0 0 0 0 {_f(-seg["length_m"])}" size="0.025" '
-                     'contype="0" conaffinity="0" mass="0"/>')
-        lines.append(f'{indent}  <site name="{seg["name"]}_end" pos="0 0 {_f(-seg["length_m"])}"/>')
+                body.add_joint(name=k["name"], type=hinge, axis=[float(a) for a in k["axis"]],
+                               limited=mujoco.mjtLimited.mjLIMITED_FALSE, range=[float(r) for r in k["range_rad"]])
+        body.add_joint(name=dof["name"], type=hinge, axis=[float(a) for a in dof["axis"]],
+                       limited=mujoco.mjtLimited.mjLIMITED_TRUE if limits else mujoco.mjtLimited.mjLIMITED_FALSE,
+                       range=[float(r) for r in dof["range_rad"]], damping=float(dof.get("damping_Nms_rad", 0.0)))
+        body.explicitinertial = True
+        body.ipos = [0.0, 0.0, -float(seg["com_m"])]
+        body.mass = float(seg["mass_kg"])
+        body.inertia = [float(i) for i in seg["inertia_kg_m2"]]
+        body.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0.0, 0.0, 0.0, 0.0, 0.0, -float(seg["length_m"])],
+                      size=[0.025, 0.0, 0.0], contype=0, conaffinity=0, mass=0.0)
+        body.add_site(name=f"{seg['name']}_end", pos=[0.0, 0.0, -float(seg["length_m"])])
         if wrap:
-            lines += W.distal_lines(desc, dof, _v, indent + "  ")
-        closers.append(f"{indent}</body>")
-        pos = [0.0, 0.0, -seg["length_m"]]
-        indent += "  "
-    lines += reversed(closers)
-    lines.append("  </worldbody>")
+            W.add_distal(body, desc, dof)
+        parent, pos = body, [0.0, 0.0, -float(seg["length_m"])]
     qpos = []
     for seg, dof in zip(desc["segments"], desc["dofs"]):
-        qpos += [0.0 for k in kin if k["segment"] == seg["name"]] + [dof.get("q0_rad", 0.0)]
-    lines += ["  <keyframe>", f'    <key name="q0" qpos="{_v(qpos)}"/>', "  </keyframe>", "  <tendon>"]
+        qpos += [0.0 for k in kin if k["segment"] == seg["name"]] + [float(dof.get("q0_rad", 0.0))]
+    spec.add_key(name="q0", qpos=qpos)
     if wrap:
-        lines += W.tendon_lines(desc)
+        W.add_tendons(spec, desc)
     else:
         for m in desc["muscles"]:
-            lines.append(f'    <fixed name="t_{m["name"]}"><joint joint="{m["dof"]}" coef="{_f(-m["r_m"])}"/></fixed>')
-    lines += ["  </tendon>", "  <actuator>"]
+            spec.add_tendon(name=f"t_{m['name']}").wrap_joint(m["dof"], -float(m["r_m"]))
     for m in desc["muscles"]:
-        lr = lengthranges[m["name"]]
-        lines.append(f'    <!-- {m["name"]} ({m["emg"]}): {m["source"]}, F0 {m["F0_N"]:.6g} N, '
-                     f'l_o {m["l_o_m"]:.6g} m; l_mr {m["l_mr_m"]:.6g} m, r {m["r_m"]:.6g} m -->')
-        f0 = 0.0 if m["dof"] in servo else m["F0_N"]  # a servo-driven DoF's muscles are switched off
-        lines.append(f'    <muscle name="{m["name"]}" tendon="t_{m["name"]}" force="{_f(f0)}" '
-                     f'lengthrange="{_v(lr)}" range="{_v(curve["range"])}" lmin="{_f(curve["lmin"])}" '
-                     f'lmax="{_f(curve["lmax"])}" vmax="{_f(curve["vmax"])}" fpmax="{_f(curve["fpmax"])}" '
-                     f'fvmax="{_f(curve["fvmax"])}" timeconst="{_f(m["tau_act_s"])} {_f(m["tau_deact_s"])}" '
-                     'ctrlrange="0 1"/>')
+        a = spec.add_actuator(name=m["name"], target=f"t_{m['name']}", trntype=mujoco.mjtTrn.mjTRN_TENDON)
+        f0 = 0.0 if m["dof"] in servo else float(m["F0_N"])  # a servo-driven DoF's muscles are switched off
+        a.set_to_muscle(timeconst=[float(m["tau_act_s"]), float(m["tau_deact_s"])], tausmooth=0.0,
+                        range=[float(r) for r in curve["range"]], force=f0, lmin=float(curve["lmin"]),
+                        lmax=float(curve["lmax"]), vmax=float(curve["vmax"]), fpmax=float(curve["fpmax"]),
+                        fvmax=float(curve["fvmax"]))
+        a.lengthrange = [float(x) for x in lengthranges[m["name"]]]
+        a.ctrlrange = [0.0, 1.0]
     for k in kin:
-        lines += _servo(k["name"], k["kp_Nm_rad"], k["kv_Nms_rad"])
+        _add_servo(spec, k["name"], k["kp_Nm_rad"], k["kv_Nms_rad"])
     for name in servo:
-        lines += _servo(name, *servo_gains(desc, name))
-    lines += ["  </actuator>", "</mujoco>", ""]
-    return "\n".join(lines)
+        _add_servo(spec, name, *servo_gains(desc, name))
+    return spec
+
+
+def build_spec(desc):
+    """The ``mujoco.MjSpec`` of the arm described by ``desc`` (validated first).
+
+    Wrapping tendons (sim/wrapping.py) take two passes: a spec with placeholder lengthranges
+    is compiled once to measure the tendon lengths at the rest angles, then the spec is built
+    again with the explicit lengthranges computed from them."""
+    D.validate(desc)
+    if not wrapping(desc):
+        return _spec(desc, {m["name"]: muscle_lengthrange(desc, m["name"]) for m in desc["muscles"]})
+    W.unwrap_angle(desc)
+    first = _compile(_spec(desc, {m["name"]: (0.0, 1.0) for m in desc["muscles"]}))
+    return _spec(desc, W.measure_lengthranges(first, desc))
+
+
+def to_mjcf(desc):
+    """The MJCF text (str) of the arm described by ``desc``, written by ``MjSpec.to_xml()``."""
+    spec = build_spec(desc)
+    _compile(spec)  # to_xml needs a compiled spec
+    return spec.to_xml()
 
 
 SERVO_OMEGA_RAD_S = 300.0  # natural frequency of the servos on muscle DoFs (straight arm)
@@ -184,21 +196,21 @@ def servo_gains(desc, dof_name, omega_rad_s=SERVO_OMEGA_RAD_S):
 
 
 def build_model(desc):
-    """Compile ``desc`` into a ``mujoco.MjModel``."""
-    return _compile(to_mjcf(desc))
+    """Compile ``desc`` into a ``mujoco.MjModel`` (through :func:`build_spec`)."""
+    return _compile(build_spec(desc))
 
 
-def _compile(xml):
+def _compile(spec):
     try:
-        return mujoco.MjModel.from_xml_string(xml)
+        return spec.compile()
     except ValueError as exc:
         raise SynergistError(f"arm model: MuJoCo cannot compile the description ({' '.join(str(exc).split())})") from None
 
 
 def export_mjcf(desc, path):
-    """Write the MJCF of ``desc`` to ``path`` (loadable by ``mujoco.MjModel.from_xml_path``); returns the Path."""
+    """Write the MJCF of ``desc`` (``MjSpec.to_xml()``) to ``path`` (loadable by
+    ``mujoco.MjModel.from_xml_path``); returns the Path. Nothing is written for a bad description."""
     xml = to_mjcf(desc)
-    build_model(desc)  # fail before writing a file MuJoCo would reject
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(xml)
@@ -207,7 +219,7 @@ def export_mjcf(desc, path):
 
 def set_muscle(model, desc_muscle, rest_angle_rad, curve_range=(0.75, 1.05)):
     """Write one muscle's F0 (N), l_mr (m), r (m) and its DoF's q_r (rad) into a compiled
-    ``model`` in place (the same numbers ``to_mjcf`` would write), without recompiling."""
+    ``model`` in place (the same numbers :func:`build_spec` would set), without recompiling."""
     name = desc_muscle["name"]
     a = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
     t = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_TENDON, f"t_{name}")

@@ -3,7 +3,9 @@
 The thesis (4.4, Eq 4.9) re-optimised c_i(t) one 10 ms step at a time (8-12 h per throw);
 its perspective (4.6) was to optimise a few control points per curve in one dynamic
 optimisation. Here the control points are the F-curve keys of the c_i: the decision
-variables are the key values (optionally also the interior key frames), bounded to [0, 1];
+variables are the key values (optionally also the interior key frames), bounded to
+[0, c_max_i] (c_max_i: where synergy i alone saturates its strongest muscle, 1 / max_j W_ji,
+at least 1, and never below the given keys: the given C is never clipped);
 between keys each curve is the PCHIP interpolant of ``sim/keys.py`` (reproducible in Blender
 with the handles of ``keys.bezier_handles``). W is fixed. The objective (least squares):
 
@@ -20,24 +22,29 @@ an exact-to-first-order Jacobian from ``sim/sensitivity.py`` (tangent-linear pro
 through the linearised 100 Hz sample map, one batched multithreaded rollout per iteration)
 instead of finite differences over whole rollouts. Deterministic: no random numbers; the
 seed is only recorded. ``progress(fraction, msg)`` is called and ``cancel() -> bool`` checked
-every iteration and every evaluation; on cancel the result has ``cancelled=True`` and the
-initial keys (nothing the caller passed in is modified, ever).
+every iteration and every evaluation; on cancel :func:`optimise_keys` raises
+``errors.Cancelled`` (the one cancellation signal; nothing the caller passed in is modified,
+ever). The tunables are one :class:`OptimiseSettings` (shared by the CLI and Blender).
 """
 
+import io
+import re
 import time
 from dataclasses import dataclass, field
 
 import mujoco.minimize as mjmin
 import numpy as np
 
-from ..errors import SynergistError
+from ..analysis import metrics
+from .. import defaults
+from ..errors import Cancelled, SynergistError
 from . import keys as K
 from . import sensitivity
 from . import simulate as S
 from .description import DOFS, MUSCLES
 
-REG_ORIG = 1e-2     # default weight of the keep-close-to-the-original-c_i term
-REG_EFFORT = 1e-4   # default weight of the effort term
+REG_ORIG = defaults.OPTIMISE["reg_orig"]      # keep-close-to-the-original-c_i weight (defaults.py)
+REG_EFFORT = defaults.OPTIMISE["reg_effort"]  # effort weight (defaults.py)
 MIN_SPREAD_RAD = 1e-3  # floor of the per-DoF target spread s_b (rad)
 
 
@@ -57,14 +64,54 @@ class OptResult:
     iterations: int
     rollouts: float             # whole-throw simulations spent (linearisations included)
     seed: int
-    cancelled: bool = False
+    cancelled: bool = False     # always False: a cancelled run raises errors.Cancelled (kept for old callers)
     message: str = ""
     r2_dense_before: dict = field(default_factory=dict)  # vs q_reference, every frame
     r2_dense_after: dict = field(default_factory=dict)
+    settings: object = None     # the OptimiseSettings used
 
 
-class Cancelled(Exception):
-    """Raised inside the solver when ``cancel()`` returns True (caught by optimise_keys)."""
+@dataclass(frozen=True)
+class OptimiseSettings:
+    """The tunables of :func:`optimise_keys` (one set of defaults for the CLI and Blender).
+
+    ``weights`` per DoF (dict name -> w, or 3 numbers; None: 1 each); ``dofs`` the DoFs that
+    count; ``reg_orig``, ``reg_effort`` the weights of the keep-close and effort terms (module
+    doc); ``optimise_frames`` also moves the interior key frames; ``max_iter`` solver
+    iterations; ``ftol``, ``atol``: stop when two successive iterations each lower the
+    objective by less than ``max(ftol * objective, atol)`` (atol 1e-5: about 1e-5 of r^2);
+    ``threads`` rollout threads; ``seed`` recorded only (the method is deterministic);
+    ``jacobian`` "tangent" (``sim/sensitivity.py``) or "fd" (mujoco.minimize's finite
+    differences over one batched rollout, the peer of bench/optimise.py). Copy with changes:
+    ``dataclasses.replace(settings, max_iter=5)``.
+    """
+
+    weights: object = None
+    dofs: tuple = DOFS
+    reg_orig: float = REG_ORIG
+    reg_effort: float = REG_EFFORT
+    optimise_frames: bool = False
+    max_iter: int = defaults.OPTIMISE["max_iter"]
+    ftol: float = 1e-3
+    atol: float = 1e-5
+    threads: int = 2
+    seed: int = 0
+    jacobian: str = "tangent"
+
+    def __post_init__(self):
+        object.__setattr__(self, "dofs", tuple(self.dofs))
+        if isinstance(self.weights, (list, np.ndarray)):
+            object.__setattr__(self, "weights", tuple(float(w) for w in self.weights))
+        if not isinstance(self.max_iter, (int, np.integer)) or isinstance(self.max_iter, bool) or self.max_iter < 0:
+            raise SynergistError(f"optimise: max_iter = {self.max_iter!r} must be an integer >= 0")
+        if self.jacobian not in ("tangent", "fd"):
+            raise SynergistError(f"optimise: jacobian = {self.jacobian!r} must be 'tangent' or 'fd'")
+        for name in ("reg_orig", "reg_effort", "ftol", "atol"):
+            val = getattr(self, name)
+            if not isinstance(val, (int, float)) or not np.isfinite(val) or val < 0:
+                raise SynergistError(f"optimise: {name} = {val!r} must be a finite number >= 0")
+        if not isinstance(self.threads, (int, np.integer)) or self.threads < 1:
+            raise SynergistError(f"optimise: threads = {self.threads!r} must be a positive integer")
 
 
 class _Converged(Exception):
@@ -84,25 +131,20 @@ def frames_from_times(times_s, rate_hz=100.0):
 
 
 def r2_at(q, target_idx, target_q, dofs=DOFS):
-    """r^2 per DoF (Eq 2.12, SS_tot about the mean) of q (T x 3) at the target frames."""
-    out = {}
-    for b, name in enumerate(DOFS):
-        if name not in dofs:
-            continue
-        y = target_q[:, b]
-        ss_tot = float(np.sum((y - y.mean()) ** 2))
-        ss_err = float(np.sum((q[target_idx, b] - y) ** 2))
-        out[name] = 1.0 - ss_err / ss_tot if ss_tot > 0 else float("nan")
-    return out
+    """r^2 per DoF (``analysis.metrics.r2``: SS_tot about the target mean, Eq 2.12) of q
+    (T x 3) at the target frames, for the DoFs named in ``dofs``."""
+    all_dofs = metrics.r2_columns(np.asarray(q, dtype=float)[np.asarray(target_idx)], target_q, DOFS)
+    return {name: v for name, v in all_dofs.items() if name in dofs}
 
 
 class KeyProblem:
     """The least-squares problem of :func:`optimise_keys` (exposed for tests and benches)."""
 
-    def __init__(self, model, W, key_frames, key_values, target_idx, target_q, rate_hz=100.0,
-                 n_frames=None, weights=None, dofs=DOFS, reg_orig=REG_ORIG,
-                 reg_effort=REG_EFFORT, C_orig=None, optimise_frames=False, q0=None, qd0=None,
-                 threads=2, cancel=None):
+    def __init__(self, model, W, key_frames, key_values, target_idx, target_q, settings=None, *,
+                 rate_hz=100.0, n_frames=None, C_orig=None, q0=None, qd0=None, cancel=None):
+        settings = OptimiseSettings() if settings is None else settings
+        weights, dofs, threads = settings.weights, settings.dofs, settings.threads
+        reg_orig, reg_effort, optimise_frames = settings.reg_orig, settings.reg_effort, settings.optimise_frames
         v = np.asarray(key_values, dtype=float)
         if v.ndim == 1:
             v = v[None]
@@ -139,12 +181,12 @@ class KeyProblem:
         if w.shape != (len(DOFS),) or np.any(w < 0) or not np.all(np.isfinite(w)):
             raise SynergistError(f"optimise: weights {weights!r} must be 3 non-negative numbers")
         w = w * np.array([d in dofs for d in DOFS])
-        for name, val in (("reg_orig", reg_orig), ("reg_effort", reg_effort)):
-            if not np.isfinite(val) or val < 0:
-                raise SynergistError(f"optimise: {name} = {val!r} must be >= 0")
         self.model, self.rate_hz, self.T, self.N, self.K = model, float(rate_hz), T, N, nk
         self.W = np.asarray(W, dtype=float)
-        self.frames0, self.values0 = f, np.clip(v, 0.0, 1.0)
+        w_top = np.max(self.W.reshape(-1, self.W.shape[-1]), axis=0) if self.W.shape[-1] == N else np.ones(N)
+        self.c_max = np.maximum.reduce([np.ones(N), np.where(w_top > 0, 1.0 / np.maximum(w_top, 1e-12), 1.0),
+                                        v.max(axis=1)])
+        self.frames0, self.values0 = f, np.clip(v, 0.0, self.c_max[:, None])
         self.idx, self.tq, self.dofs = idx.astype(int), tq, tuple(d for d in DOFS if d in dofs)
         self.t_frames = np.arange(T, dtype=float)
         self.C_orig = (self.curves(self.frames0, self.values0) if C_orig is None
@@ -162,7 +204,7 @@ class KeyProblem:
         S.activations_from_synergies(self.W, self.C_orig)  # shape check of W against C
         self.cancel = cancel
         self._cache = {}
-        lo_v, hi_v = np.zeros(N * nk), np.ones(N * nk)
+        lo_v, hi_v = np.zeros(N * nk), np.repeat(self.c_max, nk)
         if self.optimise_frames:
             inner = f[:, 1:-1]
             mid_lo = 0.5 * (f[:, :-2] + inner) + 0.25
@@ -188,9 +230,9 @@ class KeyProblem:
         return f, v
 
     def curves(self, frames, values):
-        """Dense C (N x T) from keys (PCHIP, constant outside the keys), clipped to [0, 1]."""
+        """Dense C (N x T) from keys (PCHIP, constant outside the keys), clipped to [0, c_max_i]."""
         C = np.vstack([K.curve_from_keys(frames[i], values[i], self.t_frames) for i in range(len(values))])
-        return np.clip(C, 0.0, 1.0)
+        return np.clip(C, 0.0, self.c_max[:len(values), None])
 
     # --- evaluation -----------------------------------------------------------------------
     def evaluate(self, x):
@@ -235,16 +277,16 @@ class KeyProblem:
         dC = np.zeros((self.N, self.T, n))
         for i in range(self.N):
             # all K value perturbations of curve i in one vectorised PCHIP evaluation
-            hv = np.where(v[i] > 0.5, -h, h)
+            hv = np.where(v[i] > 0.5 * self.c_max[i], -h, h)
             vp = v[i][None, :] + np.diag(hv)
-            Cp = np.clip(K.curve_from_keys(f[i], vp, self.t_frames), 0.0, 1.0)
+            Cp = np.clip(K.curve_from_keys(f[i], vp, self.t_frames), 0.0, self.c_max[i])
             dC[i, :, i * self.K:(i + 1) * self.K] = ((Cp - ev["C"][i]) / hv[:, None]).T
             if self.optimise_frames:
                 base = self.N * self.K + i * (self.K - 2)
                 for k in range(1, self.K - 1):
                     fp = f[i].copy()
                     fp[k] += 1e-5
-                    Cp = np.clip(K.curve_from_keys(fp, v[i], self.t_frames), 0.0, 1.0)
+                    Cp = np.clip(K.curve_from_keys(fp, v[i], self.t_frames), 0.0, self.c_max[i])
                     dC[i, :, base + k - 1] = (Cp - ev["C"][i]) / 1e-5
         return dC
 
@@ -265,39 +307,33 @@ class KeyProblem:
                                self.s_eff * G.reshape(-1, G.shape[2])])
 
 
-def optimise_keys(model, W, key_frames, key_values, target_idx, target_q, rate_hz=100.0,
-                  n_frames=None, weights=None, dofs=DOFS, reg_orig=REG_ORIG,
-                  reg_effort=REG_EFFORT, C_orig=None, optimise_frames=False, max_iter=30,
-                  ftol=1e-3, atol=1e-5, q0=None, qd0=None, threads=2, progress=None, cancel=None, seed=0,
-                  q_reference=None, jacobian="tangent"):
+def optimise_keys(model, W, key_frames, key_values, target_idx, target_q, settings=None, *,
+                  rate_hz=100.0, n_frames=None, C_orig=None, q0=None, qd0=None, q_reference=None,
+                  progress=None, cancel=None):
     """Optimise the values (and optionally frames) of the c_i keys so that the muscle-driven
     motion hits the target angles.
 
     ``model`` the arm (``sim.model.build_model``); ``W`` (6 x N, or T x 6 x N) fixed weights;
     ``key_frames`` (K,) shared or (N x K) per curve, frames at ``rate_hz`` (Hz);
     ``key_values`` (N x K) in [0, 1]; ``target_idx`` (M,) int frames and ``target_q`` (M x 3)
-    rad the keyed joint angles (shoulder, elbow, wrist); ``n_frames`` T simulated frames
-    (default: last target or key + 1); ``weights`` per DoF (dict or 3 numbers); ``dofs``
-    the DoFs that count; ``reg_orig``, ``reg_effort`` term weights (module doc); ``C_orig``
-    (N x T) the curves to stay close to (default: the initial keys' curves); ``max_iter``
-    solver iterations; ``ftol``, ``atol``: stop when two successive iterations each lower the
-    objective by less than ``max(ftol * objective, atol)`` (atol 1e-5: about 1e-5 of r^2);
-    ``q0``/``qd0`` initial pose (rad) / rates (rad/s) as in
-    ``sim.simulate.simulate`` (default q0: the target at frame 0 when frame 0 is keyed, else
-    the model's keyframe pose); ``progress(fraction, msg)``; ``cancel() -> bool``; ``seed``
-    recorded only (the method is deterministic); ``q_reference`` (T x 3) rad optional dense
-    reference for the ``r2_dense_*`` figures; ``jacobian``: "tangent" (default, see module doc)
-    or "fd" (mujoco.minimize's finite differences over one batched rollout per Jacobian, the
-    peer of bench/optimise.py). Returns an :class:`OptResult`.
+    rad the keyed joint angles (shoulder, elbow, wrist); ``settings`` an
+    :class:`OptimiseSettings` (default: its defaults); ``n_frames`` T simulated frames
+    (default: last target or key + 1); ``C_orig`` (N x T) the curves to stay close to
+    (default: the initial keys' curves); ``q0``/``qd0`` initial pose (rad) / rates (rad/s) as
+    in ``sim.simulate.simulate`` (default q0: the target at frame 0 when frame 0 is keyed, else
+    the model's keyframe pose); ``q_reference`` (T x 3) rad optional dense reference for the
+    ``r2_dense_*`` figures; ``progress(fraction, msg)``; ``cancel() -> bool``: when it returns
+    True, ``errors.Cancelled`` is raised (as is any Cancelled raised by ``progress``).
+    Returns an :class:`OptResult` (its ``settings`` the ones used).
     """
     t0 = time.perf_counter()
-    prob = KeyProblem(model, W, key_frames, key_values, target_idx, target_q, rate_hz, n_frames,
-                      weights, dofs, reg_orig, reg_effort, C_orig, optimise_frames, q0, qd0,
-                      threads, cancel)
-    if max_iter < 0:
-        raise SynergistError(f"optimise: max_iter = {max_iter!r} must be >= 0")
-    if jacobian not in ("tangent", "fd"):
-        raise SynergistError(f"optimise: jacobian = {jacobian!r} must be 'tangent' or 'fd'")
+    settings = OptimiseSettings() if settings is None else settings
+    if not isinstance(settings, OptimiseSettings):
+        raise SynergistError(f"optimise: settings {settings!r} is not an OptimiseSettings")
+    max_iter, ftol, atol, seed, jacobian = (settings.max_iter, settings.ftol, settings.atol, settings.seed,
+                                            settings.jacobian)
+    prob = KeyProblem(model, W, key_frames, key_values, target_idx, target_q, settings, rate_hz=rate_hz,
+                      n_frames=n_frames, C_orig=C_orig, q0=q0, qd0=qd0, cancel=cancel)
     x0 = prob.x0()
     iters = [0]
 
@@ -328,24 +364,24 @@ def optimise_keys(model, W, key_frames, key_values, target_idx, target_q, rate_h
                 raise SynergistError(f"optimise: q_reference shape {ref.shape} is not {prob.T} x 3")
             res.r2_dense_before = S.r2(ev0["q"], ref)
             res.r2_dense_after = S.r2(ev["q"], ref)
+        res.settings = settings
         return res
 
+    log = io.StringIO()  # mujoco.minimize's final line says why it stopped
     try:
         if cancel is not None and cancel():
             raise Cancelled()
         x, trace = mjmin.least_squares(x0, prob.residual, bounds=[prob.lower, prob.upper],
                                        jacobian=prob.jacobian if jacobian == "tangent" else None,
                                        eps=1e-6, max_iter=int(max_iter),
-                                       verbose=mjmin.Verbosity.SILENT, iter_callback=on_iter,
+                                       verbose=mjmin.Verbosity.FINAL, output=log, iter_callback=on_iter,
                                        xtol=1e-6, gtol=1e-10)
-    except Cancelled:
-        prob.cancel = None
-        return finish(x0, True, "cancelled")
     except _Converged as done:
         x, message = done.x, f"converged after {iters[0]} iterations"
     else:
+        why = re.search(r"Terminated after \d+ iterations: ([^.]*)", log.getvalue())
         message = f"{iters[0]} iterations (max_iter {max_iter})" if iters[0] >= max_iter \
-            else f"stopped after {iters[0]} iterations"
+            else f"stopped after {iters[0]} iterations: " + (why.group(1).strip() if why else "unknown reason")
     prob.cancel = None
     # least_squares returns its best point; keep the start if it did not improve
     if prob.objective(x) > prob.objective(x0):

@@ -15,6 +15,7 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
+from ..analysis import metrics
 from ..errors import SynergistError
 from .description import DOFS, MUSCLES
 
@@ -214,20 +215,16 @@ def simulate_batch(model, ctrl_batch, rate_hz=100.0, q0=None, qd0=None, threads=
 
 
 def r2(q_sim, q_target):
-    """r^2 per DoF, 1 - SS_err / SS_tot with SS_tot about the target's mean (Eq 2.12 as r^2).
+    """r^2 per DoF, 1 - SS_err / SS_tot with SS_tot about the target's mean (Eq 2.12 as r^2;
+    ``analysis.metrics.r2``, whose documented value for a constant target DoF is 1.0 when
+    matched exactly, else 0.0).
 
     ``q_sim``, ``q_target``: (T x 3) rad. Returns {"shoulder": .., "elbow": .., "wrist": ..}.
     """
     a, b = np.asarray(q_sim, dtype=float), np.asarray(q_target, dtype=float)
     if a.shape != b.shape or a.ndim != 2 or a.shape[1] != len(DOFS):
         raise SynergistError(f"r2: simulated {a.shape} and target {b.shape} angles must both be T x 3")
-    out = {}
-    for i, name in enumerate(DOFS):
-        ss_tot = float(np.sum((b[:, i] - b[:, i].mean()) ** 2))
-        if not ss_tot > 0:
-            raise SynergistError(f"r2: the target {name} angle is constant, r^2 is undefined")
-        out[name] = 1.0 - float(np.sum((a[:, i] - b[:, i]) ** 2)) / ss_tot
-    return out
+    return metrics.r2_columns(a, b, DOFS)
 
 
 def equilibrium(model, act, q_guess=None, settle_s=3.0):

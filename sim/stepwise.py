@@ -36,11 +36,11 @@ import mujoco
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from ..errors import SynergistError
+from ..errors import Cancelled, SynergistError
 from . import activation
 from . import simulate as S
 from .description import DOFS
-from .optimise import Cancelled, r2_at
+from .optimise import r2_at
 from .sensitivity import ArmRollout
 
 
@@ -58,7 +58,7 @@ class StepResult:
     seconds: float
     evaluations: int         # one-interval simulations
     seed: int
-    cancelled: bool = False
+    cancelled: bool = False  # always False: a cancelled run raises errors.Cancelled
     r2_after_mujoco: dict = field(default_factory=dict)  # filtered C through MuJoCo's act. dynamics
     direct: bool = True
 
@@ -88,7 +88,7 @@ def optimise_stepwise(model, W, C_init, target_idx, target_q, rate_hz=100.0, wei
     ``weights`` per DoF; ``step_tol`` smallest search step; ``tau_act``, ``tau_ne`` (s) of the
     filter; ``q0``/``qd0`` as in :func:`sim.optimise.optimise_keys`; ``direct``, ``start``,
     ``step0``: see the module doc; ``progress(fraction, msg)``; ``cancel() -> bool`` checked
-    every interval (then the result has cancelled=True and C = C_init). Deterministic;
+    every interval: when it returns True, ``errors.Cancelled`` is raised. Deterministic;
     ``seed`` is recorded only.
     """
     t0 = time.perf_counter()
@@ -157,7 +157,7 @@ def optimise_stepwise(model, W, C_init, target_idx, target_q, rate_hz=100.0, wei
 
     for n in range(1, T):
         if cancel is not None and cancel():
-            return _cancelled(C_init, seed, t0, evaluations)
+            raise Cancelled()
         if start == "initial":
             c = np.clip(C_init[:, n - 1], 0.0, 1.0)
         cost, end = simulate_candidates(c[None])
@@ -190,14 +190,6 @@ def optimise_stepwise(model, W, C_init, target_idx, target_q, rate_hz=100.0, wei
                       r2_after=r2_at(q_new, idx, tq, dofs), seconds=time.perf_counter() - t0,
                       evaluations=evaluations, seed=int(seed),
                       r2_after_mujoco=r2_at(q_mujoco, idx, tq, dofs), direct=bool(direct))
-
-
-def _cancelled(C_init, seed, t0, evaluations):
-    nan = {d: float("nan") for d in DOFS}
-    return StepResult(C_raw=C_init.copy(), C=C_init.copy(), q_raw=np.empty((0, 3)),
-                      q=np.empty((0, 3)), r2_before=nan, r2_raw=nan, r2_after=nan,
-                      seconds=time.perf_counter() - t0, evaluations=evaluations, seed=int(seed),
-                      cancelled=True)
 
 
 __all__ = ["StepResult", "optimise_stepwise", "dense_targets", "Cancelled"]

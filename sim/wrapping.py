@@ -43,8 +43,10 @@ wrist's range. With kinematic DoFs, rest lengths are measured with them at 0.
 Lengthrange: the rest length L(q_r) is measured on the compiled model (``mj_fwdPosition``
 with the DoF at q_r, every other joint at qpos0, ``ten_length``) and ``sim/muscle.lengthrange``
 inverts MuJoCo's length mapping with it, exactly as for the fixed tendons: two passes, the
-MJCF is compiled once with placeholder lengthranges to measure, then regenerated with the
-numbers (so an exported MJCF carries them). :func:`set_geometry` patches a compiled model.
+model's MjSpec is compiled once with placeholder lengthranges to measure, then given the
+numbers and compiled again (so an exported MJCF carries them). :func:`add_origins`, :func:`add_distal` and
+:func:`add_tendons` add the geometry to the model's ``mujoco.MjSpec`` (``sim/model.py``);
+:func:`set_geometry` patches a compiled model.
 """
 
 import math
@@ -115,37 +117,38 @@ def _attachments(desc, name, axis):
     s = 1.0 if m["r_m"] > 0 else -1.0  # the muscle's side: +f flexor, -f extensor
     origin = d * (math.cos(beta) * z + s * math.sin(beta) * f)
     insertion = d * (-math.cos(beta) * z + s * math.sin(beta) * f)
-    return origin + 0.0, insertion + 0.0, s * d * f + 0.0  # + 0.0: no "-0" in the MJCF
+    return origin + 0.0, insertion + 0.0, s * d * f + 0.0  # + 0.0: no "-0" in the exported MJCF
 
 
-def distal_lines(desc, dof_entry, fmt, indent):
-    """MJCF lines inside the distal body of ``dof_entry``: cylinders, insertion and side sites."""
-    lines = []
+def add_distal(spec_body, desc, dof_entry):
+    """Add the cylinders ``wrap_<m>``, insertion and side sites of ``dof_entry``'s muscles to
+    the distal body ``spec_body`` (an ``mujoco.MjsBody`` of the model's MjSpec)."""
     for name in D.muscles_on(desc, dof_entry["name"]):
         _, insertion, side = _attachments(desc, name, dof_entry["axis"])
-        lines += [f'{indent}<geom name="wrap_{name}" type="cylinder" '
-                  f'size="{fmt([abs(D.muscle(desc, name)["r_m"]), CYLINDER_HALF_HEIGHT_M])}" '
-                  f'zaxis="{fmt(dof_entry["axis"])}" contype="0" conaffinity="0" mass="0" group="3"/>',
-                  f'{indent}<site name="{name}_insertion" pos="{fmt(insertion)}"/>',
-                  f'{indent}<site name="{name}_side" pos="{fmt(side)}"/>']
-    return lines
+        g = spec_body.add_geom(name=f"wrap_{name}", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                               size=[abs(D.muscle(desc, name)["r_m"]), CYLINDER_HALF_HEIGHT_M, 0.0],
+                               contype=0, conaffinity=0, mass=0.0, group=3)
+        g.alt.type = mujoco.mjtOrientation.mjORIENTATION_ZAXIS
+        g.alt.zaxis = [float(a) for a in dof_entry["axis"]]
+        spec_body.add_site(name=f"{name}_insertion", pos=insertion.tolist())
+        spec_body.add_site(name=f"{name}_side", pos=side.tolist())
 
 
-def origin_lines(desc, dof_name, joint_pos, fmt, indent):
-    """MJCF lines inside the proximal body: the origin sites of ``dof_name``'s muscles, for
+def add_origins(spec_body, desc, dof_name, joint_pos):
+    """Add the origin sites of ``dof_name``'s muscles to the proximal body ``spec_body``, for
     the joint centre at ``joint_pos`` (3,) m in that body's frame."""
-    lines = []
     for name in D.muscles_on(desc, dof_name):
         origin, _, _ = _attachments(desc, name, D.dof(desc, dof_name)["axis"])
-        lines.append(f'{indent}<site name="{name}_origin" pos="{fmt(np.asarray(joint_pos, dtype=float) + origin)}"/>')
-    return lines
+        spec_body.add_site(name=f"{name}_origin", pos=(np.asarray(joint_pos, dtype=float) + origin).tolist())
 
 
-def tendon_lines(desc):
-    """The ``<spatial>`` tendons t_<m>: origin, cylinder (with side site), insertion."""
-    return [f'    <spatial name="t_{m["name"]}"><site site="{m["name"]}_origin"/>'
-            f'<geom geom="wrap_{m["name"]}" sidesite="{m["name"]}_side"/><site site="{m["name"]}_insertion"/></spatial>'
-            for m in desc["muscles"]]
+def add_tendons(spec, desc):
+    """Add the spatial tendons t_<m>: origin site, cylinder (with its side site), insertion."""
+    for m in desc["muscles"]:
+        t = spec.add_tendon(name=f"t_{m['name']}")
+        t.wrap_site(f"{m['name']}_origin")
+        t.wrap_geom(f"wrap_{m['name']}", f"{m['name']}_side")
+        t.wrap_site(f"{m['name']}_insertion")
 
 
 def _ids(model, name):

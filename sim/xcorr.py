@@ -1,14 +1,16 @@
 """Normalised cross-correlation of coefficient curves against lag (thesis Fig 4.15, Tables 3.6-3.7).
 
-r(k) = sum_n c(n) c_new(n + k) / sqrt(sum c^2 sum c_new^2), MATLAB's ``xcorr(..., 'coeff')``
-(no mean removal: the curves are non-negative activations). A positive lag k means c_new is
-c delayed by k samples. The thesis reports lags as delay / signal length; we give both that
-fraction and the lag in s.
+The definition and its lag sign are ``analysis/metrics.py``'s (the one for every caller):
+r(k) = sum_n c(n) c_new(n + k) / sqrt(sum c^2 sum c_new^2), MATLAB's ``'coeff'``
+normalisation without mean removal (the curves are non-negative activations). **A positive
+lag k means c_new is c delayed by k samples.** This module gives the lags in s at
+``rate_hz`` and the peak with the lag also as a fraction of the signal length (the thesis's
+delay / length).
 """
 
 import numpy as np
-from scipy import signal
 
+from ..analysis import metrics
 from ..errors import SynergistError
 
 
@@ -19,21 +21,16 @@ def xcorr(c, c_new, rate_hz=100.0):
     if x.ndim != 1 or x.shape != y.shape or x.size == 0:
         raise SynergistError(f"xcorr: curves of shapes {x.shape} and {y.shape} must be equally "
                              "long 1-D arrays")
-    norm = np.sqrt(np.sum(x * x) * np.sum(y * y))
-    r = signal.correlate(y, x, mode="full", method="direct")
-    r = r / norm if norm > 0 else np.zeros_like(r)
-    lags = signal.correlation_lags(y.size, x.size, mode="full")
+    lags, r = metrics.xcorr(x, y)
     return lags / float(rate_hz), r
 
 
 def xcorr_peak(c, c_new, rate_hz=100.0):
     """Peak of :func:`xcorr`: dict with ``peak`` (dimensionless), ``lag_s`` (s) and
     ``lag_fraction`` (delay / signal length, as in the thesis)."""
-    lags_s, r = xcorr(c, c_new, rate_hz)
-    k = int(np.argmax(r))
-    n = np.asarray(c).size
-    return {"peak": float(r[k]), "lag_s": float(lags_s[k]),
-            "lag_fraction": float(lags_s[k] * rate_hz / n)}
+    xcorr(c, c_new, rate_hz)  # shape checks
+    p = metrics.xcorr_peak(c, c_new, rate_hz=rate_hz)
+    return {"peak": p["peak"], "lag_s": p["lag_s"], "lag_fraction": p["lag_fraction"]}
 
 
 def xcorr_report(C, C_new, rate_hz=100.0):

@@ -14,12 +14,15 @@ ROOT = Path(__file__).resolve().parent.parent
 WHEELS = ROOT / "wheels"
 DIST = ROOT / "dist"
 
-# wheel file tag -> pip download arguments
+# wheel file tag -> pip download --platform values (pip matches a compound tag such as
+# manylinux2014_x86_64.manylinux_2_17_x86_64 by any one of its parts; a macOS version tag
+# is matched by any later macOS)
 _PLATFORM_ARGS = {
-    "manylinux_2_27_x86_64.manylinux_2_28_x86_64": "manylinux_2_28_x86_64",
-    "win_amd64": "win_amd64",
-    "macosx_11_0_arm64": "macosx_15_0_arm64",
-    "macosx_14_0_arm64": "macosx_15_0_arm64",
+    "manylinux_2_27_x86_64.manylinux_2_28_x86_64": ("manylinux_2_28_x86_64",),
+    "manylinux2014_x86_64.manylinux_2_17_x86_64": ("manylinux_2_17_x86_64", "manylinux2014_x86_64"),
+    "win_amd64": ("win_amd64",),
+    "macosx_11_0_arm64": ("macosx_15_0_arm64",),
+    "macosx_14_0_arm64": ("macosx_15_0_arm64",),
 }
 _WHEEL = re.compile(r"^(?P<name>[^-]+)-(?P<ver>[^-]+)-(?P<py>[^-]+)-(?P<abi>[^-]+)-(?P<plat>.+)\.whl$")
 
@@ -46,9 +49,12 @@ def download(wheel_names):
         cmd = [sys.executable, "-m", "pip", "download", "-q", "--disable-pip-version-check",
                "--no-deps", "--only-binary=:all:", "-d", str(WHEELS), f"{name}=={m['ver']}"]
         if m["plat"] != "any":
+            if m["plat"] not in _PLATFORM_ARGS:
+                sys.exit(f"build: {fname}: no pip platform arguments for tag {m['plat']} (add it to _PLATFORM_ARGS)")
             pyver = m["py"][2] + "." + m["py"][3:]
-            cmd += ["--platform", _PLATFORM_ARGS[m["plat"]], "--python-version", pyver,
-                    "--implementation", "cp"]
+            for plat in _PLATFORM_ARGS[m["plat"]]:
+                cmd += ["--platform", plat]
+            cmd += ["--python-version", pyver, "--implementation", "cp"]
         print("build: downloading", fname, flush=True)
         subprocess.run(cmd, check=True)
         if not (WHEELS / fname).exists():

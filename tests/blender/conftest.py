@@ -56,7 +56,7 @@ def simple_angles(W, C, rate_hz):
 @pytest.fixture(scope="session")
 def demo_dataset(tmp_path_factory):
     """The demo C3D files (seed 0, 3 conditions x 6 trials) and their ground truth."""
-    from synergist.analysis import demo_data
+    from synergist.demo import data as demo_data
 
     out = tmp_path_factory.mktemp("demo_data")
     path = demo_data.write_dataset(out, seed=0, angles_fn=simple_angles)
@@ -66,7 +66,7 @@ def demo_dataset(tmp_path_factory):
 def extract_demo(dataset, n_max=4, restarts=2):
     """Add the demo C3D files as recordings and run the extraction headless (same code as the
     operator); returns (controls object, compute result)."""
-    from synergist.addon import channel_ui, extract_scene
+    from synergist.addon.scene import recordings as channel_ui, extract as extract_scene
 
     scene = bpy.context.scene
     scene.render.fps = 100
@@ -94,6 +94,6 @@ def extracted(extracted_blend):
     """Open the extracted demo .blend; returns (controls object, compute result)."""
     path, result = extracted_blend
     bpy.ops.wm.open_mainfile(filepath=str(path), load_ui=False)
-    from synergist.addon import controls
+    from synergist.addon.scene import controls
 
     return controls.find_controls(bpy.context), result

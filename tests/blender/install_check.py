@@ -17,7 +17,7 @@ pkg = sys.modules.get(module)
 out["package_file"] = getattr(pkg, "__file__", None)
 registration = sys.modules.get(module + ".addon.registration")
 out["cli_registered"] = registration is not None and registration._cli_handle is not None
-cli = sys.modules.get(module + ".addon.cli")
+cli = sys.modules.get(module + ".cli")
 out["cli_version_rc"] = cli.blender_handler(["version"]) if cli else None
 # The whole demo through the installed extension's command-line handler (what
 # `blender -b -c synergist demo` runs), with the extension staying enabled throughout.

@@ -99,21 +99,31 @@ class LayoutRecorder:
 
 
 class _Self:
-    def __init__(self, layout):
+    """The ``self`` of a draw call: the recorder as ``layout``; the class's other methods and
+    attributes (e.g. a panel base class's ``draw_panel``) bound to this stand-in."""
+
+    def __init__(self, layout, cls=None):
         self.layout = layout
+        self._cls = cls
+
+    def __getattr__(self, name):
+        if name.startswith("__") or self._cls is None:
+            raise AttributeError(name)
+        value = getattr(self._cls, name)
+        return value.__get__(self) if callable(value) and hasattr(value, "__get__") else value
 
 
 def draw_panel(panel_cls, context=None):
     """Run ``panel_cls.draw`` against a recorder; returns the recorder."""
     rec = LayoutRecorder()
-    panel_cls.draw(_Self(rec), context or bpy.context)
+    panel_cls.draw(_Self(rec, panel_cls), context or bpy.context)
     return rec
 
 
 def draw_list_items(list_cls, data, propname, context=None):
     """Run a UIList's draw_item for each item of ``data.propname``; returns the recorder."""
     rec = LayoutRecorder()
-    ui = _Self(rec)
+    ui = _Self(rec, list_cls)
     for index, item in enumerate(getattr(data, propname)):
         list_cls.draw_item(ui, context or bpy.context, rec, data, item, 0, data, "", index)
     return rec

@@ -4,8 +4,9 @@ coefficients C (N x T) at the key indices ``key_idx`` (frames 1..T), weights con
 import bpy
 import numpy as np
 
-from synergist.addon import controls as ctl, fcurves
-from synergist.analysis import demo_data
+from synergist.addon.scene import controls as ctl
+from synergist.addon.bridge import fcurves
+from synergist.demo import data as demo_data
 
 
 def key_planted_controls(W, C, key_idx, trial="T1", condition="7m"):

@@ -8,7 +8,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from synergist.addon import armature, demo_rig, fcurves
+from synergist.addon.scene import armature, rig as demo_rig
+from synergist.addon.bridge import fcurves
 from synergist.errors import SynergistError
 
 LENGTHS = {"upper_arm": 0.29, "forearm": 0.27, "hand": 0.09}

@@ -4,8 +4,9 @@
 import bpy
 import numpy as np
 
-from synergist.addon import demo_rig, fcurves
-from synergist.analysis import demo_data
+from synergist.addon.scene import rig as demo_rig
+from synergist.addon.bridge import fcurves
+from synergist.demo import data as demo_data
 
 
 def _bone_dirs(rig, frames):

@@ -4,8 +4,10 @@ import bpy
 import numpy as np
 import pytest
 
-from synergist.addon import controls, extract_scene, fcurves, jobs
-from synergist.analysis import demo_data
+from synergist.addon.scene import controls, extract as extract_scene
+from synergist.addon.bridge import fcurves
+from synergist.addon import jobs
+from synergist.demo import data as demo_data
 
 TOL = 0.01  # default key tolerance, fraction of full scale
 
@@ -117,7 +119,9 @@ def test_reextraction_keeps_edited_actions(extracted):
     snapshot = fcurves.read_keys(fc)
     names_before = {a.name for a in bpy.data.actions}
     extract_scene.apply(bpy.context, result)
-    new = {a.name for a in bpy.data.actions} - names_before
+    from synergist.addon.scene import backups
+    new = {a.name for a in bpy.data.actions if not backups.is_backup(a)} - names_before
+    assert len(backups.backups()) == len(actions) - 1  # the 17 unedited ones were stashed, then re-keyed
     assert len(new) == 1, new  # only the edited trial got a new Action
     (new_name,) = new
     assert new_name.startswith(edited.name)
@@ -143,9 +147,9 @@ def test_reduce_keys_operator_other_tolerance(extracted):
 def test_extract_operator_headless_and_errors(empty_scene, demo_dataset):
     from pathlib import Path
 
-    from synergist.addon import channel_ui
+    from synergist.addon.scene import recordings as channel_ui
 
-    with pytest.raises(RuntimeError, match="no recording"):
+    with pytest.raises(RuntimeError, match="No recordings"):  # the operator's poll says why
         bpy.ops.synergist.extract()
     files = sorted(str(Path(demo_dataset["dir"]) / t["file"]) for t in demo_dataset["trials"])[:6]
     channel_ui.add_recordings(bpy.context, files)
@@ -160,74 +164,31 @@ def test_extract_operator_headless_and_errors(empty_scene, demo_dataset):
     assert controls.n_of(obj) == 2 and len(controls.trial_actions(obj)) == 6
 
 
-class _WM:
-    def __init__(self):
-        self.calls = []
-
-    def event_timer_remove(self, timer):
-        self.calls.append("timer_remove")
-
-    def progress_update(self, value):
-        self.calls.append(("progress", value))
-
-    def progress_end(self):
-        self.calls.append("progress_end")
-
-
-class _Op(jobs.JobOperator):
-    """The operator mix-in without a window: modal() driven by hand-made events."""
-
-    def __init__(self, job):
-        self._job, self._timer, self.reports, self.applied = job, object(), [], []
-
-    def report(self, kind, msg):
-        self.reports.append((kind, msg))
-
-    def apply(self, context, result):
-        self.applied.append(result)
-        return extract_scene.apply(context, result) and {"FINISHED"}
-
-
 def _demo_files(demo_dataset, k):
     from pathlib import Path
 
     return sorted(str(Path(demo_dataset["dir"]) / t["file"]) for t in demo_dataset["trials"])[:k]
 
 
-def test_job_progress_cancel_and_modal_apply(empty_scene, demo_dataset):
-    from types import SimpleNamespace
-
-    from synergist.addon import channel_ui
+def test_job_progress_cancel_and_result(empty_scene, demo_dataset):
+    """The Job itself (the operators' worker): Esc before the first report, and a full run."""
+    from synergist.addon.scene import recordings as channel_ui
 
     channel_ui.add_recordings(bpy.context, _demo_files(demo_dataset, 6))
     s = empty_scene.synergist
     s.n_mode, s.n_fixed, s.restarts = "FIXED", 2, 1
     spec = extract_scene.build_spec(bpy.context)
-    actions_before = len(bpy.data.actions)
-    ctx = SimpleNamespace(window_manager=_WM(), scene=empty_scene, screen=None)
-    # Esc while running: CANCELLED, nothing applied, the scene unchanged.
-    job = jobs.Job(lambda p, c: extract_scene.compute(spec, p, c)).start()
-    op = _Op(job)
-    assert op.modal(ctx, SimpleNamespace(type="ESC")) == {"CANCELLED"}
-    job._thread.join(30)
-    assert job.cancelled() and op.applied == []
-    assert controls.find_controls(bpy.context) is None and len(bpy.data.actions) == actions_before
-    assert "cancelled" in s.job_status and "progress_end" in ctx.window_manager.calls
-    # A job cancelled before its first progress report ends with Cancelled.
-    early = jobs.Job(lambda p, c: extract_scene.compute(spec, p, c))
+    # A job cancelled before its first progress report ends with Cancelled and no result.
+    early = jobs.Job(lambda p: extract_scene.compute(spec, p))
     early.cancel()
     with pytest.raises(jobs.Cancelled):
         early.run_sync()
-    # Run to the end in the worker thread; timer events report progress, then apply.
-    job = jobs.Job(lambda p, c: extract_scene.compute(spec, p, c)).start()
-    op = _Op(job)
-    job._thread.join(60)
-    assert job.error is None and job.status()[0] == 1.0
-    assert op.modal(ctx, SimpleNamespace(type="MOUSEMOVE")) == {"PASS_THROUGH"}
-    assert op.modal(ctx, SimpleNamespace(type="TIMER")) == {"FINISHED"}
-    assert ("progress", 100) in ctx.window_manager.calls
-    obj = controls.find_controls(bpy.context)
-    assert obj is not None and len(controls.trial_actions(obj)) == 6 and s.job_status.endswith("done")
+    assert early.result is None and isinstance(early.error, jobs.Cancelled)
+    # Run to the end in the worker thread: progress reaches 1, the result is plain data.
+    job = jobs.Job(lambda p: extract_scene.compute(spec, p)).start()
+    assert job.join(60)
+    assert job.error is None and job.status()[0] == 1.0 and job.result["n"] == 2
+    assert controls.find_controls(bpy.context) is None  # nothing applied by the worker
 
 
 def test_curve_operators_trial_weights(extracted):
@@ -261,23 +222,23 @@ def test_curve_operators_trial_weights(extracted):
 
 def test_cancel_reaches_inside_the_nmf_sweep(empty_scene, demo_dataset):
     """Esc during the sweep stops it after the current order N, not after the whole sweep."""
-    from synergist.addon import channel_ui
+    from synergist.addon.scene import recordings as channel_ui
 
     channel_ui.add_recordings(bpy.context, _demo_files(demo_dataset, 3))
     s = empty_scene.synergist
     s.n_mode, s.restarts = "AUTO", 2
     spec = extract_scene.build_spec(bpy.context)
     seen = []
-    job = jobs.Job(lambda p, c: extract_scene.compute(spec, p, c))
+    progress = jobs.Progress()
 
-    def progress(fraction, message=""):
+    def report(fraction, message=""):
         seen.append(message)
         if message.startswith("NMF: N = 2"):
-            job.cancel()
-        job.progress(fraction, message)
+            progress.cancel()
 
+    progress.report = report
     with pytest.raises(jobs.Cancelled):
-        extract_scene.compute(spec, progress, job.cancelled)
+        extract_scene.compute(spec, progress)
     nmf_steps = [m for m in seen if m.startswith("NMF")]
     assert nmf_steps[-1].startswith("NMF: N = 2") and len(nmf_steps) == 2
     assert controls.find_controls(bpy.context) is None

@@ -1,26 +1,12 @@
-"""The Action bridge (addon/fcurves.py) in real Blender: create, find, bulk write, read, evaluate,
+"""The Action bridge (addon/bridge/fcurves.py) in real Blender: create, find, bulk write, read, evaluate,
 per-ID slots, and survival through save and reload. Also run under bpy 4.2 and 4.5 by
 `make test-compat` (Blender's pre-slotted and slotted-with-legacy APIs)."""
-
-import importlib.util
-from pathlib import Path
 
 import bpy
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-
-
-def _bridge():
-    # Load the module on its own so the same test runs under older bpy builds (test-compat).
-    spec = importlib.util.spec_from_file_location("synergist_fcurves_under_test", ROOT / "addon" / "fcurves.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-fcb = _bridge()
+from synergist.addon.bridge import fcurves as fcb  # the package's module (it imports synergist.errors)
 
 
 @pytest.fixture

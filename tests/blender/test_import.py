@@ -8,7 +8,8 @@ import mathutils
 import numpy as np
 import pytest
 
-from synergist.addon import channel_ui, fcurves, mocap_import
+from synergist.addon.scene import recordings as channel_ui, mocap as mocap_import
+from synergist.addon.bridge import fcurves
 
 REAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real" / "markers_analogs.c3d"
 
@@ -57,7 +58,7 @@ def test_demo_markers_as_empties_adapt_and_resample(empty_scene, demo_dataset):
     assert empty_scene.render.fps == 100
     assert sorted(o.name for o in coll.objects) == sorted(f"{tr['name']}:{m}" for m in
                                                            ["RSHO", "RELB", "RWRI", "RHAND"])
-    from synergist.analysis import demo_data
+    from synergist.demo import data as demo_data
 
     expected = demo_data.markers_from_angles(tr["angles_rad"].T)  # T x 4 x 3, m
     hand = coll.objects[f"{tr['name']}:RHAND"]
@@ -84,18 +85,22 @@ def test_arm_baked_from_real_markers_follows_elbow_angle(empty_scene):
     assert [g.split(":")[-1] for g in groups["wrist"]] == ["STYLr", "STYLu"]
     rig, action = mocap_import.drive_arm_from_markers(bpy.context, coll)
     assert all(len(pb.constraints) == 0 for pb in rig.pose.bones)  # baked, constraints gone
-    c = mocap_import.joint_centres(labels, pos)
-    u, f = c["elbow"] - c["shoulder"], c["wrist"] - c["elbow"]
-    marker_angle = np.arccos(np.sum(u * f, 1) / np.linalg.norm(u, axis=1) / np.linalg.norm(f, axis=1))
+    # Drive Arm bakes the ISB elbow flexion of analysis.angles (issue 11 item 5), not the
+    # acromion-elbow-wrist angle of the joint centres (which reads ~10 deg RMS off on this trial)
+    from synergist.analysis import angles
+
+    with pytest.warns(angles.AngleWarning):
+        marker_angle = angles.from_c3d(str(REAL)).angles["elbow_flexion"]
     frames = 1.0 + np.arange(pos.shape[0])
     eul = np.stack([fcurves.evaluate(fcurves.find(action, 'pose.bones["forearm.R"].rotation_euler', i,
                                                   id_data=rig), frames) for i in range(3)], axis=1)
     y = mathutils.Vector((0.0, 1.0, 0.0))
     bone_angle = np.array([(mathutils.Euler(e, "XYZ").to_matrix() @ y).angle(y) for e in eul])
-    assert np.ptp(marker_angle) > np.radians(60)  # the elbow really moves in this trial
-    rms = np.degrees(np.sqrt(np.mean((bone_angle - marker_angle) ** 2)))
+    assert np.nanmax(marker_angle) - np.nanmin(marker_angle) > np.radians(60)  # the elbow really moves in this trial
+    ok = np.isfinite(marker_angle)  # marker gaps: NaN in angles, interpolated in the bake
+    rms = np.degrees(np.sqrt(np.mean((bone_angle[ok] - marker_angle[ok]) ** 2)))
     assert rms < 4.0, f"elbow angle RMS error {rms:.2f} deg"
-    assert np.corrcoef(bone_angle, marker_angle)[0, 1] > 0.99
+    assert np.corrcoef(bone_angle[ok], marker_angle[ok])[0, 1] > 0.99
 
 
 def test_import_mocap_operator_and_errors(empty_scene, demo_dataset, tmp_path):
@@ -114,12 +119,19 @@ def test_import_mocap_operator_and_errors(empty_scene, demo_dataset, tmp_path):
 def test_real_emg_extraction_by_label(empty_scene):
     """The real 2 kHz recording: default channel choice (known muscles, no dead sensors) runs
     through the extraction; C is resampled to the 100 Hz mocap rate."""
-    from synergist.addon import controls, extract_scene
+    from synergist.addon.scene import controls, extract as extract_scene
 
     channel_ui.add_recordings(bpy.context, [str(REAL)], condition="box")
     s = empty_scene.synergist
     used = [c.muscle for c in s.channels if c.include]
-    assert set(used) == {"DeltA", "DeltM", "DeltP", "Bic", "TrpLg", "TrapU", "TrapL", "Lasti"}
+    # the CLI's default choice: all 13 EMG channels (none of the 19 dead sensors or 6 voltages)
+    assert set(used) == {"DeltA", "DeltM", "DeltP", "Bic", "TrpLg", "TrapU", "TrapL", "Lasti",
+                         "Supra", "Infra", "Subscap", "Gd_dent", "Pec"}
+    from synergist.analysis import recordings as rec_core
+
+    with pytest.warns(rec_core.RecordingWarning):  # the same choice as the CLI's (minus dead channels)
+        cli_labels, _, _, _ = rec_core.select(rec_core.load_c3d(REAL))
+    assert {c.label for c in s.channels if c.include} == set(cli_labels)
     s.n_mode, s.n_fixed, s.restarts, s.character = "FIXED", 3, 2, "Real"
     empty_scene.render.fps = 100
     obj = extract_scene.extract_to_controls(bpy.context)

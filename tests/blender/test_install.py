@@ -30,6 +30,11 @@ def test_zip_contents(linux_zip):
     assert any("mujoco_core" in w and "manylinux" in w for w in wheels)
     assert not any("numpy" in w for w in wheels), "numpy must not be bundled"
     assert not any("win_amd64" in w or "macosx" in w for w in wheels)
+    for name in ("matplotlib", "contourpy", "kiwisolver", "pillow"):  # the figures (issue 10 item 7)
+        assert sum(w.startswith(f"wheels/{name}-") and "linux" in w for w in wheels) == 2, name
+    for name in ("cycler", "fonttools", "packaging", "pyparsing", "python_dateutil", "tzdata", "threadpoolctl"):
+        assert any(w.startswith(f"wheels/{name}-") for w in wheels), name
+    assert "THIRD_PARTY_LICENSES.md" in names
 
 
 def test_install_enable_disable(linux_zip, tmp_path):
@@ -47,12 +52,17 @@ def test_install_enable_disable(linux_zip, tmp_path):
     assert r["package_file"].startswith(str(tmp_path / "profile"))
     site = list((tmp_path / "profile" / "extensions" / ".local").glob("lib/python3*/site-packages"))
     assert site and (site[0] / "scipy").is_dir() and (site[0] / "mujoco").is_dir()
+    assert (site[0] / "matplotlib").is_dir() and (site[0] / "PIL").is_dir() and (site[0] / "threadpoolctl.py").is_file()
     assert r["cli_registered"] and r["cli_version_rc"] == 0
     assert r["mujoco"] == "4.0.1"
     assert r["demo_rc"] == 0 and r["enabled_after_demo"]
     report = json.loads((demo_out / "report.json").read_text())
     assert report["extract"]["n_synergies"] == 2 and "study" in report and "optimise" in report
     assert (demo_out / "demo.blend").stat().st_size > 100_000
+    from PIL import Image  # the demo's figures are matplotlib's (PNG text chunk "Software")
+
+    with Image.open(demo_out / "study" / "dendrogram.png") as png:
+        assert png.text["Software"].startswith("Matplotlib")
     assert r["operators"], "the extension registers no operators"
     assert not r["enabled_after_disable"]
     assert r["operators_after_disable"] == []

@@ -7,9 +7,11 @@ import bpy
 import numpy as np
 import pytest
 
-from synergist.addon import armature, controls as ctl, demo_rig, fcurves, jobs, optimise_scene, simulate_scene
-from synergist.analysis import demo_data
-from synergist.sim import demo_targets
+from synergist.addon.scene import armature, controls as ctl, rig as demo_rig, optimise as optimise_scene, simulate as simulate_scene
+from synergist.addon.bridge import fcurves
+from synergist.addon import jobs
+from synergist.demo import data as demo_data
+from synergist.demo import targets as demo_targets
 from synergist.sim.keys import curve_from_keys, reduce_keys
 
 from planted_controls import key_planted_controls
@@ -82,8 +84,9 @@ def test_keyframe_optimisation_improves_fit_and_writes_reproducible_keys():
     assert not res.cancelled
     print("r2 before", res.r2_before, "after", res.r2_after, f"{res.seconds:.2f} s")
     assert min(res.r2_after.values()) > 0.98 and res.r2_after["shoulder"] > res.r2_before["shoulder"]
-    # The previous curves live on in '<action> backup', unchanged.
-    assert backup.name == f"{act.name} backup" and backup.use_fake_user
+    # The previous curves live on in a backup Action of the trial Action, unchanged.
+    from synergist.addon.scene import backups
+    assert backups.info(backup)["of"] == act.name and backup.use_fake_user
     assert_same(before, curves_snapshot(obj, backup.name))
     # Blender evaluates the rewritten c_i F-curves as the optimiser's key curves (PCHIP).
     frames = simulate_scene.scene_frames(scene)
@@ -121,22 +124,23 @@ def test_cancelled_optimisation_leaves_curves_untouched():
     before = curves_snapshot(obj, act.name)
     names = {a.name for a in bpy.data.actions}
     inp = optimise_scene.gather(scene)
-    # Cancelled inside the optimiser: the result says so and the apply step does nothing.
-    res = optimise_scene.compute(inp, cancelled=lambda: True)
-    assert res.cancelled and optimise_scene.apply(scene, inp, res) is None
-    # The background Job path: start, press Esc, then run the apply step.
+    # Cancelled inside the optimiser: errors.Cancelled, no result to apply.
+    cancelled = jobs.Progress()
+    cancelled.cancel()
+    with pytest.raises(jobs.Cancelled):
+        optimise_scene.compute(inp, cancelled)
+    # The background Job path: start, press Esc; the job ends Cancelled with no result.
     gate = threading.Event()
 
-    def fn(progress, cancelled):
+    def fn(progress):
         gate.wait(5.0)
-        return optimise_scene.compute(inp, progress=progress, cancelled=cancelled, max_iter=3)
+        return optimise_scene.compute(inp, progress, max_iter=3)
 
     job = jobs.Job(fn, "Optimise").start()
     job.cancel()
     gate.set()
-    job._thread.join(10.0)
-    assert job.done and isinstance(job.error, jobs.Cancelled)
-    assert optimise_scene.apply_job(scene, inp, job) is None
+    assert job.join(10.0)
+    assert isinstance(job.error, jobs.Cancelled) and job.result is None
     assert {a.name for a in bpy.data.actions} == names
     assert_same(before, curves_snapshot(obj, act.name))
     assert not scene.synergist_sim.opt_has_result
@@ -162,13 +166,14 @@ def test_optimise_operator_runs_headless():
     s = scene.synergist_sim
     s.opt_max_iter = 6
     assert bpy.ops.synergist.optimise() == {"FINISHED"}
-    assert s.opt_has_result and bpy.data.actions.get(f"{act.name} backup") is not None
+    from synergist.addon.scene import backups
+    assert s.opt_has_result and len(backups.backups(act.name)) == 1
     assert min(s.opt_r2_after) > max(0.99, min(s.opt_r2_before)), (tuple(s.opt_r2_before), tuple(s.opt_r2_after))
 
 
 def test_optimisation_panel_shows_r2_and_picture():
     from layout_recorder import draw_panel
-    from synergist.panels.optimisation_panel import SYNERGIST_PT_optimisation
+    from synergist.addon.panels.optimisation_panel import SYNERGIST_PT_optimisation
 
     scene, rig, obj, act, keyed = build_scene()
     rec = draw_panel(SYNERGIST_PT_optimisation)

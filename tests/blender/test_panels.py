@@ -4,8 +4,8 @@ each property named exists on its data, each operator is registered (real bpy)."
 import bpy
 import pytest
 
-from synergist.addon import controls
-from synergist.panels import coefficients_panel, emg_panel, import_panel, synergies_panel
+from synergist.addon.scene import controls
+from synergist.addon.panels import coefficients_panel, emg_panel, import_panel, synergies_panel
 
 from layout_recorder import LayoutRecorder, draw_list_items, draw_panel
 

@@ -5,7 +5,8 @@ import json
 import bpy
 import numpy as np
 
-from synergist.addon import controls, fcurves
+from synergist.addon.scene import controls
+from synergist.addon.bridge import fcurves
 
 
 def _curves(obj):
@@ -66,8 +67,8 @@ def test_save_and_reopen(extracted, tmp_path):
 
 def test_demo_blend_contains_the_scene(demo_dataset, tmp_path, registered):
     """The demo's scene and synergies stages (the operators' code) saved and reopened."""
-    from synergist.addon import demo_scene
-    from synergist.addon.verbs import demo
+    from synergist.demo import scene as demo_scene
+    from synergist.demo import pipeline as demo
 
     ctx = demo.DemoContext(tmp_path, seed=0, quiet=True)
     ctx.data["truth"], ctx.data["dataset"] = demo_dataset, demo_dataset["dir"]

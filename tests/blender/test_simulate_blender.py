@@ -9,9 +9,11 @@ import numpy as np
 import pytest
 
 import synergist
-from synergist.addon import armature, controls as ctl, demo_rig, fcurves, jobs, live, simulate_scene
-from synergist.analysis import demo_data
-from synergist.sim import demo_targets
+from synergist.addon.scene import armature, controls as ctl, rig as demo_rig, live, simulate as simulate_scene
+from synergist.addon.bridge import fcurves
+from synergist.addon import jobs
+from synergist.demo import data as demo_data
+from synergist.demo import targets as demo_targets
 from synergist.sim.keys import reduce_keys
 
 from planted_controls import key_planted_controls
@@ -102,27 +104,27 @@ def test_cancelled_background_simulation_changes_nothing():
     inp = simulate_scene.gather(scene)
     gate, ran = threading.Event(), []
 
-    def fn(progress, cancelled):
+    def fn(progress):
         gate.wait(5.0)  # hold the worker until the test has pressed "Esc"
-        out = simulate_scene.compute(inp, progress=progress, cancelled=cancelled)
+        ran.append("started")
+        out = simulate_scene.compute(inp, progress)
         ran.append(out)
         return out
 
     job = jobs.Job(fn, "Simulate").start()
     job.cancel()
     gate.set()
-    job._thread.join(5.0)
-    assert job.done and isinstance(job.error, jobs.Cancelled)
-    assert ran == [None]  # compute saw the cancel and returned nothing
-    assert simulate_scene.apply_job(scene, inp, job) is None  # the apply step applies nothing
+    assert job.join(5.0)
+    assert isinstance(job.error, jobs.Cancelled) and job.result is None
+    assert ran == ["started"]  # compute stopped at its first progress report
     assert {a.name for a in bpy.data.actions} == actions_before
     assert fcurves.active_action(rig) == mocap
     assert_same(before_mocap, action_snapshot(mocap, rig))
     assert_same(before_ctl, action_snapshot(fcurves.active_action(obj), obj))
     # The same path not cancelled applies.
-    job2 = jobs.Job(lambda p, c: simulate_scene.compute(inp, progress=p, cancelled=c)).start()
-    job2._thread.join(5.0)
-    assert simulate_scene.apply_job(scene, inp, job2).name == "DemoArm Synergist sim"
+    job2 = jobs.Job(lambda p: simulate_scene.compute(inp, p)).start()
+    assert job2.join(5.0) and job2.error is None
+    assert simulate_scene.apply(scene, inp, job2.result).name == "DemoArm Synergist sim"
 
 
 def test_live_update_follows_a_key_edit():
@@ -159,7 +161,7 @@ def test_live_update_follows_a_key_edit():
 
 
 def test_export_mjcf_loads_in_mujoco(tmp_path):
-    from synergist.operators.export_mjcf import export_scene_mjcf
+    from synergist.addon.operators.export_mjcf import export_scene_mjcf
 
     scene, rig, *_ = build_demo_scene(tol=0.05)
     path = export_scene_mjcf(scene, tmp_path / "arm.xml")
@@ -171,7 +173,7 @@ def test_export_mjcf_loads_in_mujoco(tmp_path):
 
 def test_simulation_panel_draws_mapping_results_and_adaptation():
     from layout_recorder import draw_panel
-    from synergist.panels.simulation_panel import SYNERGIST_PT_simulation
+    from synergist.addon.panels.simulation_panel import SYNERGIST_PT_simulation
 
     scene, rig, *_ = build_demo_scene(tol=0.01)
     rec = draw_panel(SYNERGIST_PT_simulation)
@@ -191,7 +193,7 @@ def test_simulation_panel_draws_mapping_results_and_adaptation():
 def test_adaptation_headless_improves_a_perturbed_model():
     import json
 
-    from synergist.addon import adapt_scene
+    from synergist.addon.scene import adapt as adapt_scene
     from synergist.sim import adapt as sim_adapt
 
     scene, rig, *_ = build_demo_scene(tol=0.005)
@@ -209,7 +211,8 @@ def test_adaptation_headless_improves_a_perturbed_model():
 def test_verbs_read_their_inputs_from_a_blend(tmp_path, capsys):
     import argparse
 
-    from synergist.addon import blend_inputs, cli
+    from synergist.addon.scene import blend_inputs
+    from synergist import cli
 
     scene, rig, obj, mocap, q = build_demo_scene()
     path = tmp_path / "scene.blend"

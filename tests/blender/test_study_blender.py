@@ -9,11 +9,14 @@ import bpy
 import numpy as np
 import pytest
 
-from synergist.addon import channel_ui, jobs, previews, study_scene
-from synergist.analysis import demo_study
+from synergist.addon.scene import recordings as channel_ui, study as study_scene
+from synergist.addon import jobs
+from synergist.addon.bridge import previews
+from synergist.demo import study as demo_study
 from synergist.analysis import study as study_core
 from synergist.errors import SynergistError
-from synergist.panels import study_panel
+from synergist.addon.panels import study_panel
+from synergist.demo import blender_stages
 
 from layout_recorder import draw_panel
 
@@ -147,12 +150,13 @@ def test_cancelled_study_changes_nothing(empty_scene, study_files):
     st = _settings(empty_scene, source="MANIFEST", manifest_path=str(manifest))
     calls = []
 
-    def cancel_after_first_step():
-        calls.append(1)
-        return len(calls) > 1
+    def cancel_after_first_step(fraction, message=""):
+        calls.append(message)
+        if len(calls) > 1:
+            raise jobs.Cancelled()
 
     with pytest.raises(jobs.Cancelled):
-        study_scene.run_study(bpy.context, cancelled=cancel_after_first_step)
+        study_scene.run_study(bpy.context, progress=cancel_after_first_step)
     assert len(calls) >= 2
     assert study_scene.TEXT_NAME not in bpy.data.texts and _study_images() == []
     assert not st.has_result and st.figure_names == "" and len(st.conditions) == 0
@@ -162,7 +166,7 @@ def test_cancelled_study_changes_nothing(empty_scene, study_files):
     pixels = np.array(bpy.data.images[study_scene.image_name("w_all")].pixels[:])
     st.seed = 5
     inputs = study_scene.build_inputs(bpy.context)
-    job = jobs.Job(lambda progress, cancelled: study_scene.compute(inputs, progress, cancelled))
+    job = jobs.Job(lambda progress: study_scene.compute(inputs, progress))
     job.cancel()  # Esc before the worker reports anything
     with pytest.raises(jobs.Cancelled):
         job.run_sync()
@@ -174,7 +178,7 @@ def test_cancelled_study_changes_nothing(empty_scene, study_files):
 def test_bad_inputs_are_one_line_errors(empty_scene, study_files):
     manifest, _, _ = study_files
     st = _settings(empty_scene, source="MANIFEST", manifest_path="")
-    with pytest.raises(RuntimeError, match="no manifest file"):
+    with pytest.raises(RuntimeError, match="no manifest file"):  # the operator's poll says why
         bpy.ops.synergist.run_study()
     bad = manifest.parent / "bad.toml"  # relative file paths resolve from the manifest's folder
     bad.write_text(manifest.read_text().replace('file = "S02/', 'file = "S09/', 1))
@@ -201,8 +205,9 @@ def test_study_panel_draws_settings_summary_and_figure(empty_scene, study_files)
     manifest, _, _ = study_files
     panel = study_panel.SYNERGIST_PT_study
     assert (panel.bl_category, panel.bl_space_type, panel.bl_region_type) == ("Synergist", "VIEW_3D", "UI")
-    others = [c.bl_order for c in bpy.types.Panel.__subclasses__()
-              if getattr(c, "bl_category", "") == "Synergist" and c is not panel and c.is_registered]
+    others = [c.bl_order for c in bpy.types.Panel.__subclasses__()  # top-level panels (not sub-panels)
+              if getattr(c, "bl_category", "") == "Synergist" and c is not panel and c.is_registered
+              and not getattr(c, "bl_parent_id", "")]
     assert panel.bl_order > max(others)  # after the Optimisation panel
     st = _settings(empty_scene, source="SCENE")
     rec = draw_panel(panel)
@@ -232,7 +237,7 @@ def test_worker_thread_result_applies_like_the_sync_run(empty_scene, study_files
     manifest, _, _ = study_files
     _settings(empty_scene, source="MANIFEST", manifest_path=str(manifest))
     inputs = study_scene.build_inputs(bpy.context)
-    job = jobs.Job(lambda progress, cancelled: study_scene.compute(inputs, progress, cancelled)).start()
+    job = jobs.Job(lambda progress: study_scene.compute(inputs, progress)).start()
     seen = set()
     t0 = time.perf_counter()
     while not job.done and time.perf_counter() - t0 < 60:
@@ -259,7 +264,7 @@ def test_demo_stage_puts_the_study_in_the_scene(empty_scene, tmp_path):
         def log(msg):
             pass
 
-    study_scene.demo_stage(Ctx, n_subjects=3, trials_per_condition=2)
+    blender_stages.stage_study(Ctx, n_subjects=3, trials_per_condition=2)
     sec = Ctx.report["blender_study"]
     st = bpy.context.scene.synergist_study
     assert sec["seed"] == st.result_seed == 3 and sec["subjects"] == 3 and sec["trials"] == 18

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from synergist.analysis import demo_data
+from synergist.demo import data as demo_data
 
 
 def _angles(W, C, rate_hz):

@@ -1,4 +1,4 @@
-"""The extract verb and its demo stage on the demo C3D files (addon/verbs/extract.py)."""
+"""The extract verb and its demo stage on the demo C3D files (cli/extract.py, analysis/extract_files.py)."""
 
 import json
 from pathlib import Path
@@ -7,9 +7,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from synergist.addon import cli
-from synergist.addon.verbs import extract
-from synergist.analysis import demo_data
+from synergist import cli
+from synergist.demo import core_stages
+from synergist.demo import data as demo_data
 
 DATA = Path(__file__).resolve().parents[2].parent / "shared" / "data"
 
@@ -36,7 +36,7 @@ def test_verb_recovers_planted_synergies(dataset, tmp_path, capsys):
     assert out["n_synergies"] == 2 and out["rule"] == "slope" and out["seed"] == 0
     assert out["muscles"] == demo_data.MUSCLES and len(out["r2"]) == 6
     # Without amplitude normalisation the planted W is directly comparable (common EMG gain).
-    cos, _ = extract.match_synergies(dataset["W"], np.array(out["W"]))
+    cos, _ = core_stages.match_planted(dataset["W"], np.array(out["W"]))
     assert cos.min() >= 0.98, cos
     tr = out["trials"][0]
     assert tr["condition"] == "2m" and tr["rate"] == 100.0 and np.shape(tr["C"]) == (2, 200)
@@ -45,7 +45,7 @@ def test_verb_recovers_planted_synergies(dataset, tmp_path, capsys):
     # The planted coefficients come back too, up to each synergy's scale.
     C = np.array(tr["C"])
     C_true = dataset["trials"][0]["C"]
-    _, idx = extract.match_synergies(dataset["W"], np.array(out["W"]))
+    _, idx = core_stages.match_planted(dataset["W"], np.array(out["W"]))
     for i in range(2):
         assert np.corrcoef(C[idx[i]], C_true[i])[0, 1] > 0.95
 
@@ -53,7 +53,7 @@ def test_verb_recovers_planted_synergies(dataset, tmp_path, capsys):
 def test_demo_stage(dataset, tmp_path):
     ctx = SimpleNamespace(out=tmp_path, seed=0, report={}, log=lambda m: None,
                           data={"dataset": Path(dataset["dir"]), "truth": dataset})
-    extract.demo_stage(ctx)
+    core_stages.stage_extract(ctx)
     rep = ctx.report["extract"]
     assert rep["n_synergies"] == 2 and min(rep["cosine_to_planted"]) >= 0.98
     assert Path(ctx.data["synergies"]).is_file()
@@ -90,7 +90,7 @@ def test_processed_csv(tmp_path, capsys):
     assert out["n_synergies"] == 2 and out["trials"][0]["condition"] == "4m"
     assert out["settings"]["steps"]["lowpass_hz"] is None
     # W has no zeros, so an exact W C is not unique (a wider cone also fits): 0.98 as for EMG.
-    cos, _ = extract.match_synergies(W, np.array(out["W"]))
+    cos, _ = core_stages.match_planted(W, np.array(out["W"]))
     assert cos.min() > 0.98 and out["r2"][1] > 0.9999
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 PY = sys.executable
-PACKAGE_DIRS = ["analysis", "sim", "addon", "operators", "panels"]
+PACKAGE_DIRS = ["analysis", "sim", "addon", "cli", "demo"]
 
 
 def _sources(*dirs):
@@ -41,16 +41,21 @@ def test_relative_imports_only_inside_the_package():
     assert offenders == []
 
 
-def test_core_imports_without_bpy_from_any_directory(tmp_path):
-    code = ("import importlib, pkgutil, sys\n"
-            "import synergist.analysis, synergist.sim\n"
-            "for pkg in (synergist.analysis, synergist.sim):\n"
-            "    for m in pkgutil.iter_modules(pkg.__path__):\n"
-            "        importlib.import_module(pkg.__name__ + '.' + m.name)\n"
+def _bpy_modules_after(imports, cwd):
+    """The bpy modules loaded after running the Python lines ``imports`` in a fresh process."""
+    code = ("import importlib, pkgutil, sys\n" + imports +
             "print(sorted(k for k in sys.modules if k.split('.')[0] in ('bpy', 'bpy_extras', 'mathutils')))\n")
-    proc = subprocess.run([PY, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run([PY, "-c", code], cwd=cwd, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert proc.stdout.strip().splitlines()[-1] == "[]"
+    return proc.stdout.strip().splitlines()[-1]
+
+
+def test_core_imports_without_bpy_from_any_directory(tmp_path):
+    imports = ("import synergist.analysis, synergist.sim\n"
+               "for pkg in (synergist.analysis, synergist.sim):\n"
+               "    for m in pkgutil.iter_modules(pkg.__path__):\n"
+               "        importlib.import_module(pkg.__name__ + '.' + m.name)\n")
+    assert _bpy_modules_after(imports, tmp_path) == "[]"
 
 
 def _cli(*args, cwd=None):
@@ -59,7 +64,7 @@ def _cli(*args, cwd=None):
 
 
 def test_help_lists_the_verbs():
-    from synergist.addon.cli import VERBS
+    from synergist.cli import VERBS
 
     proc = _cli("--help")
     assert proc.returncode == 0
@@ -70,7 +75,7 @@ def test_help_lists_the_verbs():
 
 
 def test_every_verb_has_help():
-    from synergist.addon.cli import VERBS
+    from synergist.cli import VERBS
 
     for verb in VERBS:
         proc = _cli(verb, "--help")
@@ -109,3 +114,62 @@ def test_manifest_is_consistent():
     from synergist import __version__
 
     assert manifest["version"] == __version__
+
+
+def _module_graph(*dirs):
+    """{module: modules it imports} over the package's own relative imports (also the ones
+    inside functions), from the source (nothing is imported)."""
+    def name(path):
+        parts = list(path.relative_to(ROOT).with_suffix("").parts)
+        return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+    modules = {name(p): p for p in _sources(*dirs)}
+    graph = {}
+    for mod, path in modules.items():
+        pkg = mod if path.name == "__init__.py" else mod.rpartition(".")[0]
+        deps = set()
+        for node, _ in _imports(path):
+            if not isinstance(node, ast.ImportFrom) or not node.level:
+                continue
+            base = pkg.split(".") if pkg else []
+            base = base[:len(base) - (node.level - 1)]
+            full = ".".join(base + ([node.module] if node.module else []))
+            for alias in node.names:
+                target = f"{full}.{alias.name}" if f"{full}.{alias.name}".strip(".") in modules else full
+                target = target.strip(".")
+                while target and target not in modules:
+                    target = target.rpartition(".")[0]
+                if target and target != mod:
+                    deps.add(target)
+        graph[mod] = deps
+    return graph
+
+
+def test_no_import_circle():
+    graph = _module_graph(*PACKAGE_DIRS)
+    assert {"addon.scene.live", "addon.props.sim", "addon.scene.simulate"} <= set(graph)
+    assert "addon.scene.live" not in graph["addon.props.sim"]  # the circle of issue 10
+    state, cycles = {}, []
+
+    def visit(mod, path):
+        state[mod] = "open"
+        for dep in sorted(graph[mod]):
+            if state.get(dep) == "open":
+                cycles.append(" -> ".join(path[path.index(dep):] + [dep]) if dep in path else dep)
+            elif dep not in state:
+                visit(dep, path + [dep])
+        state[mod] = "done"
+
+    for mod in sorted(graph):
+        if mod not in state:
+            visit(mod, [mod])
+    assert cycles == []
+
+
+def test_cli_and_demo_core_import_without_bpy(tmp_path):
+    imports = ("import synergist.cli\n"
+               "for m in pkgutil.iter_modules(synergist.cli.__path__):\n"
+               "    importlib.import_module('synergist.cli.' + m.name)\n"
+               "for m in ('data', 'targets', 'study', 'core_stages', 'pipeline'):\n"
+               "    importlib.import_module('synergist.demo.' + m)\n")
+    assert _bpy_modules_after(imports, tmp_path) == "[]"

@@ -149,12 +149,28 @@ def test_activation_dynamics_match_documentation(arm, desc):
 
 def test_export_loads_with_mujoco(tmp_path, arm, desc):
     path = Mo.export_mjcf(desc, tmp_path / "arm.xml")
+    text = path.read_text()
+    assert text.startswith('<mujoco model="synergist_arm">') and "(mujoco.MjSpec)" in text  # MjSpec.to_xml()
     loaded = mujoco.MjModel.from_xml_path(str(path))
     assert (loaded.nu, loaded.njnt, loaded.ntendon) == (arm.nu, arm.njnt, arm.ntendon)
-    np.testing.assert_array_equal(loaded.actuator_gainprm, arm.actuator_gainprm)
-    np.testing.assert_array_equal(loaded.actuator_lengthrange, arm.actuator_lengthrange)
-    np.testing.assert_array_equal(loaded.wrap_prm, arm.wrap_prm)
-    np.testing.assert_array_equal(loaded.body_inertia, arm.body_inertia)
+    # MuJoCo's XML writer keeps 6 significant digits: the file reloads within 1e-5 relative
+    for name in ("actuator_gainprm", "actuator_biasprm", "actuator_lengthrange", "wrap_prm", "body_inertia",
+                 "body_mass", "body_pos", "jnt_range", "dof_damping", "actuator_dynprm", "key_qpos"):
+        np.testing.assert_allclose(getattr(loaded, name), getattr(arm, name), rtol=1e-5, atol=1e-9, err_msg=name)
+    assert loaded.opt.timestep == arm.opt.timestep and loaded.opt.disableflags == arm.opt.disableflags
+    # the explicit lengthranges are kept by MuJoCo on reload (never recomputed)
+    assert np.all(loaded.actuator_lengthrange[:, 1] > loaded.actuator_lengthrange[:, 0])
+
+
+def test_spec_model_equals_its_exported_mjcf_when_reloaded(desc):
+    """Build from data (MjSpec), export (to_xml), reload: the same simulation to 1e-5 rad."""
+    arm = Mo.build_model(desc)
+    again = mujoco.MjModel.from_xml_string(Mo.to_mjcf(desc))
+    a = np.full((120, 6), 0.2)
+    a[:, ::2] = 0.5
+    q1 = S.simulate(arm, a, q0=[0.9, 1.0, -0.3]).q
+    q2 = S.simulate(again, a, q0=[0.9, 1.0, -0.3]).q
+    np.testing.assert_allclose(q1, q2, atol=1e-5)
 
 
 def test_set_parameters_equals_recompiling(desc):

@@ -8,10 +8,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from synergist.analysis import demo_data
+from synergist.demo import data as demo_data
 from synergist.errors import SynergistError
 from synergist.sim import adapt as A
-from synergist.sim import demo_targets
+from synergist.demo import targets as demo_targets
 from synergist.sim import description as D
 from synergist.sim import model as Mo
 from synergist.sim import muscle as M
@@ -168,13 +168,15 @@ def test_demo_throw_with_wrapping_runs_and_differs(warm):
 def test_export_keeps_lengthranges(tmp_path, warm, wdesc):
     path = Mo.export_mjcf(wdesc, tmp_path / "arm_wrap.xml")
     loaded = mujoco.MjModel.from_xml_path(str(path))
-    np.testing.assert_array_equal(loaded.actuator_lengthrange, warm.actuator_lengthrange)
-    np.testing.assert_array_equal(loaded.geom_size, warm.geom_size)
-    np.testing.assert_array_equal(loaded.site_pos, warm.site_pos)
+    # MjSpec.to_xml() writes 6 significant digits: the reload agrees to 1e-5 relative
+    for name in ("actuator_lengthrange", "geom_size", "site_pos"):
+        np.testing.assert_allclose(getattr(loaded, name), getattr(warm, name), rtol=1e-5, atol=1e-9, err_msg=name)
     root = ET.parse(path).getroot()
-    assert root.find("compiler/lengthrange").get("mode") == "none"
-    for i, el in enumerate(root.iter("muscle")):
-        assert [float(v) for v in el.get("lengthrange").split()] == warm.actuator_lengthrange[i].tolist()
+    muscles = [el for el in root.iter("general") if el.get("dyntype") == "muscle"]
+    assert len(muscles) == 6
+    for i, el in enumerate(muscles):  # the measured lengthranges are in the file, not recomputed
+        np.testing.assert_allclose([float(v) for v in el.get("lengthrange").split()],
+                                   warm.actuator_lengthrange[i], rtol=1e-5)
     assert len(re.findall("<spatial ", path.read_text())) == 6
 
 

@@ -1,12 +1,16 @@
 """Coefficient re-optimisation: keys, sensitivities, keyframe method, thesis stepwise method."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.interpolate import PchipInterpolator
 
-from synergist.analysis import demo_data, emg, nmf
-from synergist.errors import SynergistError
-from synergist.sim import activation, demo_targets, description, keys, model, optimise
+from synergist.demo import data as demo_data
+from synergist.analysis import emg, nmf
+from synergist.errors import Cancelled, SynergistError
+from synergist.sim import activation, description, keys, model, optimise
+from synergist.demo import targets as demo_targets
 from synergist.sim import sensitivity, simulate, stepwise, xcorr
 
 RATE_HZ = 100.0
@@ -143,7 +147,8 @@ def test_keyframes_five_synergies_from_nmf(arm, throw):
     q_t = demo_targets.target_angles(W, trials[-1]["C"], RATE_HZ)
     C_start = np.clip(C5[:, -T:], 0.0, 1.0)  # the last trial's extracted coefficients
     kf = every(10, T)
-    res = optimise.optimise_keys(arm, W5, kf, C_start[:, kf], np.arange(T), q_t, max_iter=25)
+    res = optimise.optimise_keys(arm, W5, kf, C_start[:, kf], np.arange(T), q_t,
+                                 optimise.OptimiseSettings(max_iter=25))
     assert res.key_values.shape == (5, len(kf))
     assert min(res.r2_before.values()) < 0.9
     assert min(res.r2_after.values()) >= 0.99, res.r2_after
@@ -161,12 +166,40 @@ def test_cancel_leaves_everything_unchanged(arm, throw):
         calls.append(1)
         return len(calls) > 3
 
-    res = optimise.optimise_keys(arm, W, kf, kv, np.arange(T), q_t, cancel=cancel)
-    assert res.cancelled and len(calls) == 4
-    np.testing.assert_array_equal(res.key_values, kv_copy)
+    with pytest.raises(Cancelled):  # the one errors.Cancelled
+        optimise.optimise_keys(arm, W, kf, kv, np.arange(T), q_t, cancel=cancel)
+    assert len(calls) == 4
     np.testing.assert_array_equal(kv, kv_copy)
     np.testing.assert_array_equal(W, W_copy)
-    assert res.r2_after == res.r2_before
+    assert optimise.Cancelled is Cancelled  # no second class
+
+    def progress(fraction, message):  # a job's progress callback that raises on Esc
+        raise Cancelled()
+
+    with pytest.raises(Cancelled):
+        optimise.optimise_keys(arm, W, kf, kv, np.arange(T), q_t, progress=progress)
+
+
+def test_settings_dataclass(arm, throw):
+    W, C, q_t = throw
+    T = C.shape[1]
+    kf = every(20, T)
+    kv = perturbed(C)[:, kf]
+    s = optimise.OptimiseSettings(max_iter=3, seed=7, weights=[1.0, 2.0, 0.5])
+    a = optimise.optimise_keys(arm, W, kf, kv, np.arange(0, T, 5), q_t[::5], s)
+    b = optimise.optimise_keys(arm, W, kf, kv, np.arange(0, T, 5), q_t[::5],
+                               optimise.OptimiseSettings(max_iter=3, seed=7, weights=(1.0, 2.0, 0.5)))
+    np.testing.assert_array_equal(a.key_values, b.key_values)
+    assert a.settings == b.settings == s and a.seed == 7 and a.iterations <= 3
+    assert dataclasses.replace(s, max_iter=0).max_iter == 0 and s.max_iter == 3  # frozen, copied
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.max_iter = 4
+    for bad, match in ((dict(max_iter=-1), "max_iter"), (dict(jacobian="bfgs"), "jacobian"),
+                       (dict(reg_orig=float("nan")), "reg_orig"), (dict(threads=0), "threads")):
+        with pytest.raises(SynergistError, match=match):
+            optimise.OptimiseSettings(**bad)
+    with pytest.raises(TypeError):  # the tunables are settings fields, not keywords
+        optimise.optimise_keys(arm, W, kf, kv, np.arange(0, T, 5), q_t[::5], max_iter=3)
 
 
 def test_keyframes_deterministic_and_frames_option(arm, throw):
@@ -174,12 +207,13 @@ def test_keyframes_deterministic_and_frames_option(arm, throw):
     T = C.shape[1]
     kf = every(20, T)
     kv = perturbed(C)[:, kf]
-    runs = [optimise.optimise_keys(arm, W, kf, kv, np.arange(0, T, 5), q_t[::5], max_iter=3, seed=7)
+    runs = [optimise.optimise_keys(arm, W, kf, kv, np.arange(0, T, 5), q_t[::5],
+                                   optimise.OptimiseSettings(max_iter=3, seed=7))
             for _ in range(2)]
     np.testing.assert_array_equal(runs[0].key_values, runs[1].key_values)
     assert runs[0].seed == 7
-    res = optimise.optimise_keys(arm, W, kf, kv, np.arange(0, T, 5), q_t[::5], max_iter=8,
-                                 optimise_frames=True)
+    res = optimise.optimise_keys(arm, W, kf, kv, np.arange(0, T, 5), q_t[::5],
+                                 optimise.OptimiseSettings(max_iter=8, optimise_frames=True))
     moved = res.key_frames[:, 1:-1] - kf[1:-1]
     assert np.any(np.abs(moved) > 1e-3)
     assert np.all(np.diff(res.key_frames, axis=1) > 0)  # keys stay in order
@@ -192,7 +226,8 @@ def test_keyframes_bad_input(arm, throw):
     with pytest.raises(SynergistError, match="target_q"):
         optimise.optimise_keys(arm, W, kf, C[:, kf], np.arange(10), q_t[:5])
     with pytest.raises(SynergistError, match="weights"):
-        optimise.optimise_keys(arm, W, kf, C[:, kf], np.arange(10), q_t[:10], weights=[1, -1, 1])
+        optimise.optimise_keys(arm, W, kf, C[:, kf], np.arange(10), q_t[:10],
+                               optimise.OptimiseSettings(weights=[1, -1, 1]))
     with pytest.raises(SynergistError, match="key_frames"):
         optimise.optimise_keys(arm, W, kf[:-1], C[:, kf], np.arange(10), q_t[:10])
     with pytest.raises(SynergistError, match="target frames"):
@@ -239,10 +274,12 @@ def test_stepwise_improves_each_step_and_cancels(arm, throw):
     sim0 = simulate.simulate(arm, simulate.activations_from_synergies(W, C0), q0=q_t[0]).q
     assert np.abs(res.q_raw[1] - q_t[1]).sum() <= np.abs(sim0[1] - q_t[1]).sum() + 1e-15
     calls = []
-    out = stepwise.optimise_stepwise(arm, W, C0, np.arange(T), q_t[:T],
-                                     cancel=lambda: calls.append(1) or len(calls) > 5)
-    assert out.cancelled
-    np.testing.assert_array_equal(out.C, C0)
+    C0_copy = C0.copy()
+    with pytest.raises(Cancelled):
+        stepwise.optimise_stepwise(arm, W, C0, np.arange(T), q_t[:T],
+                                   cancel=lambda: calls.append(1) or len(calls) > 5)
+    assert len(calls) == 6
+    np.testing.assert_array_equal(C0, C0_copy)
 
 
 # --- cross-correlation --------------------------------------------------------------------
@@ -263,7 +300,7 @@ def test_xcorr_peak_and_lag():
 def test_optimise_verb_writes_table_and_xcorr(tmp_path, capsys):
     import json
 
-    from synergist.addon import cli
+    from synergist import cli
 
     out = tmp_path / "opt.json"
     assert cli.main(["optimise", "--method", "both", "--no-adapt", "--out", str(out)]) == 0
@@ -283,3 +320,24 @@ def test_optimise_verb_writes_table_and_xcorr(tmp_path, capsys):
     assert cli.main(["optimise", "--no-adapt", "--key-step", "0"]) == 1
     err = capsys.readouterr().err.strip()
     assert "key step" in err and "\n" not in err
+
+
+def test_shared_optimise_coefficients_keeps_c_close_to_the_given_dense_curves(arm, throw):
+    """sim.reoptimise.optimise_coefficients (Blender's Optimise and `optimise --blend`): the
+    keyframe method's regularisation reference is the given dense C, not the start keys' curve."""
+    from synergist.sim import reoptimise
+
+    W, C, q_t = throw
+    T = C.shape[1]
+    C0 = perturbed(C, seed=3)
+    kf = every(10, T)
+    idx = np.arange(0, T, 5)
+    st = optimise.OptimiseSettings(max_iter=3, reg_orig=1.0)
+    res = reoptimise.optimise_coefficients(arm, W, C0, np.broadcast_to(kf, (2, kf.size)), C0[:, kf], idx,
+                                           q_t[idx], st, method="KEYFRAMES", q0=q_t[0])
+    dense = optimise.optimise_keys(arm, W, kf, C0[:, kf], idx, q_t[idx], st, n_frames=T, C_orig=C0, q0=q_t[0])
+    keyed = optimise.optimise_keys(arm, W, kf, C0[:, kf], idx, q_t[idx], st, n_frames=T, q0=q_t[0])
+    np.testing.assert_array_equal(res.key_values, dense.key_values)
+    assert np.abs(res.key_values - keyed.key_values).max() > 1e-4
+    with pytest.raises(SynergistError, match="unknown method"):
+        reoptimise.optimise_coefficients(arm, W, C0, kf, C0[:, kf], idx, q_t[idx], st, method="newton")

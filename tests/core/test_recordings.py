@@ -23,8 +23,14 @@ def real():
 def test_real_file_metadata(real):
     assert real.analog.shape == (38, 11600) and real.analog_rate == 2000.0
     assert real.points.shape == (580, 51, 3) and real.point_rate == 100.0
-    assert real.point_units == "mm" and real.analog_units[0] == "V"
+    # Markers come in metres whatever the file's unit (this one stores mm).
+    assert real.point_units == "m" and real.point_units_file == "mm" and real.analog_units[0] == "V"
     assert real.first_frame == 1 and real.t0_s == 0.0
+    assert real.analog_descriptions[6].startswith("Delsys Trigno EMG")
+    # The sternum marker sits 0.3..2 m above the floor: metres, not millimetres. Labels keep
+    # their subject prefix ("Daphnee:STER") and match without it.
+    assert 0.3 < np.nanmean(real.marker("STER")[:, 2]) < 2.0
+    assert real.point_labels[14] == "Daphnee:STER" and real.marker_names[14] == "STER"
 
 
 def test_emg_channels_by_label_not_position(real):
@@ -45,13 +51,13 @@ def test_muscle_names_pick_channels(real):
 
 
 def test_zero_channels_refused_with_warning(real):
-    with pytest.warns(recordings.RecordingWarning, match="all zero"):
+    with pytest.warns(recordings.RecordingWarning, match="19 channel.s. all zero") as caught:
         labels, names, data, excluded = recordings.select(real, channels=r"EMG")
     assert len(excluded) == 19 and all(lab.startswith("Sensor") for lab, _ in excluded)
+    assert len([w for w in caught if "all zero" in str(w.message)]) == 1  # one warning, not 19
     assert sorted(labels) == sorted(EMG13)
-    with pytest.raises(SynergistError, match="every selected channel is all zero"):
-        with pytest.warns(recordings.RecordingWarning):
-            recordings.select(real, channels=r"^Sensor")
+    with pytest.raises(SynergistError, match=r"every selected channel is all zero \(Sensor 12\.EMG12"):
+        recordings.select(real, channels=r"^Sensor")
 
 
 def test_missing_channel_and_muscle(real):
@@ -82,8 +88,9 @@ def test_format_variants_agree(group, files):
         assert np.allclose(rec.analog, ref.analog, rtol=1e-5, atol=1e-3), name
         ok = np.isfinite(ref.points)
         assert np.array_equal(np.isfinite(rec.points), ok), name
-        # integer files hold points on a 1/12 mm grid (POINT:SCALE 0.0833)
-        assert np.allclose(rec.points[ok], ref.points[ok], atol=0.05), name
+        # integer files hold points on a 1/12 mm grid (POINT:SCALE 0.0833); points are in m
+        assert rec.point_units == "m" and rec.point_units_file == "mm"
+        assert np.allclose(rec.points[ok], ref.points[ok], atol=5e-5), name
         assert [lab for lab, _ in rec.events[:3]] == ["RIC", "RHS", "RTO"]
 
 
@@ -143,10 +150,33 @@ def test_csv_loading(tmp_path):
     ("t,a\n0,1\n", "no 'time' column"),
     ("time,a\n0,x\n0.01,1\n", "'x' is not a number"),
     ("", "empty CSV"),
+    ("time,a\n0,1\n10,1\n20,1\n", r"sample rate 0\.1 Hz \(time step 10 s\) is outside 1 Hz\.\.100000 Hz"),
+    ("time,a\n0,1\n1e-6,1\n2e-6,1\n", "sample rate 1e\\+06 Hz"),
+    ("time,a\n0,1\n0.01," + "1" * 100 + "\n", "line 3, column 'a': a field of 100 characters is not a number"),
+    ("time,a\n0,1\n0.01,\x001\n", "line 3 holds NUL bytes"),
 ])
 def test_bad_csv(tmp_path, text, msg):
-    with pytest.raises(SynergistError, match=msg):
+    with pytest.raises(SynergistError, match=msg) as err:
         recordings.load_csv(_csv(tmp_path, text))
+    assert "\n" not in str(err.value)
+
+
+def test_csv_encoding_and_size(tmp_path, monkeypatch):
+    from synergist.analysis import csv_reader
+
+    bom = tmp_path / "bom.csv"
+    bom.write_bytes("\ufefftime,Biceps\n0,1\n0.01,2\n".encode("utf-8"))
+    rec = recordings.load_csv(bom)
+    assert rec.analog_labels == ["Biceps"] and rec.analog_rate == pytest.approx(100.0)
+    latin = tmp_path / "latin.csv"
+    latin.write_bytes(b"time,Biceps\n0,1\n0.01,2\n# \xe9\n")
+    with pytest.raises(SynergistError, match=r"latin\.csv: line 4 is not UTF-8"):
+        recordings.load_csv(latin)
+    monkeypatch.setattr(csv_reader, "MAX_BYTES", 1024)
+    big = tmp_path / "big.csv"
+    big.write_text("time,a\n" + "".join(f"{k / 100:.2f},1\n" for k in range(200)))
+    with pytest.raises(SynergistError, match=r"big\.csv: 0 MiB is more than the 0 MiB"):
+        recordings.load_csv(big)
 
 
 @pytest.mark.parametrize("label, muscle", [

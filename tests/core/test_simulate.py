@@ -6,9 +6,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from synergist.analysis import demo_data
+from synergist.demo import data as demo_data
 from synergist.errors import SynergistError
-from synergist.sim import demo_targets
+from synergist.demo import targets as demo_targets
 from synergist.sim import description as D
 from synergist.sim import model as Mo
 from synergist.sim import simulate as S
@@ -108,8 +108,12 @@ def test_r2():
     for i, name in enumerate(D.DOFS):
         ss_tot = np.sum((target[:, i] - target[:, i].mean()) ** 2)
         assert r[name] == pytest.approx(1 - np.sum((noisy[:, i] - target[:, i]) ** 2) / ss_tot)
-    with pytest.raises(SynergistError, match="constant"):
-        S.r2(target, np.ones((100, 3)))
+    # a constant target DoF: 1.0 when matched exactly, else 0.0 (analysis/metrics.py)
+    const = np.ones((100, 3))
+    assert S.r2(target, const) == {"shoulder": 0.0, "elbow": 0.0, "wrist": 0.0}
+    assert S.r2(const, const) == {"shoulder": 1.0, "elbow": 1.0, "wrist": 1.0}
+    with pytest.raises(SynergistError, match="T x 3"):
+        S.r2(target[:, :2], target[:, :2])
 
 
 def test_bad_inputs_raise(arm):

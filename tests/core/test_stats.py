@@ -21,38 +21,41 @@ def test_energy_rejects_mismatched_trials():
 
 
 def _xcorr_loop(x, y, lag):
-    # r(m) = sum_n x(n+m) y(n) / sqrt(sum x^2 sum y^2), written out
+    # r(k) = sum_n x(n) y(n+k) / sqrt(sum x^2 sum y^2), written out (analysis/metrics.py)
     total = 0.0
-    for n in range(len(y)):
-        if 0 <= n + lag < len(x):
-            total += x[n + lag] * y[n]
+    for n in range(len(x)):
+        if 0 <= n + lag < len(y):
+            total += x[n] * y[n + lag]
     return total / np.sqrt(np.sum(np.square(x)) * np.sum(np.square(y)))
 
 
 def test_xcorr_matches_explicit_sum():
     rng = np.random.default_rng(3)
     x, y = rng.random(17), rng.random(17)
-    r, lags = stats.xcorr(x, y)
+    lags, r = stats.xcorr(x, y)
     for m in (-16, -5, 0, 4, 16):
         assert r[list(lags).index(m)] == pytest.approx(_xcorr_loop(x, y, m))
 
 
 def test_xcorr_peak_recovers_a_delay():
     t = np.linspace(0.0, 1.0, 100)
-    y = np.exp(-0.5 * ((t - 0.4) / 0.05) ** 2)
-    x = np.exp(-0.5 * ((t - 0.5) / 0.05) ** 2)  # y delayed by 10 samples
+    x = np.exp(-0.5 * ((t - 0.4) / 0.05) ** 2)
+    y = np.exp(-0.5 * ((t - 0.5) / 0.05) ** 2)  # x delayed by 10 samples: positive lag
     corr, lag = stats.xcorr_peak(x, y)
     assert lag == pytest.approx(10 / 100)
     assert corr == pytest.approx(1.0, abs=1e-3)
     corr_same, lag_same = stats.xcorr_peak(y, 2.0 * y)
     assert (corr_same, lag_same) == (pytest.approx(1.0), 0.0)
-    pairs = stats.xcorr_pairs({"a": y, "b": x})
+    pairs = stats.xcorr_pairs({"a": y, "b": x})  # b comes earlier than a
     assert pairs["a|b"]["lag"] == pytest.approx(-0.1)
 
 
-def test_xcorr_zero_signal_is_an_error():
-    with pytest.raises(SynergistError, match="all zero"):
-        stats.xcorr(np.zeros(5), np.ones(5))
+def test_xcorr_zero_signal_correlates_zero():
+    lags, r = stats.xcorr(np.zeros(5), np.ones(5))
+    assert np.all(r == 0) and len(lags) == 9
+    assert stats.xcorr_peak(np.zeros(5), np.ones(5)) == (0.0, 0.0)  # ties go to lag 0
+    with pytest.raises(SynergistError, match="at least 2"):
+        stats.xcorr([1.0], [1.0, 2.0])
 
 
 def test_time_normalise_is_linear_resampling():

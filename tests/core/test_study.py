@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from scipy.cluster import hierarchy, vq
 
-from synergist.analysis import demo_study, plots, strategy, study
+from synergist.demo import study as demo_study
+from synergist.analysis import plots, strategy, study
 
 SEED = 0
 
@@ -143,10 +144,10 @@ def test_outputs_json_and_figures(demo, tmp_path):
 def test_demo_stage_writes_the_report_section(tmp_path):
     from types import SimpleNamespace
 
-    from synergist.addon.verbs import study as verb
+    from synergist.demo import core_stages
 
     ctx = SimpleNamespace(out=tmp_path, seed=2, report={}, data={}, log=lambda msg: None)
-    verb.demo_stage(ctx)
+    core_stages.stage_study(ctx)
     sec = ctx.report["study"]
     assert sec["best_k"] == sec["planted_n"] == 2 and sec["seed"] == 2
     assert set(sec["silhouette_by_k"]) >= {"2", "3"} and sec["silhouette_by_k"]["2"] >= 0.71
@@ -154,3 +155,18 @@ def test_demo_stage_writes_the_report_section(tmp_path):
     for key in ("energy_by_condition", "release_speed_by_condition"):
         assert list(sec[key]) == ["2m", "4m", "7m"]
     assert (tmp_path / "study" / "study.json").is_file() and (tmp_path / "study" / "dendrogram.png").is_file()
+
+
+def test_blas_runs_one_thread_while_the_pool_is_busy():
+    """threadpoolctl (not a ctypes hack): inside the pool's context every BLAS library numpy
+    loaded runs one thread, and the count is restored afterwards."""
+    from threadpoolctl import threadpool_info
+
+    from synergist.analysis.study import analysis as study_analysis
+
+    np.ones((4, 4)) @ np.ones((4, 4))  # numpy's BLAS is loaded
+    before = [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+    assert before
+    with study_analysis._single_thread_blas():
+        assert all(i["num_threads"] == 1 for i in threadpool_info() if i["user_api"] == "blas")
+    assert [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"] == before

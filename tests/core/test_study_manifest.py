@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from synergist.analysis import demo_study, study
+from synergist.demo import study as demo_study
+from synergist.analysis import study
 from synergist.errors import SynergistError
 
 
@@ -48,7 +49,8 @@ def test_file_route_loads_envelopes_and_markers(files):
 def _write(tmp_path, name, text):
     p = tmp_path / name
     p.write_text(text)
-    (tmp_path / "a.c3d").write_bytes(b"x")
+    for f in ("a", "b", "c", "d", "e", "t0", "t1", "t2", "t3", "t4", "t5"):
+        (tmp_path / f"{f}.c3d").write_bytes(b"x")
     return p
 
 
@@ -56,7 +58,7 @@ CSV_HEAD = "file,subject,condition,height_m\n"
 
 
 def _csv_rows(n=2, conds=("2m", "7m")):
-    return "".join(f"a.c3d,S01,{c},1.8\n" for c in conds for _ in range(n))
+    return "".join(f"t{k * n + i}.c3d,S01,{c},1.8\n" for k, c in enumerate(conds) for i in range(n))
 
 
 def _one_line(exc):
@@ -66,11 +68,11 @@ def _one_line(exc):
 
 
 def test_csv_missing_file_names_the_line(tmp_path):
-    p = _write(tmp_path, "m.csv", "# comment\n" + CSV_HEAD + _csv_rows() + "b.c3d,S01,7m,1.8\n")
+    p = _write(tmp_path, "m.csv", "# comment\n" + CSV_HEAD + _csv_rows() + "zz.c3d,S01,7m,1.8\n")
     with pytest.raises(SynergistError) as exc:
         study.read_manifest(p)
     msg = _one_line(exc)
-    assert "line 7" in msg and "'b.c3d'" in msg and "does not exist" in msg
+    assert "line 7" in msg and "'zz.c3d'" in msg and "does not exist" in msg
 
 
 def test_csv_unknown_field_and_bad_height(tmp_path):
@@ -80,7 +82,7 @@ def test_csv_unknown_field_and_bad_height(tmp_path):
     p = _write(tmp_path, "n.csv", CSV_HEAD + "a.c3d,S01,2m,tall\n")
     with pytest.raises(SynergistError, match=r"line 2: height_m 'tall' is not a number"):
         study.read_manifest(p)
-    p = _write(tmp_path, "o.csv", CSV_HEAD + "a.c3d,S01,2m,1.8\na.c3d,S01,2m,1.9\n")
+    p = _write(tmp_path, "o.csv", CSV_HEAD + "a.c3d,S01,2m,1.8\nb.c3d,S01,2m,1.9\n")
     with pytest.raises(SynergistError, match=r"line 3: subject S01 height 1.9 m differs from 1.8 m on line 2"):
         study.read_manifest(p)
 
@@ -106,7 +108,7 @@ subject = "S01"
 condition = "2m"
 
 [[trial]]
-file = "a.c3d"
+file = "b.c3d"
 subject = "S01"
 condition = "2m"
 
@@ -116,26 +118,26 @@ subject = "{subject}"
 condition = "7m"
 
 [[trial]]
-file = "a.c3d"
+file = "d.c3d"
 subject = "S01"
 condition = "7m"
 """
 
 
 def test_toml_errors_name_the_line(tmp_path):
-    ok = _write(tmp_path, "ok.toml", TOML.format(extra="", file="a.c3d", subject="S01"))
+    ok = _write(tmp_path, "ok.toml", TOML.format(extra="", file="c.c3d", subject="S01"))
     assert len(study.read_manifest(ok).subjects[0].trials) == 4
     cases = [
-        (dict(extra="heigth_m = 1.9", file="a.c3d", subject="S01"), "line 7: unknown subject field 'heigth_m'"),
+        (dict(extra="heigth_m = 1.9", file="c.c3d", subject="S01"), "line 7: unknown subject field 'heigth_m'"),
         (dict(extra="", file="missing.c3d", subject="S01"), "line 19: file 'missing.c3d' does not exist"),
-        (dict(extra="", file="a.c3d", subject="S09"), "line 18: trial of unknown subject 'S09'"),
+        (dict(extra="", file="c.c3d", subject="S09"), "line 18: trial of unknown subject 'S09'"),
     ]
     for i, (kw, expected) in enumerate(cases):
         p = _write(tmp_path, f"bad{i}.toml", TOML.format(**kw))
         with pytest.raises(SynergistError) as exc:
             study.read_manifest(p)
         assert expected in _one_line(exc)
-    one = TOML.format(extra="", file="a.c3d", subject="S01").rsplit("[[trial]]", 1)[0]
+    one = TOML.format(extra="", file="c.c3d", subject="S01").rsplit("[[trial]]", 1)[0]
     p = _write(tmp_path, "one.toml", one)
     with pytest.raises(SynergistError) as exc:
         study.read_manifest(p)
@@ -147,8 +149,8 @@ def test_in_memory_study_validation():
     s.add_subject("S01", 1.8)
     with pytest.raises(SynergistError, match="unknown subject 'S02'"):
         s.add_trial("S02", study.Trial(name="t", condition="2m"))
-    for c in ("2m", "2m", "7m"):
-        s.add_trial("S01", study.Trial(name="t", condition=c))
+    for k, c in enumerate(("2m", "2m", "7m")):
+        s.add_trial("S01", study.Trial(name=f"t{k}", condition=c))
     with pytest.raises(SynergistError, match="1 trial\\(s\\) in condition '7m'"):
         s.validate()
     with pytest.raises(SynergistError, match="height_m must be positive"):
@@ -156,7 +158,7 @@ def test_in_memory_study_validation():
 
 
 def test_study_verb_on_a_manifest(files, tmp_path, capsys):
-    from synergist.addon import cli
+    from synergist import cli
 
     _, toml_path, _ = files
     assert cli.main(["study", str(toml_path), "--out", str(tmp_path / "o"), "--n", "2", "--restarts", "2",
@@ -186,3 +188,117 @@ def test_csv_channel_mapping_picks_channels_by_label(files, tmp_path):
     ref = np.asarray(st.subjects[0].trials[0].A)
     for row, src in enumerate([2, 0, 5]):
         assert np.corrcoef(sub.trials[0].A[row], ref[src])[0, 1] > 0.7
+
+
+# --- issue 11: duplicates, numbers, types, encodings ---------------------------------------
+def _raises_at(path, line, *words):
+    with pytest.raises(SynergistError) as exc:
+        study.read_manifest(path)
+    msg = _one_line(exc)
+    assert f"{path} line {line}:" in msg, msg
+    for w in words:
+        assert w in msg, msg
+    return msg
+
+
+def test_duplicate_trials_are_refused(tmp_path):
+    p = _write(tmp_path, "dup.csv", CSV_HEAD + _csv_rows() + "t1.c3d,S01,7m,1.8\n")
+    _raises_at(p, 6, "'t1.c3d' is already listed on line 3")
+    p = _write(tmp_path, "dup2.csv", "file,subject,condition,height_m,name\n"
+               "a.c3d,S01,2m,1.8,x\nb.c3d,S01,2m,1.8,x\nc.c3d,S01,7m,1.8,\nd.c3d,S01,7m,1.8,\n")
+    _raises_at(p, 3, "second trial named 'x'", "line 2")
+    p = _write(tmp_path, "dup.toml", TOML.format(extra="", file="a.c3d", subject="S01"))
+    _raises_at(p, 18, "'a.c3d' is already listed on line 8")
+
+
+@pytest.mark.parametrize("mass, words", [("nan", "mass_kg must be positive"), ("-70", "mass_kg must be positive"),
+                                         ("inf", "mass_kg must be positive"), ("heavy", "is not a number")])
+def test_csv_mass_is_finite_and_positive(tmp_path, mass, words):
+    p = _write(tmp_path, "m.csv", "file,subject,condition,height_m,mass_kg\n"
+               f"a.c3d,S01,2m,1.8,72\nb.c3d,S01,2m,1.8,{mass}\n")
+    _raises_at(p, 3, words)
+
+
+@pytest.mark.parametrize("extra, line, words", [
+    ("mass_kg = -3.0", 7, ["mass_kg must be positive"]),
+    ("mass_kg = nan", 7, ["mass_kg must be positive"]),
+    ("mass_kg = true", 7, ["mass_kg True is not a number"]),
+    ("mass_kg = \"72\"", 7, []),  # a number as text is read as that number
+    ("height_m = 0", 6, ["height_m must be positive"]),
+])
+def test_toml_subject_numbers(tmp_path, extra, line, words):
+    text = TOML.format(extra=extra, file="c.c3d", subject="S01")
+    if extra.startswith("height_m"):
+        text = text.replace("height_m = 1.8\n", "", 1)
+    p = _write(tmp_path, "n.toml", text)
+    if extra == "mass_kg = \"72\"":
+        assert study.read_manifest(p).subjects[0].mass_kg == 72.0
+        return
+    _raises_at(p, line, *words)
+
+
+@pytest.mark.parametrize("head, line, words", [
+    ('lowpass_hz = 0', 3, ["lowpass_hz must be positive"]),
+    ('lowpass_hz = -6', 3, ["lowpass_hz must be positive"]),
+    ('lowpass_hz = inf', 3, ["lowpass_hz must be positive"]),
+    ('lowpass_hz = "six"', 3, ["lowpass_hz 'six' is not a number"]),
+    ('conditions = "2m"', 3, ["conditions '2m' is not a list of non-empty strings"]),
+    ('hand_marker = 5', 3, ["hand_marker 5 is not a non-empty string"]),
+    ('subsets = { S = ["DeltA", 3] }', 3, ["subset S"]),
+    ('channels = { DeltA = 1 }', 3, ["channels"]),
+])
+def test_toml_study_fields_are_typed(tmp_path, head, line, words):
+    text = TOML.format(extra="", file="c.c3d", subject="S01").replace('muscles = ["DeltA", "Bic"]\n',
+                                                                    f'muscles = ["DeltA", "Bic"]\n{head}\n')
+    _raises_at(_write(tmp_path, "t.toml", text), line, *words)
+
+
+def test_toml_wrong_types_name_their_line(tmp_path):
+    base = TOML.format(extra="", file="c.c3d", subject="S01")
+    cases = [
+        (base.replace('muscles = ["DeltA", "Bic"]', 'muscles = "DeltA"'), 2, "muscles 'DeltA' is not a list"),
+        (base.replace('name = "S01"', "name = 1"), 5, "subject name 1 is not a non-empty string"),
+        (base.replace('condition = "7m"', "condition = 7", 1), 21, "condition 7 is not a non-empty string"),
+        (base.replace('file = "c.c3d"', "file = 3"), 19, "file 3 is not a non-empty string"),
+        ('subject = 3\n[study]\nmuscles = ["A", "B"]\n', 1, "subject must be tables [[subject]]"),
+        (base.replace("height_m = 1.8", "height_m = 1.8.0"), 6, "not valid TOML"),
+    ]
+    for i, (text, line, words) in enumerate(cases):
+        _raises_at(_write(tmp_path, f"w{i}.toml", text), line, words)
+
+
+def test_encodings_bom_accepted_and_non_utf8_refused(tmp_path):
+    text = "file,subject,condition,height_m,channels\n" + "".join(
+        f"t{i}.c3d,S01,{c},1.8,DeltA=DeltA;Bic=Bic\n" for i, c in enumerate(("2m", "2m", "7m", "7m")))
+    p = tmp_path / "bom.csv"
+    _write(tmp_path, "bom.csv", "")
+    p.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    assert len(study.read_manifest(p).subjects[0].trials) == 4
+    t = tmp_path / "bom.toml"
+    _write(tmp_path, "bom.toml", "")
+    t.write_bytes(b"\xef\xbb\xbf" + TOML.format(extra="", file="c.c3d", subject="S01").encode())
+    assert study.read_manifest(t).muscles == ["DeltA", "Bic"]
+    latin = tmp_path / "latin.csv"
+    latin.write_bytes((CSV_HEAD + _csv_rows()).encode() + "# Jos\u00e9's trials\n".encode("latin-1"))
+    _raises_at(latin, 6, "byte 0xe9 is not UTF-8")
+    bad = tmp_path / "bad.toml"
+    bad.write_bytes(b'[study]\nname = "caf\xe9"\n')
+    _raises_at(bad, 2, "not UTF-8")
+
+
+def test_csv_empty_fields_and_empty_file(tmp_path):
+    _raises_at(_write(tmp_path, "e.csv", CSV_HEAD + "a.c3d,,2m,1.8\n"), 2, "empty subject")
+    _raises_at(_write(tmp_path, "f.csv", CSV_HEAD + "a.c3d,S01,,1.8\n"), 2, "empty condition")
+    _raises_at(_write(tmp_path, "g.csv", "# nothing\n"), 1, "empty manifest")
+    _raises_at(_write(tmp_path, "h.csv", "file,subject,condition,height_m,file\n"), 1, "twice")
+
+
+def test_in_memory_duplicates_are_refused_too():
+    s = study.Study(muscles=["DeltA", "Bic"])
+    s.add_subject("S01", 1.8)
+    for name, c in (("a", "2m"), ("b", "2m"), ("c", "7m"), ("a", "7m")):
+        s.add_trial("S01", study.Trial(name=name, condition=c))
+    with pytest.raises(SynergistError, match="second trial named 'a'"):
+        s.validate()
+    with pytest.raises(SynergistError, match="mass_kg must be positive"):
+        s.add_subject("S02", 1.7, mass_kg=float("nan"))

@@ -1,0 +1,51 @@
+"""Adapt operator: fit the muscle parameters to the target motion (thesis Eq 4.8), in the background."""
+
+import bpy
+
+from .. import jobs
+from ..props import settings
+from ..scene import adapt
+from ...sim.description import DOFS
+from . import common
+
+
+class SYNERGIST_OT_adapt(jobs.JobOperator, bpy.types.Operator):
+    """Adapt F0, l_mr, r and q_r of each DoF's muscles so the synergies reproduce the target motion"""
+
+    bl_idname = "synergist.adapt"
+    bl_label = "Adapt Muscles"
+    bl_options = {"REGISTER", "UNDO"}
+    job_title = "Adapt"
+
+    @classmethod
+    def can_run(cls, context):
+        return common.has_rig(cls, context) and common.has_controls(cls, context)
+
+    def gather(self, context):
+        return adapt.gather(context.scene)
+
+    compute = staticmethod(adapt.compute)
+
+    def apply(self, context, inputs, result):
+        adapt.apply(context.scene, inputs, result)
+        self.report({"INFO"}, "Adapted in {:.1f} s; r² {}".format(
+            result.seconds, ", ".join(f"{d} {result.r2_before[d]:.3f} -> {result.r2_after[d]:.3f}" for d in DOFS)))
+
+
+class SYNERGIST_OT_adapt_reset(jobs.Operator, bpy.types.Operator):
+    """Forget the adapted muscle parameters (use the model built from the rig)"""
+
+    bl_idname = "synergist.adapt_reset"
+    bl_label = "Reset Muscles"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return (context.scene is not None and bool(settings(context).sim.adapted_desc)) or \
+            common.refuse(cls, "The muscles are not adapted")
+
+    def run(self, context):
+        adapt.reset(context.scene)
+
+
+CLASSES = (SYNERGIST_OT_adapt, SYNERGIST_OT_adapt_reset)

@@ -1,0 +1,38 @@
+"""Optimise operator: rewrite the c_i F-curves so the simulated arm matches the keyed target
+rotations (background, progress, Esc cancels; the previous curves are kept in a backup Action)."""
+
+import bpy
+
+from .. import jobs
+from ..scene import optimise
+from ...sim.description import DOFS
+from . import common
+
+
+class SYNERGIST_OT_optimise(jobs.JobOperator, bpy.types.Operator):
+    """Optimise the synergy coefficients c_i to match the keyed rotations of the arm bones"""
+
+    bl_idname = "synergist.optimise"
+    bl_label = "Optimise Coefficients"
+    bl_options = {"REGISTER", "UNDO"}
+    job_title = "Optimise"
+
+    @classmethod
+    def can_run(cls, context):
+        return common.has_rig(cls, context) and common.has_controls(cls, context)
+
+    def gather(self, context):
+        return optimise.gather(context.scene)
+
+    compute = staticmethod(optimise.compute)
+
+    def apply(self, context, inputs, result):
+        backup = optimise.apply(context.scene, inputs, result, undo=False)  # the UNDO flag pushes
+        self.report({"INFO"}, "Optimised in {:.1f} s (previous curves in {}); r² {}".format(
+            result.seconds, backup.name,
+            ", ".join(f"{d} {result.r2_before[d]:.3f} -> {result.r2_after[d]:.3f}"
+                      for d in DOFS if d in result.r2_after)))
+
+
+# Restore (synergist.restore_backup) lives in operators/backups.py.
+CLASSES = (SYNERGIST_OT_optimise,)

@@ -1,0 +1,344 @@
+"""Map an armature's right arm to the muscle-driven model, and the one angle convention.
+
+Bone mapping: :func:`detect_arm_bones` finds (upper arm, forearm, hand) in common rigs
+(the demo arm / Rigify metarig ``upper_arm.R``..., generated Rigify ``upper_arm_fk.R``... or
+``DEF-upper_arm.R``...,
+Mixamo ``mixamorig:RightArm``... with any ``prefix:`` namespace, CMU/BVH ``RightArm``...,
+Unreal ``upperarm_r``...); the panel's bone pickers override it.
+
+Angle convention (the hinge angle of a pose bone, rad). Each mapped bone has a flexion axis
+``a`` given in the bone's own rest (local) space, default local +X; in Blender that is the
+space of ``pose_bone.rotation_*`` (Y along the bone). The pose bone's local rotation, in any
+``rotation_mode``, is turned into a unit quaternion q = (w, v) and decomposed swing-twist
+about ``a``: the twist is (w, (v.a) a) normalised, and the hinge angle is
+
+    angle = 2 atan2(v . a, w), wrapped to [-pi, pi)
+
+(the swing, any rotation off the hinge, is ignored). Back: angle -> the rotation by ``angle``
+about ``a`` (quaternion (cos angle/2, sin angle/2 a)), written in the bone's rotation_mode
+(Euler: a rotation about a principal axis is that one Euler component, any order; axis-angle:
+(angle, a)). Positive = flexion when ``a`` is chosen so (the demo rig: local X = world -Y, the
+model's flexion axis). The model's angle 0 is the rig's rest pose of each bone.
+
+Segment lengths come from the bones (world space, m); masses and inertias from de Leva's
+fractions scaled by the subject's mass and height (``sim.description.default_description``);
+the hinge axes of the model from the bones' rest frames (``a`` mapped to world space).
+"""
+
+from collections import namedtuple
+
+import mathutils
+import numpy as np
+
+from ..bridge import fcurves
+from ...errors import SynergistError
+
+SEGMENTS = ("upper_arm", "forearm", "hand")
+
+# Candidate (upper arm, forearm, hand) names, in priority order; matched case-insensitively,
+# ignoring a "namespace:" prefix (Mixamo's mixamorig:, mixamorig1:, ...). In a generated Rigify
+# rig the FK controls carry the keys (the DEF- bones follow them by constraints).
+RIG_PATTERNS = (
+    ("rigify", ("upper_arm.R", "forearm.R", "hand.R")),
+    ("rigify fk", ("upper_arm_fk.R", "forearm_fk.R", "hand_fk.R")),  # keyed controls first
+    ("rigify deform", ("DEF-upper_arm.R", "DEF-forearm.R", "DEF-hand.R")),
+    ("mixamo", ("RightArm", "RightForeArm", "RightHand")),
+    ("unreal", ("upperarm_r", "lowerarm_r", "hand_r")),
+    ("generic", ("UpperArm.R", "LowerArm.R", "Hand.R")),
+    ("generic", ("upperarm.R", "forearm.R", "hand.R")),
+)
+
+AXES = {"X": (1.0, 0.0, 0.0), "-X": (-1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0),
+        "-Y": (0.0, -1.0, 0.0), "Z": (0.0, 0.0, 1.0), "-Z": (0.0, 0.0, -1.0)}
+DEFAULT_AXIS = "X"
+
+EULER_ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+ROTATION_PATHS = {"QUATERNION": ("rotation_quaternion", 4), "AXIS_ANGLE": ("rotation_axis_angle", 4)}
+
+BoneMap = namedtuple("BoneMap", "rig bones axes kind")
+BoneMap.__doc__ = ("A mapped arm: ``rig`` the armature object, ``bones`` (upper arm, forearm, "
+                   "hand) names, ``axes`` three unit flexion axes in bone-local space, ``kind`` "
+                   "the detected rig type (or 'manual').")
+
+
+def _base(name):
+    return name.rsplit(":", 1)[-1].lower()
+
+
+def detect_arm_bones(rig):
+    """(kind, (upper arm, forearm, hand) bone names) of the right arm of armature ``rig``."""
+    _check_rig(rig)
+    by_base = {}
+    for b in rig.data.bones:
+        by_base.setdefault(_base(b.name), b.name)
+    for kind, names in RIG_PATTERNS:
+        found = [by_base.get(n.lower()) for n in names]
+        if all(found):
+            return kind, tuple(found)
+    raise SynergistError(f"armature {rig.name}: no right arm found (looked for e.g. upper_arm.R, "
+                         "DEF-upper_arm.R, mixamorig:RightArm, RightArm); pick the bones in the panel")
+
+
+def _check_rig(rig):
+    if rig is None or getattr(rig, "type", None) != "ARMATURE":
+        raise SynergistError(f"object {getattr(rig, 'name', rig)!r} is not an armature")
+
+
+def axis_vector(axis):
+    """A unit 3-vector from an axis name ('X', '-Y', ...) or a 3-sequence."""
+    if isinstance(axis, str):
+        if axis not in AXES:
+            raise SynergistError(f"hinge axis {axis!r} is not one of {', '.join(AXES)}")
+        return np.array(AXES[axis])
+    a = np.asarray(axis, dtype=float).ravel()
+    n = np.linalg.norm(a) if a.size == 3 else 0.0
+    if not np.isfinite(n) or n < 1e-9:
+        raise SynergistError(f"hinge axis {tuple(np.ravel(axis))!r} is not a non-zero 3-vector")
+    return a / n
+
+
+def bone_map(rig, bones=None, axes=None):
+    """The :data:`BoneMap` of ``rig``: ``bones`` (3 names; empty names are auto-detected) and
+    ``axes`` (3 axis names or vectors in bone-local space; default local X)."""
+    _check_rig(rig)
+    bones = list(bones or ("", "", ""))
+    kind = "manual"
+    if not all(bones):
+        kind, found = detect_arm_bones(rig)
+        bones = [b or f for b, f in zip(bones, found)]
+    for seg, name in zip(SEGMENTS, bones):
+        if name not in rig.data.bones:
+            raise SynergistError(f"armature {rig.name}: no bone {name!r} for the {seg}")
+    if len(set(bones)) != 3:
+        raise SynergistError(f"armature {rig.name}: the arm bones {bones} must be three different bones")
+    axes = [axis_vector(a) for a in (axes or (DEFAULT_AXIS,) * 3)]
+    return BoneMap(rig, tuple(bones), tuple(axes), kind)
+
+
+# --- segment geometry ------------------------------------------------------------------
+
+def segment_lengths(bmap):
+    """{"upper_arm", "forearm", "hand"} -> bone length in world space (m)."""
+    mw = bmap.rig.matrix_world
+    out = {}
+    for seg, name in zip(SEGMENTS, bmap.bones):
+        b = bmap.rig.data.bones[name]
+        out[seg] = float((mw @ b.tail_local - mw @ b.head_local).length)
+        if out[seg] <= 0:
+            raise SynergistError(f"armature {bmap.rig.name}: bone {name} has zero length")
+    return out
+
+
+def hinge_axes_world(bmap):
+    """The three flexion axes in world space (unit, 3 x 3 array, one row per bone), from the
+    bones' rest frames."""
+    rows = []
+    for name, a in zip(bmap.bones, bmap.axes):
+        m = bmap.rig.matrix_world.to_3x3() @ bmap.rig.data.bones[name].matrix_local.to_3x3()
+        v = np.array(m @ mathutils.Vector(a))
+        rows.append(v / np.linalg.norm(v))
+    return np.array(rows)
+
+
+def description_from_rig(bmap, height_m=1.769, mass_kg=72.4):
+    """The model description (``sim.description``) of the mapped arm: segment lengths from
+    the bones, de Leva masses/inertias for ``mass_kg`` (kg) and ``height_m`` (m), the hinge
+    axes from the bones' rest frames and the shoulder at the upper arm's head (world, m)."""
+    from ...sim import description
+
+    desc = description.default_description(height_m=height_m, mass_kg=mass_kg,
+                                           segment_lengths_m=segment_lengths(bmap))
+    for d, axis in zip(desc["dofs"], hinge_axes_world(bmap)):
+        d["axis"] = [float(x) for x in axis]
+    head = bmap.rig.matrix_world @ bmap.rig.data.bones[bmap.bones[0]].head_local
+    desc["shoulder_pos_m"] = [float(x) for x in head]
+    desc["rig"] = {"object": bmap.rig.name, "bones": list(bmap.bones),
+                   "axes_local": [[float(x) for x in a] for a in bmap.axes], "kind": bmap.kind}
+    return desc
+
+
+# --- the angle convention --------------------------------------------------------------
+
+def hinge_angles(quats, axis):
+    """Swing-twist hinge angles (rad, in [-pi, pi)) of unit quaternions ``quats`` (T x 4,
+    w x y z) about ``axis`` (bone-local unit vector)."""
+    q = np.atleast_2d(np.asarray(quats, dtype=float))
+    a = axis_vector(axis)
+    ang = 2.0 * np.arctan2(q[:, 1:] @ a, q[:, 0])
+    return (ang + np.pi) % (2 * np.pi) - np.pi  # q and -q give the same angle
+
+
+def rotation_channels(rotation_mode):
+    """(data path suffix, number of components) of a pose bone's rotation in ``rotation_mode``."""
+    if rotation_mode in ROTATION_PATHS:
+        return ROTATION_PATHS[rotation_mode]
+    if rotation_mode in EULER_ORDERS:
+        return "rotation_euler", 3
+    raise SynergistError(f"rotation mode {rotation_mode!r} is not supported")
+
+
+def values_to_quats(values, rotation_mode):
+    """Unit quaternions (T x 4) from rotation values (T x 3 or T x 4) in ``rotation_mode``."""
+    v = np.atleast_2d(np.asarray(values, dtype=float))
+    if rotation_mode == "QUATERNION":
+        n = np.linalg.norm(v, axis=1, keepdims=True)
+        return np.where(n > 1e-12, v / np.maximum(n, 1e-12), [[1.0, 0.0, 0.0, 0.0]])
+    if rotation_mode == "AXIS_ANGLE":
+        out = []
+        for ang, *ax in v:
+            out.append(tuple(mathutils.Quaternion(mathutils.Vector(ax).normalized(), ang))
+                       if np.linalg.norm(ax) > 1e-12 else (1.0, 0.0, 0.0, 0.0))
+        return np.array(out)
+    rotation_channels(rotation_mode)
+    return np.array([tuple(mathutils.Euler(row, rotation_mode).to_quaternion()) for row in v])
+
+
+def angles_to_values(angles, axis, rotation_mode):
+    """Rotation values (T x 3 or T x 4) in ``rotation_mode`` for hinge ``angles`` (T,) rad
+    about the bone-local ``axis`` (the inverse of the convention)."""
+    ang = np.asarray(angles, dtype=float).ravel()
+    a = axis_vector(axis)
+    if rotation_mode == "QUATERNION":
+        return np.column_stack([np.cos(ang / 2), np.outer(np.sin(ang / 2), a)])
+    if rotation_mode == "AXIS_ANGLE":
+        return np.column_stack([ang, np.tile(a, (ang.size, 1))])
+    rotation_channels(rotation_mode)
+    principal = np.flatnonzero(np.abs(a) > 1 - 1e-12)
+    if principal.size == 1:  # one Euler component, continuous for any angle
+        out = np.zeros((ang.size, 3))
+        out[:, principal[0]] = np.sign(a[principal[0]]) * ang
+        return out
+    out, prev = [], None
+    for x in ang:
+        e = mathutils.Quaternion(mathutils.Vector(a), x).to_euler(rotation_mode, *(() if prev is None else (prev,)))
+        out.append(tuple(e))
+        prev = e
+    return np.array(out)
+
+
+def pose_angle(pose_bone, axis=DEFAULT_AXIS):
+    """The hinge angle (rad) of ``pose_bone``'s current local rotation about ``axis``."""
+    mode = pose_bone.rotation_mode
+    path, _ = rotation_channels(mode)
+    return float(hinge_angles(values_to_quats([tuple(getattr(pose_bone, path))], mode), axis)[0])
+
+
+def set_pose_angle(pose_bone, angle, axis=DEFAULT_AXIS):
+    """Set ``pose_bone``'s local rotation to ``angle`` (rad) about ``axis`` (its own mode)."""
+    mode = pose_bone.rotation_mode
+    path, _ = rotation_channels(mode)
+    setattr(pose_bone, path, tuple(angles_to_values([angle], axis, mode)[0]))
+
+
+# --- actions: targets and baking -------------------------------------------------------
+
+def _bone_path(bone, suffix):
+    return f'pose.bones["{bone}"].{suffix}'
+
+
+def _bone_values(rig, action, bone, frames):
+    """Rotation values (T x k) of ``bone`` at ``frames`` from ``action``'s F-curves; channels
+    without a curve keep the pose bone's current value."""
+    pb = rig.pose.bones[bone]
+    path, k = rotation_channels(pb.rotation_mode)
+    current = tuple(getattr(pb, path))
+    out = np.empty((len(frames), k))
+    for i in range(k):
+        fc = fcurves.find(action, _bone_path(bone, path), index=i, id_data=rig) if action else None
+        out[:, i] = fcurves.evaluate(fc, frames) if fc is not None else current[i]
+    return out
+
+
+def target_angles(bmap, action, frames):
+    """Hinge angles (T x 3, rad: shoulder, elbow, wrist) of the mapped bones in ``action`` at
+    scene ``frames``, converted with the convention (module doc)."""
+    frames = np.asarray(frames, dtype=float).ravel()
+    cols = []
+    for bone, axis in zip(bmap.bones, bmap.axes):
+        mode = bmap.rig.pose.bones[bone].rotation_mode
+        cols.append(np.unwrap(hinge_angles(values_to_quats(_bone_values(bmap.rig, action, bone, frames), mode), axis)))
+    return np.column_stack(cols)
+
+
+def keyed_frames(bmap, action):
+    """Sorted frames (float) at which ``action`` keys a rotation channel of a mapped bone."""
+    frames = set()
+    for bone in bmap.bones:
+        path, k = rotation_channels(bmap.rig.pose.bones[bone].rotation_mode)
+        for i in range(k):
+            fc = fcurves.find(action, _bone_path(bone, path), index=i, id_data=bmap.rig)
+            if fc is not None:
+                frames.update(fcurves.read_keys(fc)[0].tolist())
+    return np.array(sorted(frames), dtype=float)
+
+
+def quats_to_values(quats, rotation_mode):
+    """Rotation values (T x 3 or T x 4) in ``rotation_mode`` for unit quaternions (T x 4),
+    continuous over T (quaternion hemisphere and Euler branch follow the previous frame)."""
+    q = np.atleast_2d(np.asarray(quats, dtype=float)).copy()
+    if rotation_mode == "QUATERNION":
+        for t in range(1, len(q)):
+            if q[t] @ q[t - 1] < 0:
+                q[t] = -q[t]
+        return q
+    if rotation_mode == "AXIS_ANGLE":
+        out = []
+        for row in q:
+            axis, ang = mathutils.Quaternion(row).to_axis_angle()
+            out.append((ang, *axis))
+        return np.array(out)
+    rotation_channels(rotation_mode)
+    out, prev = [], None
+    for row in q:
+        e = mathutils.Quaternion(row).to_euler(rotation_mode, *(() if prev is None else (prev,)))
+        out.append(tuple(e))
+        prev = e
+    return np.array(out)
+
+
+def _qmul(p, q):
+    """Hamilton products of quaternion arrays (T x 4, w x y z)."""
+    pw, pv, qw, qv = p[:, :1], p[:, 1:], q[:, :1], q[:, 1:]
+    return np.column_stack([pw * qw - np.sum(pv * qv, axis=1, keepdims=True),
+                            pw * qv + qw * pv + np.cross(pv, qv)])
+
+
+def swing_quats(quats, axis):
+    """The swing S (T x 4) of ``quats`` = S T about the bone-local ``axis`` (T the twist, the
+    hinge rotation of the convention): what the pose does off the hinge."""
+    q = np.atleast_2d(np.asarray(quats, dtype=float))
+    a = axis_vector(axis)
+    twist = np.column_stack([q[:, 0], np.outer(q[:, 1:] @ a, a)])
+    n = np.linalg.norm(twist, axis=1, keepdims=True)
+    twist = np.where(n > 1e-12, twist / np.maximum(n, 1e-12), [[1.0, 0.0, 0.0, 0.0]])
+    twist_inv = twist * np.array([1.0, -1.0, -1.0, -1.0])
+    return _qmul(q, twist_inv)
+
+
+def bake_angles(bmap, action, frames, q, swing_from=None):
+    """Write hinge angles ``q`` (T x 3, rad) at ``frames`` into ``action`` as LINEAR keys on
+    every rotation channel of the mapped bones (the bones' own rotation modes).
+
+    ``swing_from``: an Action whose rotations off the hinge (the swing of each bone, e.g. the
+    mocap's shoulder abduction and arm rotation) are kept, so only the muscle-driven hinge
+    angle changes: pose = swing(target) * twist(q). None: pure hinge rotations."""
+    frames = np.asarray(frames, dtype=float).ravel()
+    q = np.asarray(q, dtype=float)
+    if q.shape != (frames.size, 3):
+        raise SynergistError(f"bake: angles of shape {q.shape} do not match {frames.size} frames x 3 DoFs")
+    for j, (bone, axis) in enumerate(zip(bmap.bones, bmap.axes)):
+        mode = bmap.rig.pose.bones[bone].rotation_mode
+        path, k = rotation_channels(mode)
+        if swing_from is None:
+            values = angles_to_values(q[:, j], axis, mode)
+        else:
+            swing = swing_quats(values_to_quats(_bone_values(bmap.rig, swing_from, bone, frames), mode), axis)
+            if np.all(np.abs(swing[:, 0]) > 1.0 - 1e-12):  # a pure hinge motion: nothing to keep
+                values = angles_to_values(q[:, j], axis, mode)
+            else:
+                twist = angles_to_values(q[:, j], axis, "QUATERNION")
+                values = quats_to_values(_qmul(swing, twist), mode)
+        for i in range(k):
+            fc = fcurves.ensure(action, _bone_path(bone, path), index=i, group=bone, id_data=bmap.rig)
+            fcurves.set_key_values(fc, frames, values[:, i])
+    return action

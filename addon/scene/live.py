@@ -1,0 +1,143 @@
+"""Live simulation: editing a c_i key or a weight re-simulates the clip and updates the rig.
+
+A ``depsgraph_update_post`` handler computes a cheap fingerprint of the controls object's
+active Action (every synergy/weight key's frame, value and handles, one foreach_get per
+curve) and, when it changed, re-simulates synchronously: the static inputs (mapping, model,
+target, q0) are gathered once and cached, so an update is sample W(t), C -> one MuJoCo
+rollout of the clip -> rewrite the sim Action's keys in place (foreach_set). The handler's
+own writes change only the sim Action, so they do not retrigger it. Debounce: in the UI the
+handler only schedules one ``bpy.app.timers`` call 20 ms later (several edits in a drag
+coalesce into one update); headless (no timers run) it updates at once.
+"""
+
+import time
+
+import bpy
+from bpy.app.handlers import persistent
+
+from . import controls as ctl, simulate as simulate_scene
+from ..bridge import fcurves, handlers
+from ...errors import SynergistError
+from ..props import settings
+
+DEBOUNCE_S = 0.02
+
+_state = {"enabled": False, "scene": None, "fingerprint": None, "static": None, "pending": False,
+          "busy": False, "error": ""}
+
+
+def fingerprint(controls_obj):
+    """Fingerprint (str) of the synergy and weight keys of the controls' active Action and of
+    the synergy/weight properties that have no F-curve (their static values count too)."""
+    action = fcurves.active_action(controls_obj)
+    curves = [] if action is None else [fc for fc in fcurves.all_fcurves(action, controls_obj)
+              if fc.data_path.startswith(('["synergy_', '["weight_'))]
+    keyed = {fc.data_path for fc in curves}
+    static = sorted((k, round(float(controls_obj[k]), 6)) for k in controls_obj.keys()
+                    if k.startswith(("synergy_", "weight_")) and f'["{k}"]' not in keyed)
+    curves.sort(key=lambda f: (f.data_path, f.array_index))
+    return f"{getattr(action, 'name', '')}:{fcurves.keys_fingerprint(curves)}:{static!r}"
+
+
+def _static_inputs(scene):
+    inp = simulate_scene.gather(scene)
+    if getattr(inp, "kind", "thesis") == "myoarm":  # its model is cached in simulate_myoarm
+        return inp._replace(paths=False), None
+    return inp, simulate_scene.model_for(inp.desc)
+
+
+def update_now(scene, force=False):
+    """Re-simulate if the controls' keys changed (or ``force``). Returns the update time in ms,
+    or None when nothing changed."""
+    t0 = time.perf_counter()
+    controls = simulate_scene.find_controls(scene)
+    fp = fingerprint(controls)
+    if not force and fp == _state["fingerprint"] and _state["static"] is not None:
+        return None
+    if _state["static"] is None or _state["scene"] != scene.name:
+        _state["static"], _state["scene"] = _static_inputs(scene), scene.name
+    inp, model = _state["static"]
+    muscles, W, C = ctl.sample_synergies(controls, inp.sim_frames)
+    if getattr(inp, "kind", "thesis") == "myoarm":
+        inp = inp._replace(W=W, C=C, muscles=list(muscles))
+    else:
+        rows = simulate_scene.muscle_rows(muscles, simulate_scene.emg_map(settings(scene).sim), controls.name)
+        inp = inp._replace(W=W[:, rows, :], C=C)
+    out = simulate_scene.compute(inp, model=model)
+    simulate_scene.apply(scene, inp, out, rebuild=False)
+    _state["fingerprint"] = fp
+    ms = (time.perf_counter() - t0) * 1000.0
+    settings(scene).sim.live_ms = ms
+    return ms
+
+
+def _tick():
+    _state["pending"] = False
+    scene = bpy.data.scenes.get(_state["scene"] or "") or bpy.context.scene
+    _safe_update(scene)
+    return None
+
+
+def _safe_update(scene):
+    if _state["busy"]:
+        return
+    _state["busy"] = True
+    try:
+        update_now(scene)
+        _state["error"] = ""
+    except SynergistError as exc:  # keep the handler alive; the panel shows the error
+        _state["error"] = " ".join(str(exc).split())
+    finally:
+        _state["busy"] = False
+
+
+@persistent
+def on_depsgraph_update(scene, depsgraph=None):
+    if not _state["enabled"] or _state["busy"]:
+        return
+    if bpy.app.background:
+        _safe_update(scene)
+    elif not _state["pending"]:
+        _state["pending"] = True
+        _state["scene"] = scene.name
+        bpy.app.timers.register(_tick, first_interval=DEBOUNCE_S)
+
+
+def enable(scene):
+    """Start live updates for ``scene`` (first update at once)."""
+    _state.update(enabled=True, scene=scene.name, fingerprint=None, static=None, error="")
+    handlers.add("depsgraph_update_post", on_depsgraph_update)
+    _safe_update(scene)
+
+
+def disable():
+    _state.update(enabled=False, static=None, fingerprint=None)
+    handlers.remove("depsgraph_update_post", on_depsgraph_update)
+
+
+def invalidate():
+    """Forget the cached static inputs (after the mapping, model or target changed)."""
+    _state["static"] = None
+    _state["fingerprint"] = None
+
+
+def last_error():
+    return _state["error"]
+
+
+@persistent
+def on_load_post(*_args):
+    """A newly loaded file: drop the cached inputs; resume live mode if the file had it on."""
+    disable()
+    scene = bpy.context.scene
+    if scene is not None and getattr(scene, "synergist_sim", None) is not None and settings(scene).sim.live:
+        enable(scene)
+
+
+def register():
+    handlers.add("load_post", on_load_post)
+
+
+def unregister():
+    disable()
+    handlers.remove("load_post", on_load_post)

@@ -1,0 +1,421 @@
+"""Import motion capture into the scene: BVH / FBX through Blender's own importers, C3D
+markers as animated empties, and arm bones driven from those markers.
+
+Frame rate: ``rate_mode`` "ADAPT" sets the scene rate to the recording's (one key per sample,
+non-integer rates through ``fps_base``); "RESAMPLE" keeps the scene rate and resamples the data
+onto the scene's frames (linear interpolation; BVH through the importer's time scaling).
+Sample k (time k / rate s) lands on frame ``frame_start + t * fps``.
+
+Marker-only mocap to joint rotations (:func:`drive_arm_from_markers`): the ISB joint angles of
+the trial (``analysis.angles``, as the ``angles`` verb) posed on the rig relative to its chest
+bone and its own rest pose (addon/scene/arm_pose.py). Marker sets without thorax markers (the
+planar demo's four markers) fall back on :func:`drive_arm_from_centres`: joint centres are the
+means of the marker groups found by :func:`joint_markers` (shoulder: acromion; elbow: the
+epicondyles; wrist: the styloids; hand: index/metacarpal), added as animated empties; the arm
+bones get constraints towards them (upper arm COPY_LOCATION to the shoulder, and each bone a
+DAMPED_TRACK of its Y axis to the next centre), then an evaluate-and-key loop bakes the
+constrained pose to rotation keys (``fcurves.write_keys``) and the constraints are removed
+(lab-fixed: no thorax; the Action says so in ``synergist_notes``).
+"""
+
+import os
+import re
+
+import bpy
+import numpy as np
+
+from . import arm_pose, rig as demo_rig
+from ..bridge import fcurves
+from ...errors import SynergistError
+from ..props import settings
+
+MARKER_SIZE_M = 0.02
+_UNIT_M = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
+
+
+def scene_fps(scene):
+    return scene.render.fps / scene.render.fps_base
+
+
+def set_scene_rate(scene, rate_hz):
+    """Scene frame rate = rate_hz (integer fps with fps_base for non-integer rates)."""
+    if not rate_hz > 0:
+        raise SynergistError(f"frame rate {rate_hz!r} Hz: must be positive")
+    fps = max(1, int(round(rate_hz)))
+    scene.render.fps = fps
+    scene.render.fps_base = fps / float(rate_hz)
+
+
+def _new_objects(before):
+    return [o for o in bpy.data.objects if o not in before]
+
+
+def import_bvh(context, filepath, rate_mode="ADAPT", frame_start=1, axis_forward="-Z", axis_up="Y"):
+    """Import a BVH file with Blender's BVH importer; returns the new armature object.
+
+    ``axis_forward``/``axis_up``: the file's axes (BVH is usually Y up; Blender's own exporter
+    writes Blender's Z-up space, so its files need axis_forward="Y", axis_up="Z").
+    """
+    if not os.path.isfile(filepath):
+        raise SynergistError(f"{filepath}: no such BVH file")
+    before = set(bpy.data.objects)
+    try:
+        bpy.ops.import_anim.bvh(filepath=filepath, frame_start=frame_start,
+                                update_scene_fps=(rate_mode == "ADAPT"),
+                                use_fps_scale=(rate_mode == "RESAMPLE"), update_scene_duration=True,
+                                axis_forward=axis_forward, axis_up=axis_up)
+    except RuntimeError as exc:
+        raise SynergistError(f"{filepath}: the BVH importer failed ({' '.join(str(exc).split())})") from None
+    rigs = [o for o in _new_objects(before) if o.type == "ARMATURE"]
+    if not rigs:
+        raise SynergistError(f"{filepath}: the BVH importer made no armature")
+    return rigs[0]
+
+
+def import_fbx(context, filepath, rate_mode="ADAPT"):
+    """Import an FBX file with Blender's FBX importer; returns the new armature objects."""
+    if not os.path.isfile(filepath):
+        raise SynergistError(f"{filepath}: no such FBX file")
+    before = set(bpy.data.objects)
+    try:
+        bpy.ops.import_scene.fbx(filepath=filepath, use_anim=True)
+    except RuntimeError as exc:
+        raise SynergistError(f"{filepath}: the FBX importer failed ({' '.join(str(exc).split())})") from None
+    rigs = [o for o in _new_objects(before) if o.type == "ARMATURE"]
+    if not rigs:
+        raise SynergistError(f"{filepath}: the FBX file has no armature")
+    return rigs
+
+
+def read_markers(filepath):
+    """(labels, positions T x M x 3 in m with NaN for gaps, rate Hz) of a C3D file's markers."""
+    from ...analysis import recordings
+
+    rec = recordings.load_c3d(filepath)
+    unit = (rec.point_units or "mm").strip().lower()
+    if unit not in _UNIT_M:
+        raise SynergistError(f"{filepath}: unknown marker unit {rec.point_units!r} (expected mm, cm or m)")
+    return list(rec.point_labels), np.asarray(rec.points, dtype=float) * _UNIT_M[unit], float(rec.point_rate)
+
+
+def _fill(p):
+    """Fill NaN frames of a T x 3 track linearly (constant at the ends); None if < 2 valid."""
+    ok = np.all(np.isfinite(p), axis=1)
+    if ok.sum() < 2:
+        return None
+    if ok.all():
+        return p
+    t = np.arange(p.shape[0])
+    out = p.copy()
+    for j in range(3):
+        out[~ok, j] = np.interp(t[~ok], t[ok], p[ok, j])
+    return out
+
+
+def resample(positions, rate_hz, fps, frame_start=1.0):
+    """(frames, positions) of a T x ... track at rate_hz on the scene's integer frames."""
+    T = positions.shape[0]
+    if abs(rate_hz - fps) < 1e-9:
+        return frame_start + np.arange(T, dtype=float), positions
+    t_end = (T - 1) / rate_hz
+    frames = frame_start + np.arange(int(np.floor(t_end * fps + 1e-9)) + 1, dtype=float)
+    t = (frames - frame_start) / fps
+    t_in = np.arange(T) / rate_hz
+    flat = positions.reshape(T, -1)
+    out = np.empty((frames.size, flat.shape[1]))
+    for j in range(flat.shape[1]):
+        col = flat[:, j]
+        ok = np.isfinite(col)
+        out[:, j] = np.interp(t, t_in[ok], col[ok]) if ok.sum() >= 2 else np.nan
+    return frames, out.reshape((frames.size,) + positions.shape[1:])
+
+
+def key_empty(context, name, frames, track_m, collection, size=MARKER_SIZE_M):
+    """An empty ``name`` in ``collection`` whose location is keyed to track_m (T x 3, m)."""
+    obj = bpy.data.objects.new(name, None)
+    obj.empty_display_type = "PLAIN_AXES"
+    obj.empty_display_size = size
+    collection.objects.link(obj)
+    action = fcurves.new_action(f"{name} markers")
+    fcurves.assign(obj, action)
+    for axis in range(3):
+        fc = fcurves.ensure(action, "location", index=axis, group="Location", id_data=obj)
+        fcurves.write_keys(fc, frames, track_m[:, axis], interpolation="LINEAR")
+    return obj
+
+
+def import_c3d_markers(context, filepath, rate_mode="ADAPT", trial=None, frame_start=1.0, data=None):
+    """Markers of a C3D file as animated empties in a new collection "<trial> markers".
+
+    ``data``: the file's :func:`read_markers` result when already read (e.g. in a worker
+    thread). Gaps (occluded frames) are filled linearly; a marker with fewer than two frames is
+    skipped. Returns the collection (ID properties: synergist_file, rate_hz, markers).
+    """
+    if data is None and not os.path.isfile(filepath):
+        raise SynergistError(f"{filepath}: no such C3D file")
+    labels, pos, rate = data if data is not None else read_markers(filepath)
+    if not labels:
+        raise SynergistError(f"{filepath}: the C3D file has no markers")
+    scene = context.scene
+    trial = trial or os.path.splitext(os.path.basename(filepath))[0]
+    if rate_mode == "ADAPT":
+        set_scene_rate(scene, rate)
+    frames, pos = resample(pos, rate, scene_fps(scene), frame_start)
+    coll = bpy.data.collections.new(f"{trial} markers")
+    scene.collection.children.link(coll)
+    used = []
+    for m, label in enumerate(labels):
+        track = _fill(pos[:, m, :])
+        if track is None:
+            continue
+        key_empty(context, f"{trial}:{label}", frames, track, coll)
+        used.append(label)
+    coll["synergist_file"] = os.path.abspath(filepath)
+    coll["rate_hz"] = float(rate)
+    coll["markers"] = ",".join(used)
+    scene.frame_start = int(frames[0])
+    scene.frame_end = max(scene.frame_end, int(np.ceil(frames[-1])))
+    return coll
+
+
+# Joint centres from marker labels; each entry: alternatives in priority order, each a list of
+# label stems (namespace "Subject:" and case ignored) whose mean is the centre.
+JOINT_MARKERS = {
+    "shoulder": [["RSHO"], ["ACRO_tip"], ["ACRO"], ["RACR"], ["SHO"], ["SHOULDER"]],
+    "elbow": [["RELB"], ["EPICl", "EPICm"], ["RLEL", "RMEL"], ["RELBL", "RELBM"], ["ELB"], ["ELBOW"]],
+    "wrist": [["RWRI"], ["STYLr", "STYLu"], ["RWRA", "RWRB"], ["RRSP", "RUSP"], ["WRIST"], ["WRI"]],
+    "hand": [["RHAND"], ["RCAR"], ["INDEX"], ["RFIN"], ["MEDH"], ["HAND"]],
+}
+JOINTS = ("shoulder", "elbow", "wrist", "hand")
+
+
+def _stem(label):
+    return label.strip().rsplit(":", 1)[-1].strip().lower()
+
+
+def joint_markers(labels):
+    """dict joint -> the labels whose mean is that joint centre (SynergistError if one is missing)."""
+    by_stem = {}
+    for label in labels:
+        by_stem.setdefault(_stem(label), label)
+    out = {}
+    for joint in JOINTS:
+        for group in JOINT_MARKERS[joint]:
+            hit = [by_stem.get(g.lower()) for g in group]
+            if all(hit):
+                out[joint] = hit
+                break
+        else:
+            raise SynergistError(f"markers: no {joint} marker found among {len(labels)} labels "
+                                 f"(looked for {', '.join('+'.join(g) for g in JOINT_MARKERS[joint])})")
+    return out
+
+
+def joint_centres(labels, positions):
+    """dict joint -> T x 3 track (m): the mean of the joint's markers (gaps filled)."""
+    groups = joint_markers(labels)
+    index = {label: k for k, label in enumerate(labels)}
+    out = {}
+    for joint, group in groups.items():
+        tracks = [_fill(positions[:, index[g], :]) for g in group]
+        if any(t is None for t in tracks):
+            raise SynergistError(f"markers: {joint} marker {group} has fewer than two frames")
+        out[joint] = np.mean(tracks, axis=0)
+    return out
+
+
+def _collection_tracks(coll):
+    """(labels, T x M x 3 positions, frames) read back from a marker collection's empties."""
+    labels, tracks, frames = [], [], None
+    for obj in coll.objects:
+        action = fcurves.active_action(obj)
+        if action is None or ":" not in obj.name:
+            continue
+        cols = []
+        for axis in range(3):
+            fc = fcurves.find(action, "location", axis, id_data=obj)
+            f, v = fcurves.read_keys(fc)
+            cols.append(v)
+        frames = f
+        labels.append(obj.name.split(":", 1)[1])
+        tracks.append(np.stack(cols, axis=1))
+    return labels, np.stack(tracks, axis=1), frames
+
+
+def _arm_bones(rig):
+    from . import armature
+
+    _, names = armature.detect_arm_bones(rig)
+    return names
+
+
+def _exclude_others(context, keep):
+    """Exclude the view layer's top-level collections not in ``keep``; returns those excluded."""
+    out = []
+    for lc in context.view_layer.layer_collection.children:
+        if lc.collection not in keep and not lc.exclude:
+            lc.exclude = True
+            out.append(lc)
+    return out
+
+
+def drive_arm_from_markers(context, coll, rig=None, action_name=None):
+    """Bake the ISB joint angles of the markers in ``coll`` onto ``rig`` (made if None) into a
+    new Action "<trial> arm" (addon/scene/arm_pose.py). Returns (rig, action)."""
+    inp = arm_pose.drive_gather(context, coll, None, rig)
+    return drive_apply(context, inp, arm_pose.drive_compute(inp), action_name)
+
+
+def drive_apply(context, inp, out, action_name=None):
+    """The apply step of Drive Arm: ``arm_pose.drive_apply`` (ISB angles), or, when the markers
+    have no ISB set (``out.angles`` None), :func:`drive_arm_from_centres` on the collection."""
+    rig = bpy.data.objects.get(inp.rig_name) if inp.rig_name else None
+    coll = bpy.data.collections.get(inp.coll_name) if inp.coll_name else None
+    if out.angles is None:
+        if coll is None:
+            raise SynergistError(f"{inp.path}: {out.notes[0]}")
+        rig, action = drive_arm_from_centres(context, coll, rig, action_name)
+        action["synergist_notes"] += f"; {out.notes[0]}"
+        return rig, action
+    lengths = None
+    if rig is None and coll is not None:
+        try:
+            labels, pos, _ = _collection_tracks(coll)
+            c = joint_centres(labels, pos)
+            seg = {"upper_arm": ("shoulder", "elbow"), "forearm": ("elbow", "wrist"), "hand": ("wrist", "hand")}
+            lengths = {s: float(np.median(np.linalg.norm(c[b] - c[a], axis=1))) for s, (a, b) in seg.items()}
+        except SynergistError:
+            lengths = None
+    return arm_pose.drive_apply(context, inp, out, action_name, lengths)
+
+
+def drive_arm_from_centres(context, coll, rig=None, action_name=None):
+    """Bake the arm bones of ``rig`` (made if None) from the markers in collection ``coll``
+    by constraints to the joint centres (the fallback without thorax markers).
+
+    Adds joint-centre empties to ``coll``, constrains the bones to them, evaluates every frame,
+    keys the resulting local rotations (and the upper arm's location) into a new Action
+    "<trial> arm" assigned to the rig, and removes the constraints. Returns (rig, action).
+    """
+    scene = context.scene
+    labels, pos, frames = _collection_tracks(coll)
+    centres = joint_centres(labels, pos)
+    trial = coll.name[:-len(" markers")] if coll.name.endswith(" markers") else coll.name
+    seg = {"upper_arm": ("shoulder", "elbow"), "forearm": ("elbow", "wrist"), "hand": ("wrist", "hand")}
+    lengths = {s: float(np.median(np.linalg.norm(centres[b] - centres[a], axis=1)))
+               for s, (a, b) in seg.items()}
+    if rig is None:
+        rig = demo_rig.create_arm_rig(f"{trial} arm", lengths, shoulder_m=tuple(centres["shoulder"][0]),
+                                      collection=scene.collection)
+    bones = _arm_bones(rig)
+    targets = {}
+    for joint in JOINTS:
+        targets[joint] = key_empty(context, f"{trial}:{joint}_centre", frames, centres[joint], coll, size=0.05)
+    # Constraints towards the centres.
+    added = []
+    pb0 = rig.pose.bones[bones[0]]
+    c = pb0.constraints.new("COPY_LOCATION")
+    c.target = targets["shoulder"]
+    added.append((pb0, c))
+    for bone, joint in zip(bones, ("elbow", "wrist", "hand")):
+        pb = rig.pose.bones[bone]
+        c = pb.constraints.new("DAMPED_TRACK")
+        c.target, c.track_axis = targets[joint], "TRACK_Y"
+        added.append((pb, c))
+    for name in bones:
+        rig.pose.bones[name].rotation_mode = "XYZ"
+    if fcurves.active_action(rig) is not None:
+        rig.animation_data.action = None
+    # Evaluate and collect the constrained pose as local (basis) transforms. Other collections
+    # are excluded from the view layer meanwhile, so each frame evaluates only this arm.
+    excluded = _exclude_others(context, {coll, *rig.users_collection})
+    n = frames.size
+    rot = np.zeros((len(bones), n, 3))
+    loc = np.zeros((n, 3))
+    prev = [None] * len(bones)
+    frame_now = scene.frame_current
+    try:
+        for k, f in enumerate(frames):
+            scene.frame_set(int(np.floor(f)), subframe=float(f - np.floor(f)))
+            ev = rig.evaluated_get(context.evaluated_depsgraph_get())
+            for b, name in enumerate(bones):
+                basis = rig.convert_space(pose_bone=rig.pose.bones[name], matrix=ev.pose.bones[name].matrix,
+                                          from_space="POSE", to_space="LOCAL")
+                e = basis.to_euler("XYZ", prev[b]) if prev[b] is not None else basis.to_euler("XYZ")
+                prev[b] = e  # Euler-compatible with the previous frame: no 2 pi jumps
+                rot[b, k] = tuple(e)
+                if b == 0:
+                    loc[k] = tuple(basis.to_translation())
+    finally:
+        for lc in excluded:
+            lc.exclude = False
+        for pb, c in added:
+            pb.constraints.remove(c)
+        scene.frame_set(frame_now)
+    action = fcurves.new_action(action_name or f"{trial} arm")
+    action.use_fake_user = True
+    fcurves.assign(rig, action)
+    for b, name in enumerate(bones):
+        bpath = f'pose.bones["{name}"]'
+        for axis in range(3):
+            fc = fcurves.ensure(action, f"{bpath}.rotation_euler", axis, group=name, id_data=rig)
+            fcurves.write_keys(fc, frames, rot[b, :, axis], interpolation="LINEAR")
+        if b == 0:
+            for axis in range(3):
+                fc = fcurves.ensure(action, f"{bpath}.location", axis, group=name, id_data=rig)
+                fcurves.write_keys(fc, frames, loc[:, axis], interpolation="LINEAR")
+    action["synergist_markers"] = coll.name
+    action["synergist_notes"] = "joint centres, lab-fixed (no thorax markers: not ISB angles)"
+    return rig, action
+
+
+def trial_name(filepath):
+    """A trial name from a file name (the stem, spaces and dots replaced by '_')."""
+    return re.sub(r"[\s.]+", "_", os.path.splitext(os.path.basename(filepath))[0])
+
+
+def load_markers(paths, progress):
+    """dict path -> read_markers(path) for the C3D files among ``paths`` (no bpy: the compute
+    step of the Import Mocap job; ``progress(fraction, message)`` raises errors.Cancelled)."""
+    out = {}
+    c3d = [p for p in paths if os.path.splitext(p)[1].lower() == ".c3d"]
+    for k, path in enumerate(c3d):
+        progress(k / max(1, len(c3d)), os.path.basename(path))
+        if not os.path.isfile(path):
+            raise SynergistError(f"{path}: no such C3D file")
+        out[path] = read_markers(path)
+    return out
+
+
+def import_files(context, paths, rate_mode="ADAPT", drive_arm=False, armature=None,
+                 bvh_axes=("-Z", "Y"), loaded=None):
+    """Import each file by its extension; returns a list of (path, what was made).
+
+    ``bvh_axes``: (forward, up) of BVH files (("-Z", "Y") for the usual Y-up BVH; ("Y", "Z")
+    for files from Blender's own exporter). ``loaded``: :func:`load_markers` of the paths.
+    """
+    made = []
+    loaded = loaded or {}
+    for path in paths:
+        ext = os.path.splitext(path)[1].lower()
+        if ext == ".bvh":
+            rig = import_bvh(context, path, rate_mode, axis_forward=bvh_axes[0],
+                                          axis_up=bvh_axes[1])
+            made.append((path, rig.name))
+        elif ext == ".fbx":
+            rigs = import_fbx(context, path, rate_mode)
+            made.append((path, ", ".join(r.name for r in rigs)))
+        elif ext == ".c3d":
+            coll = import_c3d_markers(context, path, rate_mode,
+                                                    trial=trial_name(path),
+                                                    data=loaded.get(path))
+            made.append((path, coll.name))
+            for rec in settings(context).extract.recordings:
+                if os.path.abspath(rec.filepath) == os.path.abspath(path):
+                    rec.markers = coll.name
+            if drive_arm:
+                rig, action = drive_arm_from_markers(context, coll, armature)
+                made.append((path, f"{rig.name} / {action.name}"))
+        else:
+            raise SynergistError(f"{path}: unknown mocap type {ext!r} (expected .bvh, .fbx or .c3d)")
+    return made

@@ -1,0 +1,330 @@
+"""Simulate the character with MyoArm (``settings.model = "myoarm"``): a = W c(t) -> MyoArm's published
+muscles (``sim.models.load_model("myoarm")``: 50 with the fingers locked) -> its 7 arm coordinates and the coupled
+shoulder girdle -> full 3D rotations of the rig's clavicle, upper arm, forearm and hand
+(``sim/rig_pose.py``: MoBL coordinates -> ISB angles -> bone-local rotations from the rig's own
+rest pose), baked into ``<rig> Synergist sim`` like the thesis arm's simulate
+(addon/scene/simulate.py dispatches here).
+
+- :func:`gather` (main thread): the rig's driven bones and rest pose (``arm_pose``), frames,
+  W(t), C, the muscle names of the controls object, and the chest bone's evaluated pose at
+  every frame (once when nothing keys, drives or constrains it or its parents);
+- :func:`compute` (bpy-free): the EMG-channel -> muscle map (``arm.muscle_map``: the report
+  says what drives each muscle), the trunk (:func:`trunk`: MyoArm's base follows the rig's
+  thorax in the world, so gravity and the chest's accelerations act on the arm as the
+  character stands, leans or lies), one MuJoCo rollout, the clavicle's rotation about the
+  thorax axes from the coupled girdle joints, the bone rotations, and (toggle) each muscle's
+  tendon path (MuJoCo's tendon/site wrap points, ``mj_fwdPosition``) at every baked frame;
+- :func:`apply` (main thread): the sim Action (a copy of the target Action without the arm
+  bones' transform curves; no other bone is touched), and the muscle paths as one curve
+  object per muscle in the collection ``<rig> muscle paths`` (its points keyed per frame,
+  parented to the rig, placed by the thorax frames, scaled by the upper-arm length and
+  carried by the posed chest bone). Live updates re-bake the bones only; Simulate redraws
+  the paths.
+
+Cost (bench/live_myoarm.py, a 2 s clip at 100 fps on this 2-core machine): a live update
+0.14-0.26 s (about 80 % the rollout of 1000 physics steps) against 9-13 ms for the thesis
+arm; a full Simulate with the muscle paths 0.45-0.9 s.
+
+The simulation starts from MyoArm's reference pose (arm hanging, forearm neutral). Frames: the
+scene's when the scene rate divides the 500 Hz physics rate, else 100 Hz interpolated back.
+"""
+
+import time
+from collections import namedtuple
+
+import numpy as np
+
+import bpy
+
+from . import arm_pose, controls as ctl
+from ..bridge import fcurves
+from ..props import settings
+from ...errors import SynergistError
+from ...sim import rig_pose as RP
+
+MyoInputs = namedtuple("MyoInputs", "kind rig_name bones rest frames sim_frames rate_hz muscles W C "
+                                    "target_name controls_name paths chest_world chest_arm")
+MyoInputs.__doc__ = ("Plain inputs of a MyoArm bake: the rig's bones (arm_pose.ArmBones) and rest pose "
+                     "(rig_pose.RestArm), scene frames (T,), simulation frames (S,) at rate_hz, the controls' "
+                     "muscle names, W (S x muscles x N), C (N x S), the chest bone's world matrices at the "
+                     "simulation frames (S x 4 x 4; the rig object's without a chest bone) and its armature-space "
+                     "matrices at the scene frames (T x 4 x 4, or None).")
+MyoOutput = namedtuple("MyoOutput", "q local paths seconds r2 report sim_seconds angles")
+MyoOutput.__doc__ = ("q (T x 7 rad, MoBL coordinates at the scene frames), local {segment: T x 3 x 3}, "
+                     "paths {muscle: T x K x 3 armature-space m} or None, seconds (s, all of compute), "
+                     "r2 None, report (muscle map), sim_seconds (s, the rollout alone), angles {ISB dof: (T,) rad} "
+                     "baked (shoulder from the model's humerus-thorax rotation, the rest by H4's relations).")
+
+_ARM = {}
+
+
+def arm():
+    """The MyoArm model (built once: fingers locked, contacts off, girdle coupled)."""
+    if "arm" not in _ARM:
+        from ...sim.models import load_model
+
+        _ARM["arm"] = load_model("myoarm")
+    return _ARM["arm"]
+
+
+def sim_action_name(rig):
+    return f"{rig.name} Synergist sim"
+
+
+def paths_collection_name(rig_name):
+    return f"{rig_name} muscle paths"
+
+
+def simulation_frames(scene, frames, timestep_s=0.002):
+    fps = scene.render.fps / scene.render.fps_base
+    k = 1.0 / (fps * timestep_s)
+    if abs(k - round(k)) < 1e-6 and round(k) >= 1:
+        return frames, fps
+    n = int(np.floor((frames[-1] - frames[0]) / fps * 100.0)) + 1
+    return frames[0] + np.arange(n) * fps / 100.0, 100.0
+
+
+def gather(scene, rig, controls, frames, target):
+    """Plain inputs (main thread): ``rig``, ``controls``, scene ``frames`` and the ``target``
+    Action (or None) as addon/scene/simulate.py resolved them."""
+    from ..props.sim import bone_names
+
+    s = settings(scene).sim
+    ab = arm_pose.detect(rig, bone_names(s))
+    rest = arm_pose.rest_arm(rig, ab)
+    if frames.size < 2:
+        raise SynergistError(f"scene {scene.name}: the frame range {scene.frame_start}-{scene.frame_end} is too short")
+    sim_frames, rate = simulation_frames(scene, frames)
+    muscles, W, C = ctl.sample_synergies(controls, sim_frames)
+    # the trunk: the chest bone's (or the rig object's) evaluated pose at every frame if it moves
+    if arm_pose.moves(rig, ab.chest):
+        world, _ = arm_pose.evaluated_matrices(bpy.context, rig, ab.chest, sim_frames)
+        _, chest_arm = arm_pose.evaluated_matrices(bpy.context, rig, ab.chest, frames) if ab.chest else (None, None)
+    else:
+        world, arm1 = arm_pose.evaluated_matrices(bpy.context, rig, ab.chest, sim_frames[:1])
+        world = np.repeat(world, sim_frames.size, axis=0)
+        chest_arm = np.repeat(arm1, frames.size, axis=0) if ab.chest else None
+    return MyoInputs("myoarm", rig.name, ab, rest, frames, sim_frames, rate, list(muscles), W, C,
+                     target.name if target is not None else "", controls.name, bool(s.muscle_paths),
+                     world, chest_arm)
+
+
+def _rest_qpos(model, rest):
+    """qpos of MyoArm at the rig's rest pose (its ISB angles as MoBL coordinates, the coupled
+    girdle joints on their constraints, the base at rest)."""
+    from ...sim.myoarm import simulate as MS
+
+    q7 = RP.mobl_from_isb({k: np.array([v]) for k, v in rest.rest_angles.items()})[0]
+    return MS.initial_state(model, q0=q7)[0, 1:1 + model.nq]
+
+
+def _orth(R):
+    """The nearest rotations to R (T x 3 x 3; e.g. a scaled object matrix)."""
+    U, _, Vt = np.linalg.svd(R)
+    return U @ Vt
+
+
+def trunk(model, rest, chest, rate_hz):
+    """The base trajectory (``sim.myoarm.base``) of the rig's thorax in the world: its anatomical
+    frame from the chest bone's evaluated pose (``chest``: world T x 4 x 4 matrices, bone Y up,
+    the tail as the sternal notch) or, without a chest bone, from the rig object's own axes."""
+    from ...sim.myoarm import base as MB, spec as Sp
+
+    W = np.asarray(chest, dtype=float)
+    C = rest.frames["thorax_bone"].T @ rest.frames["thorax"]  # chest bone -> thorax axes
+    axes = _orth(W[:, :3, :3]) @ C
+    length = float(np.linalg.norm(rest.chest[1] - rest.chest[0])) if rest.chest is not None else 0.0
+    origin = W[:, :3, 3] + W[:, :3, 1] * length  # the chest's tail (pose matrices: Y along the bone, unit scale)
+    return MB.from_thorax(origin, axes, rate_hz, Sp.base_point(model))
+
+
+def _kinematics(model, qpos_t, rest, want_paths, muscle_names, chest_arm=None):
+    """Clavicle rotations about the thorax axes (T x 3 x 3) relative to the rig's rest pose,
+    the muscle paths in the rig's armature space (or None) and the humerus-thorax rotations
+    (T x 3 x 3, the model's thoracohumeral pose). The base's motion is taken
+    out (the torso scaffold's pose); ``chest_arm`` (T x 4 x 4 armature-space chest matrices,
+    or None) puts the paths back onto the rig's posed chest."""
+    import mujoco
+
+    from ...sim.myoarm import spec as Sp
+
+    data = mujoco.MjData(model)
+    A0 = Sp.THORAX_AXES0
+    clav = model.body("clavicle_r").id
+    hum, ulna = model.body("humerus_r").id, model.body("ulna_r").id
+    torso = model.body(Sp.BASE_BODY).id
+    thorax = model.body("torso").id  # its axes are the ISB thorax's (as in sim/myoarm/targets.py)
+    data.qpos[:] = _rest_qpos(model, rest)
+    mujoco.mj_kinematics(model, data)
+    Rc0 = data.xmat[clav].reshape(3, 3).copy()
+    gh0 = data.xpos[hum].copy()
+    x0, X0 = data.xpos[torso].copy(), data.xmat[torso].reshape(3, 3).copy()
+    hum_len = float(np.linalg.norm(data.xpos[ulna] - data.xpos[hum]))
+    T = qpos_t.shape[0]
+    D = np.empty((T, 3, 3))
+    R_th = np.empty((T, 3, 3))
+    paths = None
+    if want_paths:
+        b = rest.bones["humerus"]
+        scale = float(np.linalg.norm(b.tail - b.head)) / hum_len
+        M = rest.frames["thorax"] @ A0.T * scale
+        tendons = {m: model.actuator_trnid[model.actuator(m).id, 0] for m in muscle_names}
+        raw = {m: [] for m in muscle_names}
+        if chest_arm is not None:
+            Mc = rest.frames["thorax_bone"]
+            h0 = rest.chest[0]
+    for t in range(T):
+        data.qpos[:] = qpos_t[t]
+        if want_paths:
+            mujoco.mj_fwdPosition(model, data)
+        else:
+            mujoco.mj_kinematics(model, data)
+        Xb = data.xmat[torso].reshape(3, 3) @ X0.T  # the base's rotation from rest (world)
+        Rc = data.xmat[clav].reshape(3, 3)
+        D[t] = A0.T @ Xb.T @ Rc @ Rc0.T @ A0
+        R_th[t] = data.xmat[thorax].reshape(3, 3).T @ data.xmat[hum].reshape(3, 3)
+        if want_paths:
+            pts = data.wrap_xpos.reshape(-1, 3)
+            pts = (pts - data.xpos[torso]) @ Xb + x0  # undo the base motion (row vectors: Xb^T p)
+            obj = data.wrap_obj.reshape(-1)
+            if chest_arm is not None:
+                Ct = _orth(chest_arm[t][None, :3, :3])[0] @ Mc.T
+                ht = chest_arm[t][:3, 3]
+            for m, tid in tendons.items():
+                adr, n = data.ten_wrapadr[tid], data.ten_wrapnum[tid]
+                keep = obj[adr:adr + n] != -2  # pulleys split a path: drawn as one polyline
+                p = (pts[adr:adr + n][keep] - gh0) @ M.T + b.head
+                if chest_arm is not None:  # follow the rig's posed chest
+                    p = (p - h0) @ Ct.T + ht
+                raw[m].append(p)
+    if want_paths:
+        paths = {}
+        for m, seq in raw.items():
+            K = max(len(p) for p in seq)
+            paths[m] = np.stack([np.vstack([p, np.repeat(p[-1:], K - len(p), axis=0)]) for p in seq])
+    return D, paths, R_th
+
+
+def compute(inp, progress=None, model=None):
+    """Simulate ``inp`` with MyoArm (bpy-free); raises errors.Cancelled when ``progress`` is cancelled."""
+    from ..jobs import as_progress
+    from ...sim.myoarm import simulate as MS
+
+    t0 = time.perf_counter()
+    progress = as_progress(progress)
+    progress(0.0, "MyoArm: building the model" if "arm" not in _ARM else "MyoArm: simulating")
+    a = arm()
+    mm = a.muscle_map(inp.muscles)
+    u = mm.excitations(inp.W, inp.C)
+    progress(0.2, "MyoArm: simulating")
+    hit = _ARM.get("trunk")  # live updates re-use the gathered chest motion: one base for all
+    if hit is not None and hit[0] is inp.chest_world and hit[1] == inp.rate_hz:
+        base = hit[2]
+    else:
+        base = trunk(a.model, inp.rest, inp.chest_world, inp.rate_hz)
+        _ARM["trunk"] = (inp.chest_world, inp.rate_hz, base)
+    states, _, sim_s = MS.run(a.model, u[None], inp.rate_hz, base=base, threads=0, full_state=True)
+    inf = MS.info(a.model)
+    qpos = states[0][:, 1:1 + a.model.nq]
+    q = states[0][:, 1 + inf.qadr]
+    if inp.sim_frames is not inp.frames:
+        q = np.column_stack([np.interp(inp.frames, inp.sim_frames, q[:, j]) for j in range(q.shape[1])])
+        qpos = np.column_stack([np.interp(inp.frames, inp.sim_frames, qpos[:, j]) for j in range(qpos.shape[1])])
+    progress(0.6, "MyoArm: posing the rig")
+    D, paths, R_th = _kinematics(a.model, qpos, inp.rest, inp.paths, a.muscles, inp.chest_arm)
+    angles = RP.isb_from_mobl(q)
+    angles.update(RP.shoulder_angles(R_th))  # the model's own thoracohumeral rotation
+    local = RP.local_rotations(inp.rest, angles, clavicle=D)
+    progress(1.0, "done")
+    return MyoOutput(q, local, paths, time.perf_counter() - t0, None, mm.report(), sim_s, angles)
+
+
+def _new_sim_action(rig, inp, names):
+    name = sim_action_name(rig)
+    target = bpy.data.actions.get(inp.target_name) if inp.target_name else None
+    action = target.copy() if target is not None else fcurves.new_action(name)
+    for key in list(action.keys()):
+        if key.startswith("synergist"):
+            del action[key]
+    old = bpy.data.actions.get(name)
+    if old is not None and old != action:
+        bpy.data.actions.remove(old)
+    action.name = name
+    action.use_fake_user = True
+    fcurves.fcurve_collection(action, rig, ensure=True)
+    paths = set()
+    for n in names:
+        paths |= arm_pose._transform_paths(n)
+    for fc in list(fcurves.all_fcurves(action, rig)):
+        if fc.data_path in paths:
+            fcurves.remove(action, fc, rig)
+    return action
+
+
+def remove_paths(rig_name):
+    coll = bpy.data.collections.get(paths_collection_name(rig_name))
+    if coll is None:
+        return
+    for obj in list(coll.objects):
+        data = obj.data
+        act = fcurves.active_action(data) if data is not None else None
+        bpy.data.objects.remove(obj)
+        if data is not None and data.users == 0:
+            bpy.data.curves.remove(data)
+        if act is not None and act.users == 0:
+            bpy.data.actions.remove(act)
+    bpy.data.collections.remove(coll)
+
+
+def draw_paths(scene, rig, frames, paths):
+    """One curve object per muscle (points keyed at ``frames``) in ``<rig> muscle paths``."""
+    remove_paths(rig.name)
+    coll = bpy.data.collections.new(paths_collection_name(rig.name))
+    scene.collection.children.link(coll)
+    for m, P in paths.items():
+        cu = bpy.data.curves.new(f"{rig.name} {m}", "CURVE")
+        cu.dimensions = "3D"
+        cu.bevel_depth = 0.002
+        sp = cu.splines.new("POLY")
+        sp.points.add(P.shape[1] - 1)
+        co = np.concatenate([P[0], np.ones((P.shape[1], 1))], axis=1)
+        sp.points.foreach_set("co", co.astype(np.float32).ravel())
+        obj = bpy.data.objects.new(f"{rig.name} {m}", cu)
+        coll.objects.link(obj)
+        obj.parent = rig
+        act = fcurves.new_action(f"{rig.name} {m} path", id_type="CURVE")
+        fcurves.assign(cu, act)
+        for k in range(P.shape[1]):
+            for i in range(3):
+                fc = fcurves.ensure(act, f"splines[0].points[{k}].co", index=i, id_data=cu)
+                fcurves.write_keys(fc, frames, P[:, k, i], interpolation="LINEAR")
+    coll["synergist_muscles"] = len(paths)
+    return coll
+
+
+def apply(scene, inp, out, rebuild=True):
+    """Bake ``out`` into the sim Action (and the muscle paths); returns the Action."""
+    rig = bpy.data.objects[inp.rig_name]
+    s = settings(scene).sim
+    if inp.target_name and s.target_action is None:
+        s.target_action = bpy.data.actions[inp.target_name]
+    drv = arm_pose.driven(inp.bones)
+    action = s.sim_action if not rebuild else None
+    if action is None or action.name != sim_action_name(rig):
+        action = _new_sim_action(rig, inp, list(drv.values()))
+    arm_pose.bake(rig, drv, out.local, inp.frames, action, inp.rest)
+    action["synergist_model"] = "myoarm"
+    action["synergist_rest_pose"] = inp.rest.describe()
+    action["synergist_convention"] = RP.CONVENTION
+    s.sim_action = action
+    s.has_result = False
+    s.sim_seconds = out.seconds
+    if out.paths is not None:
+        draw_paths(scene, rig, inp.frames, out.paths)
+    elif rebuild:
+        remove_paths(rig.name)
+    if s.show_sim:
+        fcurves.assign(rig, action)
+    elif s.target_action is not None and fcurves.active_action(rig) != s.target_action:
+        fcurves.assign(rig, s.target_action)
+    return action

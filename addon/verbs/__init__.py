@@ -1,1 +1,0 @@
-"""Command-line verbs, one module each: ``HELP``, ``add_arguments(parser)``, ``run(args) -> int``."""

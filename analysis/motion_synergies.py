@@ -1,0 +1,408 @@
+"""Muscle synergies from motion alone: inverse dynamics -> static optimisation -> NMF (bpy-free).
+
+For a clip of joint angles on an arm model (the thesis arm, or MyoArm), with no EMG:
+
+1. inverse dynamics of the recorded motion (``sim/inverse.py``; the other joints, e.g. the
+   trunk, following the recording);
+2. static optimisation per frame (``sim/static_opt.py``): activations a(t) in [0, 1] with the
+   least sum of squares whose torques, through the model's force-length-velocity at the
+   recorded state, match the inverse-dynamics torques; the residual torque per DoF is kept;
+3. the NMF sweep of ``analysis/nmf.py`` on those activations (muscles x time) with the same
+   model-order rules as EMG (``slope`` by default): the order N and a first W, C;
+4. for that N, W and C refined so that W c(t) itself reproduces the torques
+   (``static_opt.synergy_static_optimisation``: alternating bounded least squares on the
+   torque equations, started from the NMF factors): the minimum-effort activations of step 2
+   drive each joint's agonist alone, which no low-rank W captures well, while the torques of a
+   synergy-driven motion are consistent with a few co-activation patterns;
+5. a feedback pass (computed muscle control in synergy space, ``sim/cmc.py``): the
+   coefficients c_i(t) >= 0 (excitations, W fixed) that make the forward simulation of a = W c
+   track the recording;
+6. on the thesis arm, a keyframe optimisation of those c_i (``sim/optimise.optimise_keys``,
+   W fixed, every frame a target): the feedback pass looks one sample ahead, this one at the
+   whole throw. Those C go into synergies.json, in the format of ``extract``
+   (``analysis/pipeline.Extraction.to_json``), so ``simulate --synergies`` takes them.
+
+A pitch is far outside what the default thesis arm was made for (its moment arms, rest angles,
+1.5 l_o/s force-velocity limit and Holzbaur strengths fit a football pass):
+:func:`adapt_to_motion` adapts those parameters to the recorded motion first (reported).
+
+The report holds r^2 per DoF of the forward simulation driven by W, C against the recording,
+the static optimisation residual per DoF, the NMF curves, timings and the seed.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import SynergistError
+from . import nmf
+
+
+@dataclass
+class MotionSynergies:
+    """Result of :func:`from_motion`. W (muscles x N, unit columns), C (N x T) excitation
+    coefficients at ``rate_hz``; r2 / vaf NMF curves over N = 1..n_max; ``r2_sim`` per DoF of
+    the forward simulation driven by W, C against the recording; ``residual`` per DoF of the
+    static optimisation (N m); ``activations`` (T x muscles) from static optimisation."""
+
+    muscles: list
+    joints: list
+    n: int
+    W: np.ndarray
+    C: np.ndarray
+    rate_hz: float
+    rule: str
+    r2: list
+    vaf: list
+    r2_muscle: list
+    vaf_muscle: list
+    r2_sim: dict
+    residual: dict
+    activations: np.ndarray
+    residual_torque: np.ndarray
+    q_target: np.ndarray
+    q_sim: np.ndarray
+    W_nmf: np.ndarray
+    seed: int
+    restarts: int
+    seconds: dict = field(default_factory=dict)
+    settings: dict = field(default_factory=dict)
+    trial: str = "motion"
+    condition: str = ""
+    subject: str = ""
+
+    def to_json(self):
+        """synergies.json content, the format of ``extract`` (plus a ``motion`` block)."""
+        dur = self.C.shape[1] / self.rate_hz
+        return {
+            "muscles": list(self.muscles), "n_synergies": int(self.n), "W": self.W.tolist(),
+            "r2": [float(x) for x in self.r2], "vaf": [float(x) for x in self.vaf],
+            "r2_muscle": self.r2_muscle, "vaf_muscle": self.vaf_muscle, "rule": self.rule,
+            "settings": self.settings,
+            "trials": [{"name": self.trial, "condition": self.condition, "subject": self.subject,
+                        "rate": float(self.rate_hz), "t0_s": 0.0, "duration_s": float(dur),
+                        "C": self.C.tolist()}],
+            "seconds": round(float(sum(self.seconds.values())), 4), "seed": int(self.seed),
+            "restarts": int(self.restarts), "warnings": [], "excluded": [],
+            "motion": self.report(),
+        }
+
+    def report(self):
+        """Plain-dict summary: r^2 per DoF, residuals, N, timings."""
+        return {"source": "static optimisation of inverse dynamics (no EMG)", "joints": list(self.joints),
+                "r2_sim": {k: float(v) for k, v in self.r2_sim.items()},
+                "static_optimisation_residual_Nm": self.residual, "n_synergies": int(self.n),
+                "seconds": {k: round(float(v), 4) for k, v in self.seconds.items()},
+                "W_nmf": np.asarray(self.W_nmf).tolist()}
+
+
+REFINE_WEIGHTS = {"shoulder": 1.0, "elbow": 1.0, "wrist": 0.1}
+REFINE_SKIP = 0.01  # no keyframe refinement when sum_b w_b (1 - r^2_b) of the tracking is already below this
+
+
+def _is_thesis(model, joints, muscles):
+    from ..sim.description import DOFS, MUSCLES
+
+    return list(joints) == list(DOFS) and list(muscles) == list(MUSCLES) and model.nu == len(MUSCLES)
+
+
+def _r2(q, ref, joints):
+    from . import metrics
+
+    return {name: float(v) for name, v in zip(joints, metrics.r2(q, ref, axis=0))}
+
+
+def from_motion(model, q, rate_hz=100.0, joints=None, muscles=None, n="auto", rule="slope",
+                n_max=None, restarts=20, seed=0, threshold=None, cutoff_hz=None, omega_hz=4.0,
+                sso_iters=30, effort=1e-3, forward=None, progress=None, trial="motion",
+                condition="", subject="", refine=None, refine_weights=None, key_step=5, refine_iter=30,
+                refine_rounds=4):
+    """Synergies of the motion ``q`` (T x len(joints) rad at ``rate_hz`` Hz) on ``model``.
+
+    ``joints`` the muscle-driven joints (default the thesis arm's shoulder, elbow, wrist);
+    ``muscles`` actuator names (default m1..m6 or every muscle); ``n`` "auto" (``rule``:
+    slope, vaf, mse) or a fixed number; ``restarts``/``seed`` of the NMF; ``cutoff_hz``
+    optional low-pass of the angles before differentiation; ``omega_hz`` the tracking
+    bandwidth of the feedback pass; ``sso_iters``/``effort`` of the synergy refinement;
+    ``forward(W, C) -> q (T x len(joints))`` the forward simulation used for the reported
+    r^2 (default: the thesis arm's ``sim.simulate.simulate`` from the recorded first pose and
+    rates; other models: the feedback pass's own simulation, which the open-loop simulation
+    of W C reproduces exactly); ``refine`` (default True on the thesis arm): a last stage,
+    ``sim.optimise.optimise_keys`` on keys every ``key_step`` frames of the tracked C, W
+    fixed, every frame a target, DoF ``refine_weights`` (default shoulder 1, elbow 1, wrist
+    0.1: a pitch's wrist is a passive whip that a sagittal hinge with synergy-shared muscles
+    does not follow), ``refine_iter`` iterations per round, up to ``refine_rounds`` rounds (each restarted from
+    the best curves so far, kept only when a plain forward simulation confirms the gain; the
+    Gauss-Newton steps of a whip-like pitch stall early): the tracking of step 5 plans one sample
+    ahead only, the keyframe optimisation the whole throw; ``progress(fraction, msg)`` may
+    raise ``errors.Cancelled``.
+    Returns a :class:`MotionSynergies`.
+    """
+    from ..sim import cmc, inverse, static_opt
+    from ..sim.description import DOFS
+
+    joints = list(joints or DOFS)
+    q = np.asarray(q, dtype=float)
+    if q.ndim != 2 or q.shape[1] != len(joints) or q.shape[0] < 10:
+        raise SynergistError(f"motion synergies: angles of shape {q.shape} are not T x {len(joints)} with T >= 10")
+    note = progress or (lambda f, m: None)
+    secs = {}
+    t0 = time.perf_counter()
+    note(0.0, "inverse dynamics")
+    inv = inverse.inverse_dynamics(model, q, rate_hz, joints, cutoff_hz=cutoff_hz)
+    secs["inverse_dynamics"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    note(0.05, "static optimisation")
+    maps = static_opt.torque_maps(model, inv, muscles)
+    so = static_opt.static_optimisation(model, inv, maps=maps)
+    secs["static_optimisation"] = time.perf_counter() - t0
+    names = so.muscles
+    D = len(names)
+    if n_max is None:
+        n_max = min(D, 10)
+    if n != "auto":
+        try:
+            n = int(n)
+        except (TypeError, ValueError):
+            raise SynergistError(f"motion synergies: n={n!r}: give 'auto' or a number of synergies") from None
+        if not 1 <= n <= D:
+            raise SynergistError(f"motion synergies: n={n}: the number of synergies must be 1..{D} (the muscles)")
+        n_max, rule = max(int(n_max), n), "fixed"
+    t0 = time.perf_counter()
+    note(0.15, "NMF sweep")
+    A = np.maximum(so.a.T, 0.0)
+    sw = nmf.sweep(A, n_max, rule=rule, restarts=restarts, seed=seed, threshold=threshold,
+                   n=n if rule == "fixed" else None)
+    secs["nmf"] = time.perf_counter() - t0
+    W0, C0, _ = sw.model(sw.n)
+    t0 = time.perf_counter()
+    note(0.3, "synergies consistent with the torques")
+    W, _, hist = static_opt.synergy_static_optimisation(maps, inv.tau, W0, C0, effort=effort, iters=sso_iters)
+    secs["synergy_refinement"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    note(0.6, "tracking (computed muscle control in synergy space)")
+    track = cmc.computed_muscle_control(model, q, rate_hz, joints, muscles=names, W=W, omega_hz=omega_hz,
+                                        cutoff_hz=cutoff_hz)
+    C = C_track = np.clip(track.c.T, 0.0, 1.0)
+    secs["tracking"] = time.perf_counter() - t0
+    thesis = _is_thesis(model, joints, names)
+    refine = thesis if refine is None else bool(refine)
+    refined = None
+    if refine:
+        if not thesis:
+            raise SynergistError("motion synergies: the keyframe refinement needs the thesis arm (shoulder, elbow, "
+                                 "wrist; m1..m6)")
+        from ..sim import optimise
+
+        t0 = time.perf_counter()
+        note(0.75, "keyframe refinement of the c_i")
+        weights = dict(REFINE_WEIGHTS if refine_weights is None else refine_weights)
+        w = np.array([weights.get(j, 1.0) for j in joints])
+        fwd = forward or thesis_forward(model, inv.q[0], inv.qd[0], rate_hz)
+
+        def score(qq):  # sum_b w_b (1 - r^2_b) of a plain forward simulation
+            return float(np.sum(w * (1.0 - np.array(list(_r2(qq, inv.q, joints).values())))))
+
+        kf = np.unique(np.r_[np.arange(0, C.shape[1], max(int(key_step), 1)), C.shape[1] - 1])
+        st = optimise.OptimiseSettings(reg_orig=1e-4, reg_effort=1e-5, max_iter=int(refine_iter), weights=weights)
+        best = (score(np.asarray(fwd(W, C), dtype=float)), C)
+        rounds = []
+        for _ in range(max(int(refine_rounds), 1) if best[0] > REFINE_SKIP else 0):
+            opt = optimise.optimise_keys(model, W, kf, best[1][:, kf], np.arange(C.shape[1]), inv.q, st,
+                                         rate_hz=rate_hz, q0=inv.q[0], qd0=inv.qd[0])
+            Cr = np.clip(opt.C, 0.0, 1.0)
+            sc = score(np.asarray(fwd(W, Cr), dtype=float))
+            rounds.append({"iterations": int(opt.iterations), "message": opt.message, "score": sc})
+            if sc >= best[0] - 1e-4:
+                if sc < best[0]:
+                    best = (sc, Cr)
+                break
+            best = (sc, Cr)
+        C = best[1]
+        refined = {"key_step": int(key_step), "keys": int(kf.size), "weights": weights, "rounds": rounds,
+                   "score_tracking": score(np.asarray(fwd(W, C_track), dtype=float)), "score": best[0]}
+        secs["refinement"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    if forward is None and thesis:
+        forward = thesis_forward(model, inv.q[0], inv.qd[0], rate_hz)
+    q_sim = track.q if forward is None else np.asarray(forward(W, C), dtype=float)
+    secs["forward"] = time.perf_counter() - t0
+    note(1.0, "done")
+    settings = {"source": "motion", "inverse_dynamics": {"cutoff_hz": cutoff_hz, "rate_hz": float(rate_hz)},
+                "static_optimisation": {"criterion": "sum a^2", "torque_weight_per_Nm": static_opt.TORQUE_WEIGHT},
+                "nmf": {"algorithm": sw.model(sw.n)[2]["method"], "restarts": int(restarts), "seed": int(seed),
+                        "n_max": int(n_max), "rule": rule, "threshold": threshold, "samples": int(A.shape[1])},
+                "synergy_refinement": {"effort": effort, "iterations": len(hist),
+                                       "objective": [float(h) for h in hist[-1:]]},
+                "tracking": {"omega_hz": float(omega_hz),
+                             "r2": {k: float(v) for k, v in track.r2.items()}},
+                "refinement": refined}
+    return MotionSynergies(muscles=names, joints=joints, n=sw.n, W=W, C=C, rate_hz=float(rate_hz), rule=rule,
+                           r2=sw.r2, vaf=sw.vaf, r2_muscle=sw.r2_muscle, vaf_muscle=sw.vaf_muscle,
+                           r2_sim=_r2(q_sim, inv.q, joints), residual=so.residual_summary(),
+                           activations=so.a, residual_torque=so.residual, q_target=inv.q, q_sim=q_sim,
+                           W_nmf=W0, seed=int(seed), restarts=int(restarts), seconds=secs, settings=settings,
+                           trial=trial, condition=condition, subject=subject)
+
+
+def thesis_forward(model, q0, qd0, rate_hz):
+    """``forward(W, C)`` for :func:`from_motion` on the thesis arm: ``sim.simulate.simulate`` of
+    a = W C from the pose ``q0`` (rad) and rates ``qd0`` (rad/s)."""
+    from ..sim import simulate
+
+    def forward(W, C):
+        return simulate.simulate(model, simulate.activations_from_synergies(W, C), rate_hz, q0=q0, qd0=qd0).q
+
+    return forward
+
+
+def thesis_motion(path, rate_hz=200.0, side="auto", shoulder="elevation"):
+    """The thesis arm's targets from a recording with markers (C3D) or an angles.csv:
+    (q (T x 3) rad shoulder, elbow, wrist resampled to ``rate_hz`` Hz by a cubic spline,
+    info dict with the source rate, side, release time s). Uses ``analysis.angles``."""
+    from scipy.interpolate import CubicSpline
+
+    from . import angles
+
+    tg = angles.load_targets(path, side=side)
+    q, info = angles.thesis_targets(tg, shoulder=shoulder)
+    q = np.asarray(q, dtype=float).T
+    t = np.asarray(tg.time_s, dtype=float) - float(tg.time_s[0])
+    if t.size < 4:
+        raise SynergistError(f"{path}: {t.size} frames of angles; a motion needs at least 4")
+    tn = np.arange(0.0, t[-1] + 1e-9, 1.0 / float(rate_hz))
+    info = dict(info or {})
+    info.update(source=str(path), side=getattr(tg, "side", side), source_rate_hz=float(getattr(tg, "rate_hz", 0) or 0),
+                rate_hz=float(rate_hz), t0_s=float(tg.time_s[0]))
+    events = (getattr(tg, "info", None) or {}).get("events", {}) or {}
+    if "release_s" in events:  # the recording's release (hand-marker speed peak), as a frame at rate_hz
+        info["release_s"] = float(events["release_s"]) - float(tg.time_s[0])
+        info["release_frame"] = int(round(info["release_s"] * float(rate_hz)))
+    return CubicSpline(t, q, axis=0)(tn), info
+
+
+def adapt_to_motion(desc, q, rate_hz, cutoff_hz=None, excursion=0.15, vmax=10.0, percentile=100.0,
+                    margin=1.5, passes=3):
+    """A copy of the thesis arm description ``desc`` adapted to the recorded motion ``q``
+    (T x 3 rad at ``rate_hz``), within the thesis's adaptable parameters (Eq 4.8: F0 > 0,
+    r of fixed sign, q_r, l_mr) plus the curve's ``vmax``:
+
+    - q_r of each DoF at the middle of its recorded range, l_mr = l_o, the pose q0 = q[0];
+    - |r| at most ``excursion`` l_o / (half the recorded range), so that the fibres stay within
+      1 +- ``excursion`` of their optimal length (no muscle driven deep into its passive
+      force by a range of motion the default arm was not made for);
+    - the force-velocity curve's ``vmax`` (l_o/s; the default arm's 1.5 would zero the force
+      of a pitch's 50 rad/s elbow extension; 10 is the usual Hill-model value);
+    - F0 of the muscles on each DoF scaled (``sim.static_opt.strength_factors``) until full
+      activation covers the inverse-dynamics torques at ``percentile`` of the frames x
+      ``margin`` (``passes`` rounds: the passive force scales with F0 too).
+
+    Returns (desc, report dict of the changes)."""
+    import copy
+
+    from ..sim import description as D
+    from ..sim import inverse, model, static_opt
+
+    q = np.asarray(q, dtype=float)
+    if q.ndim != 2 or q.shape[1] != len(D.DOFS):
+        raise SynergistError(f"adapt to motion: angles of shape {q.shape} are not T x 3 (shoulder, elbow, wrist)")
+    out = copy.deepcopy(desc)
+    out["muscle_curve"]["vmax"] = float(vmax)
+    report = {"vmax_lo_per_s": float(vmax), "excursion_lo": float(excursion), "dofs": {}}
+    for b, d in enumerate(out["dofs"]):
+        lo_q, hi_q = float(q[:, b].min()), float(q[:, b].max())
+        d["rest_angle_rad"] = 0.5 * (lo_q + hi_q)
+        d["q0_rad"] = float(q[0, b])
+        half = max(0.5 * (hi_q - lo_q), 1e-3)
+        for mu in out["muscles"]:
+            if mu["dof"] == d["name"]:
+                mu["l_mr_m"] = mu["l_o_m"]
+                r_max = excursion * mu["l_o_m"] / half
+                if abs(mu["r_m"]) > r_max:
+                    mu["r_m"] = float(np.sign(mu["r_m"]) * r_max)
+        report["dofs"][d["name"]] = {"rest_angle_deg": float(np.degrees(d["rest_angle_rad"])),
+                                     "range_deg": [float(np.degrees(lo_q)), float(np.degrees(hi_q))]}
+    total = np.ones(len(D.DOFS))
+    for _ in range(passes):
+        arm = model.build_model(out)
+        inv = inverse.inverse_dynamics(arm, q, rate_hz, cutoff_hz=cutoff_hz)
+        fac = static_opt.strength_factors(static_opt.torque_maps(arm, inv), inv.tau, percentile, margin)
+        if np.all(fac <= 1.0 + 1e-9):
+            break
+        total *= fac
+        for mu in out["muscles"]:
+            mu["F0_N"] = float(mu["F0_N"] * fac[D.DOFS.index(mu["dof"])])
+    for b, name in enumerate(D.DOFS):
+        report["dofs"][name]["strength_factor"] = float(total[b])
+    report["muscles"] = {mu["name"]: {"F0_N": mu["F0_N"], "r_m": mu["r_m"]} for mu in out["muscles"]}
+    return D.validate(out), report
+
+
+def match_synergies(W_a, W_b):
+    """Best one-to-one matching of the columns of W_a and W_b (muscles x N, same muscle rows)
+    by cosine similarity (``scipy.optimize.linear_sum_assignment``). Returns a list of
+    (column of W_a, column of W_b, cosine), ordered by W_a's column."""
+    from scipy.optimize import linear_sum_assignment
+
+    A, B = np.asarray(W_a, dtype=float), np.asarray(W_b, dtype=float)
+    if A.ndim != 2 or B.ndim != 2 or A.shape[0] != B.shape[0]:
+        raise SynergistError(f"match synergies: W shapes {A.shape} and {B.shape} do not share the muscle rows")
+    An = A / np.maximum(np.linalg.norm(A, axis=0), 1e-12)
+    Bn = B / np.maximum(np.linalg.norm(B, axis=0), 1e-12)
+    cos = An.T @ Bn
+    rows, cols = linear_sum_assignment(-cos)
+    return [(int(i), int(j), float(cos[i, j])) for i, j in zip(rows, cols)]
+
+
+def _write_csv(path, t, columns, names):
+    import csv
+
+    with open(path, "w", newline="") as handle:
+        w = csv.writer(handle)
+        w.writerow(["time_s"] + list(names))
+        for k in range(len(t)):
+            w.writerow([f"{t[k]:.6f}"] + [f"{v:.6g}" for v in columns[k]])
+
+
+def motion_files(path, out_dir, model="thesis", n="auto", rule="slope", restarts=20, seed=0, rate_hz=200.0,
+                 cutoff_hz=10.0, adapt=True, side="auto", progress=None):
+    """The ``motion-synergies`` verb's work: a recording with markers (C3D) or an angles.csv ->
+    ``out_dir``/synergies.json (the ``extract`` format plus a ``motion`` report),
+    activations.csv (static optimisation, per muscle), residuals.csv (N m per DoF),
+    arm.json (the arm description used, adapted to the motion when ``adapt``) and
+    report.json. Returns the report dict."""
+    import json
+    from pathlib import Path
+
+    from ..sim import description, model as arm_model
+
+    if model != "thesis":
+        raise SynergistError(f"motion synergies: --model {model!r} is not available yet (only 'thesis'); "
+                             "MyoArm's inverse dynamics with its coupled shoulder girdle is not done")
+    src = Path(path)
+    if src.suffix.lower() not in (".c3d", ".csv"):
+        raise SynergistError(f"{path}: motion synergies read a C3D with markers or an angles.csv")
+    q, info = thesis_motion(src, rate_hz, side=side)
+    desc = description.default_description()
+    adapt_report = None
+    if adapt:
+        desc, adapt_report = adapt_to_motion(desc, q, rate_hz, cutoff_hz=cutoff_hz)
+    arm = arm_model.build_model(desc)
+    res = from_motion(arm, q, rate_hz, n=n, rule=rule, restarts=restarts, seed=seed, cutoff_hz=cutoff_hz,
+                      progress=progress, trial=src.stem)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    syn = res.to_json()
+    syn["motion"].update(input=str(src), recording=info, adapted=adapt_report)
+    (out / "synergies.json").write_text(json.dumps(syn))
+    (out / "arm.json").write_text(json.dumps(desc, indent=1))
+    t = np.arange(q.shape[0]) / rate_hz
+    _write_csv(out / "activations.csv", t, res.activations, res.muscles)
+    _write_csv(out / "residuals.csv", t, res.residual_torque, [f"{j}_Nm" for j in res.joints])
+    report = {"input": str(src), "model": model, "n_synergies": int(res.n), "rule": res.rule,
+              "r2_sim": res.r2_sim, "static_optimisation_residual_Nm": res.residual, "seconds": res.seconds,
+              "seed": int(seed), "recording": info, "adapted": adapt_report,
+              "files": ["synergies.json", "arm.json", "activations.csv", "residuals.csv", "report.json"]}
+    (out / "report.json").write_text(json.dumps(report, indent=2))
+    return report

@@ -1,0 +1,82 @@
+"""Benchmark: a goal change of ``direct`` (sim/direct.py) timed side by side on both arm models.
+
+The same synergy-driven throw on both arms: the demo's planted synergies (W 6 x 2) and the
+7 m throw's coefficients (C 2 x 200 at 100 Hz); on MyoArm through its muscle map (the
+EMG channels' synergy weights onto its 50 muscles, ``sim.models.load_model("myoarm")``).
+Release at the planted release time (1.15 s, frame 115). Two goal changes per model:
+release speed +10 %, and a target point 0.3 m beyond the original landing point (in the
+throwing direction, at ground height). Prints per model and goal the median wall time (s)
+over ``--repeats`` runs, the goal error, and the ratio of each time to its goal (2 s on
+the thesis arm, 30 s on MyoArm: the issue's goals on a 2-core machine) and MyoArm / thesis.
+Run: ``.venv/bin/python bench/direct.py [--repeats 3] [--models thesis,myoarm]``.
+"""
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from synergist.demo import data as demo_data
+from synergist.sim import direct, simulate
+
+GOAL_S = {"thesis": 2.0, "myoarm": 30.0}
+RELEASE_FRAME = 115
+SEED = 0
+
+
+def throw():
+    W, trials = demo_data.make_trials(SEED)
+    trial = [t for t in trials if t["condition"] == "7m"][-1]
+    return W, trial["C"]
+
+
+def arm_for(kind, W, C):
+    """(direct arm adapter, model-space W)."""
+    from synergist.sim.models import load_model
+
+    if kind == "thesis":
+        arm = load_model("thesis")
+        q0 = simulate.equilibrium(arm.model, simulate.activations_from_synergies(W, C)[0])
+        return direct.ThesisArm(arm.model, 100.0, q0=q0), W
+    arm = load_model("myoarm")
+    mm = arm.muscle_map(list(demo_data.MUSCLES))
+    return direct.MyoArm(arm, 100.0, baseline=mm.baseline()), np.asarray(mm.weights(W))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--models", default="thesis,myoarm")
+    args = ap.parse_args()
+    W, C = throw()
+    rows = {}
+    for kind in args.models.split(","):
+        arm, Wm = arm_for(kind, W, C)
+        orig = direct.original_release(arm, Wm, C, RELEASE_FRAME)
+        land = np.array(orig["landing_m"])
+        forward = np.array(orig["release_velocity_m_s"])
+        forward[2] = 0.0
+        forward = forward / max(np.linalg.norm(forward), 1e-9)
+        goals = {"speed +10%": direct.Goals(release_speed_factor=1.10, release_frame=RELEASE_FRAME),
+                 "target +0.3 m": direct.Goals(target_m=tuple(land + 0.3 * forward), release_frame=RELEASE_FRAME)}
+        for name, goal in goals.items():
+            times, res = [], None
+            for _ in range(args.repeats):
+                t0 = time.perf_counter()
+                res = direct.direct(arm, Wm, C, goal)
+                times.append(time.perf_counter() - t0)
+            med = statistics.median(times)
+            rows[(kind, name)] = med
+            err = ", ".join(f"{k} {v:.4g}" for k, v in res.errors.items())
+            print(f"{kind:7s} {name:14s} median {med:7.3f} s over {args.repeats} (goal {GOAL_S[kind]:g} s, "
+                  f"ratio {med / GOAL_S[kind]:.2f}); {res.message}; {res.rollouts} rollouts; errors: {err}; "
+                  f"original speed {res.original['release_speed_m_s']:.3f} m/s")
+    for name in ("speed +10%", "target +0.3 m"):
+        if ("thesis", name) in rows and ("myoarm", name) in rows:
+            print(f"ratio myoarm / thesis, {name}: {rows[('myoarm', name)] / rows[('thesis', name)]:.1f}")
+    print(f"seed {SEED}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,93 @@
+"""Benchmark: a live update (addon/scene/live.py) with MyoArm vs the thesis arm, side by side.
+
+Same scene for both: a Mixamo-like T-pose rig (tests/blender/rigs.py), a controls object keyed
+with 2 synergies over the demo's six muscles (2 s at 100 fps, a key every 4 frames). A live
+update after a c_1 key edit = fingerprint the keys, sample W(t), C, one rollout of the clip,
+rewrite the sim Action's keys (MyoArm: 7 DoF -> clavicle/upper arm/forearm/hand rotations;
+the muscle paths are redrawn by Simulate only). Peer: the full Simulate of each model (MyoArm
+with the muscle paths on). Prints medians (ms) and ratios.
+Run: ``.venv/bin/python bench/live_myoarm.py [--repeats 10]``.
+"""
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import bpy
+import numpy as np
+
+import synergist
+from synergist.addon.bridge import fcurves
+from synergist.addon.scene import controls as ctl, live, simulate as simulate_scene
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "blender"))
+from planted_controls import key_planted_controls  # noqa: E402
+from rigs import make_mixamo  # noqa: E402
+
+T = 200
+
+
+def build():
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    scene.render.fps, scene.render.fps_base = 100, 1.0
+    scene.frame_start, scene.frame_end = 1, T
+    rig = make_mixamo()
+    W = np.array([[0.6, 0.1], [0.0, 0.3], [1.0, 0.0], [0.05, 0.4], [0.3, 0.0], [0.0, 0.3]])
+    t = np.linspace(0, 1, T)
+    C = np.stack([0.9 * np.clip(np.sin(np.pi * t) * 1.3, 0, 1), 0.2 + 0.2 * t])
+    obj, _ = key_planted_controls(W, C, np.arange(0, T, 4).tolist() + [T - 1])
+    scene.synergist.armature, scene.synergist.controls = rig, obj
+    return scene, obj
+
+
+def run(scene, obj, model, repeats):
+    s = scene.synergist_sim
+    s.model, s.muscle_paths = model, model == "myoarm"
+    t_full = []
+    for _ in range(max(3, repeats // 3)):
+        t0 = time.perf_counter()
+        simulate_scene.simulate_scene(scene)
+        t_full.append((time.perf_counter() - t0) * 1000.0)
+    rollout_ms = s.sim_seconds * 1000.0
+    live.enable(scene)
+
+    def c1_key():
+        c1 = fcurves.find(fcurves.active_action(obj), ctl.path(ctl.synergy_prop(1)), id_data=obj)
+        return c1, c1.keyframe_points[len(c1.keyframe_points) // 2]
+
+    base = float(c1_key()[1].co.y)
+    t_live = []
+    for k in range(repeats):
+        c1, key = c1_key()
+        key.co.y = base * (0.9 if k % 2 else 1.05)
+        c1.update()
+        t0 = time.perf_counter()
+        ms = live.update_now(scene)
+        t_live.append((time.perf_counter() - t0) * 1000.0)
+        assert ms is not None, live.last_error()
+    live.disable()
+    return statistics.median(t_live), max(t_live), statistics.median(t_full[1:]), rollout_ms
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeats", type=int, default=10)
+    args = ap.parse_args()
+    synergist.register()
+    rows = {}
+    for model in ("thesis", "myoarm"):
+        scene, obj = build()
+        rows[model] = run(scene, obj, model, args.repeats)
+    print(f"clip {T} frames at 100 fps (2 s), repeats {args.repeats}; medians in ms")
+    print(f"{'model':8s} {'live update':>12s} {'(max)':>8s} {'full Simulate':>14s} {'compute (s_sim)':>16s}")
+    for m, (ml, mx, mf, ro) in rows.items():
+        print(f"{m:8s} {ml:12.1f} {mx:8.1f} {mf:14.1f} {ro:16.1f}")
+    print(f"ratio myoarm / thesis live update  {rows['myoarm'][0] / rows['thesis'][0]:.1f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

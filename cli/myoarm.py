@@ -1,0 +1,161 @@
+"""``--model thesis|myoarm`` for ``simulate``, ``adapt`` and ``optimise`` (parsing and printing only).
+
+With ``--model myoarm`` the verbs run MyoArm (``sim.models.load_model("myoarm")``) on a
+recording: ``--targets FILE.c3d`` (markers: the 7 arm DoF and the trunk, via
+``analysis.angles`` and ``sim.myoarm.targets``) driven by ``--emg FILE`` (its EMG -> ``--n``
+synergies) or ``--synergies FILE`` (``synergist extract``'s JSON; its first trial's C when it
+has the targets' length, else constant starting keys). ``--muscle-map`` is then a JSON/TOML
+file (``sim.myoarm.muscle_map``). The work is ``sim.myoarm.pipeline``:
+
+- simulate: the EMG-driven, published MyoArm; r^2 per DoF, the muscle map;
+- adapt: the bounded group scalings; r^2 before/after, every fitted value beside the published;
+- optimise: adaptation and keyframe c_i optimisation on all 7 DoF (Table 4.2-style rows).
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import SynergistError
+
+
+def add_arguments(parser):
+    g = parser.add_argument_group("arm model")
+    g.add_argument("--model", choices=("thesis", "myoarm"), default="thesis",
+                   help="arm model: thesis (three hinges, six muscles; default) or myoarm (MyoArm from myo-sim: "
+                        "7 arm DoF, its published muscles, the trunk following the markers)")
+    g.add_argument("--myoarm", default="girdle=locked,hand_muscles=none,timestep_s=0.005", metavar="K=V,...",
+                   help="MyoArm build options (sim.myoarm.spec.Options): girdle=coupled|locked, "
+                        "hand_muscles=wrist|none, lock_fingers, contacts, timestep_s (default: the fast build)")
+    g.add_argument("--dof-weights", default=None, metavar="DOF=W,...",
+                   help="MyoArm per-DoF weights, e.g. shoulder_elv=1,elbow_flexion=1,deviation=0.1 (default 1 each)")
+    g.add_argument("--n", type=int, default=2, help="MyoArm with --emg: number of synergies (default 2)")
+
+
+def _pairs(text, what):
+    out = {}
+    for item in filter(None, (s.strip() for s in (text or "").split(","))):
+        if "=" not in item:
+            raise SynergistError(f"{what}: {item!r} is not KEY=VALUE")
+        k, v = (s.strip() for s in item.split("=", 1))
+        out[k] = v
+    return out
+
+
+def _options(text):
+    conv = {"lock_fingers": lambda v: v.lower() in ("1", "true", "yes"), "contacts": lambda v: v.lower() in ("1", "true", "yes"),
+            "base": lambda v: v.lower() in ("1", "true", "yes"), "timestep_s": float}
+    out = {}
+    for k, v in _pairs(text, "--myoarm").items():
+        try:
+            out[k] = conv.get(k, str)(v)
+        except ValueError:
+            raise SynergistError(f"--myoarm: {k}={v!r} is not a number") from None
+    return out
+
+
+def _weights(text):
+    out = {}
+    for k, v in _pairs(text, "--dof-weights").items():
+        try:
+            out[k] = float(v)
+        except ValueError:
+            raise SynergistError(f"--dof-weights: {k}={v!r} is not a number") from None
+    return out
+
+
+def _drive(args, targets):
+    from ..sim.myoarm import pipeline as P
+
+    if getattr(args, "emg", None) and getattr(args, "synergies", None):
+        raise SynergistError("--model myoarm: give --synergies or --emg, not both")
+    if getattr(args, "emg", None):
+        ch, W, C, _ = P.synergies_from(args.emg, n=args.n, seed=args.seed)
+        return ch, W, C, f"EMG of {args.emg}: {args.n} synergies"
+    if not getattr(args, "synergies", None):
+        raise SynergistError("--model myoarm: drive the arm with --emg FILE or --synergies FILE")
+    try:
+        syn = json.loads(Path(args.synergies).read_text())
+        ch, W = list(syn["muscles"]), np.asarray(syn["W"], dtype=float)
+        C = np.asarray(syn["trials"][0]["C"], dtype=float) if syn.get("trials") else None
+    except (OSError, ValueError, KeyError, IndexError, TypeError) as exc:
+        raise SynergistError(f"{args.synergies}: not a synergies JSON with muscles, W, trials[C] "
+                             f"({' '.join(str(exc).split())})") from None
+    if C is not None and abs(C.shape[1] - targets.q.shape[0]) > 2:
+        return ch, W, None, (f"{args.synergies}: its trial has {C.shape[1]} frames, the targets "
+                             f"{targets.q.shape[0]}: constant starting keys")
+    return ch, W, C, f"synergies {args.synergies}"
+
+
+def run(args, verb):
+    """The ``--model myoarm`` branch of ``verb`` (simulate | adapt | optimise)."""
+    from ..analysis import angles
+    from ..sim.models import load_model
+    from ..sim.myoarm import adapt as MA
+    from ..sim.myoarm import optimise as MO
+    from ..sim.myoarm import pipeline as P
+    from ..sim.myoarm import simulate as MS
+    from ..sim.myoarm import targets as Tg
+
+    if not getattr(args, "targets", None) or Path(args.targets).suffix.lower() != ".c3d":
+        raise SynergistError(f"{verb} --model myoarm: give the markers' C3D with --targets FILE.c3d")
+    arm = load_model("myoarm", **_options(args.myoarm))
+    ja = angles.from_c3d(args.targets, side=getattr(args, "side", "auto") or "auto",
+                         markers=getattr(args, "markers", None))
+    tg = Tg.from_angles(ja, arm.model)
+    ch, W, C, drive_note = _drive(args, tg)
+    weights = _weights(args.dof_weights)
+    map_file = getattr(args, "muscle_map", None)
+    report = {"verb": verb, "targets": str(args.targets), "drive": drive_note, "seed": args.seed}
+    if verb == "optimise":
+        res = P.run(arm, ch, W, C, tg, weights=weights or None, key_step=getattr(args, "key_step", 10) or 10,
+                    opt_iter=getattr(args, "max_iter", 10) or 10, threads=args.threads, seed=args.seed,
+                    map_settings=map_file)
+        for r in res["table"]:
+            print(f"r2 {r['dof']} before {r['r2_before']:.4f} adapted {r['r2_after_adaptation']:.4f} "
+                  f"optimised {r['r2_after_optimisation']:.4f}")
+        print(f"seconds {res['seconds']['total']:.1f}")
+        for k in ("q", "C", "W", "adapted_model"):
+            res.pop(k)
+        report.update(res)
+    else:
+        T = tg.q.shape[0]
+        if C is None:
+            C = np.full((W.shape[1], T), 0.2)
+        T = min(T, C.shape[1])
+        Wn, Cn, _ = P.normalise(W, C[:, :T])
+        mmap = arm.muscle_map(ch, map_file)
+        u = mmap.excitations(Wn, Cn)
+        frames = tg.frames[tg.frames < T]
+        base = tg.base
+        if base is not None and base.n_frames != T:
+            from ..sim.myoarm.base import BaseTrajectory
+
+            base = BaseTrajectory(base.rate_hz, base.qpos[:T], base.qvel[:T], base.qacc[:T])
+        report.update(model=arm.summary(), muscle_map=mmap.report(), target_notes=tg.notes)
+        if verb == "simulate":
+            res = MS.simulate(arm.model, u, tg.rate_hz, tg.q[frames[0]], base=base)
+            report["r2"] = MO.r2_at(res.q, frames, tg.q[frames])
+            report["seconds"] = res.seconds
+            for d, v in report["r2"].items():
+                print(f"r2 {d} {v:.4f}")
+        else:
+            ad = MA.adapt(arm.model, u, tg.q[:T], tg.rate_hz, base=base, weights=weights or None,
+                          max_iter=getattr(args, "max_iter", 6) or 6, threads=args.threads, seed=args.seed,
+                          frames=frames)
+            report.update(r2_before=ad.r2_before, r2_after=ad.r2_after, parameters=ad.report,
+                          scalings=ad.scalings, seconds=ad.seconds)
+            for d in ad.r2_after:
+                print(f"r2 {d} before {ad.r2_before[d]:.4f} after {ad.r2_after[d]:.4f}")
+            for h in ad.report["bounds_hit"]:
+                print(f"note: bound hit: {h}")
+    for row in report["muscle_map"]["not_mapped"]:
+        print(f"note: channel {row['channel']} not mapped ({row['reason']})")
+    for note in tg.notes:
+        print(f"note: {note}")
+    if args.out:
+        p = Path(args.out)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(json.dumps(report, indent=1, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
+    return 0

@@ -1,0 +1,45 @@
+"""The one set of defaults shared by the command line and the Blender properties (bpy-free).
+
+Every CLI option and every Blender property that has one of these settings reads its default
+here, so the two give the same result on the same inputs (issue 11, item 6). Nothing here
+imports bpy, numpy or the rest of the package.
+
+Demo-only settings (:data:`DEMO`) apply to the embedded demo and never to real targets.
+"""
+
+from types import MappingProxyType
+
+# Synergy extraction (analysis.pipeline.extract, `synergist extract`, Synergies panel).
+EXTRACT = MappingProxyType({
+    "n": "auto",            # number of synergies: "auto" (by the rule) or a whole number
+    "n_max": 10,            # largest N of the sweep (and never more than the muscles)
+    "rule": "slope",        # model-order rule (thesis: sharpest change of slope of r^2 vs N)
+    "restarts": 20,         # seeded NMF restarts per N (best kept)
+    "seed": 0,
+    "channels": None,       # None: every channel that looks like EMG (analysis.channels)
+    "rate_hz": 100.0,       # envelope rate (Hz)
+})
+
+# Muscle-parameter adaptation (sim.adapt.adapt, `synergist adapt`, Simulation panel).
+ADAPT = MappingProxyType({
+    "starts": 4,            # local-solver starts per DoF, from a seeded scatter search
+    "scatter": 48,          # scatter-search candidates per DoF (one batch)
+    "max_iter": 15,         # local-solver iterations per start
+    "seed": 0,
+})
+
+# Coefficient optimisation, keyframe method (sim.optimise, `synergist optimise`, Optimisation panel).
+OPTIMISE = MappingProxyType({
+    "method": "keyframes",
+    "key_step": 10,         # a c_i key every this many frames (and on the last frame)
+    "reg_orig": 1e-2,       # weight of keeping c_i close to the start curves
+    "reg_effort": 1e-4,     # weight of the effort term
+    "max_iter": 30,         # solver iterations
+    "weights": (1.0, 1.0, 1.0),  # per DoF: shoulder, elbow, wrist
+    "seed": 0,
+})
+
+# The embedded demo only: its start arm is perturbed so adaptation has something to recover.
+DEMO = MappingProxyType({
+    "perturb": 0.3,         # +/- 30 % on F0, l_mr, r and q_r (sim.adapt.perturb)
+})

@@ -1,0 +1,485 @@
+"""Direct the throw: re-optimise the c_i keys for task goals at release (bpy-free).
+
+Given synergies W (muscles x N) and coefficient curves C (N x T) that drive an arm through a
+throw, and task goals at the release (release speed in m/s or as a factor of the original,
+release height, release direction, or a target point the ball must reach in ballistic flight,
+``sim/ballistics.py``), the keys of the c_i curves (PCHIP between keys, ``sim/keys.py``, as
+in ``sim/optimise.py``), optionally also W within bounds, are re-optimised so that the
+simulated hand at the release frame meets the goals while the curves stay close to the
+original ones and the joints stay near the original motion (soft joint targets):
+
+    sum_g ((goal_g(x) - goal_g*) / tol_g)^2                       the goals, in their tolerances
+  + reg_orig / (N T_r) sum (c - c_orig)^2                          keep the c_i curves
+  + joint_weight sum_b (1 - r^2_b) over the frames up to release   soft joint targets
+  + reg_W / (m N) sum (W - W_orig)^2 / W_bound^2                   (with optimise_W)
+
+The release frame is fixed: given, or the hand-speed peak of the original motion (the
+thesis's t_rel, Eq 3.3). Only the keys that shape the curves before release are free (the
+others cannot change the hand at release), by default those of the last 0.3 s before it
+(``DirectSettings.window_s``: the throw's final phase, where a pitch's speed is made), on keys
+every 30 ms there; the simulation runs to the release frame only.
+Solver: ``mujoco.minimize.least_squares`` with its finite-difference Jacobian evaluated in
+one batched multithreaded rollout per iteration.
+
+The arm comes behind a small interface (:class:`ThesisArm` for the thesis arm; any object
+with ``muscles``, ``joints``, ``rate_hz``, ``run(U) -> states``, ``angles(states)`` and
+``hand(states) -> (pos, vel)`` works, e.g. MyoArm's adapter).
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import mujoco
+import mujoco.minimize as mjmin
+import numpy as np
+
+from ..errors import Cancelled, SynergistError
+from . import ballistics
+from . import keys as K
+
+_FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+@dataclass(frozen=True)
+class Goals:
+    """Task goals at release. Give any of: ``release_speed_m_s`` (m/s) or
+    ``release_speed_factor`` (1.10 = +10 % of the original speed); ``release_height_m`` (m);
+    ``release_direction`` (3-vector, normalised); ``target_m`` (x, y, z m): the drag-free
+    ball must come down through the target's height at the target. ``release_frame``
+    (sample index) fixes the release; None: the original motion's hand-speed peak."""
+
+    release_speed_m_s: float = None
+    release_speed_factor: float = None
+    release_height_m: float = None
+    release_direction: tuple = None
+    target_m: tuple = None
+    release_frame: int = None
+
+    def check(self):
+        if self.release_speed_m_s is not None and self.release_speed_factor is not None:
+            raise SynergistError("direct: give the release speed in m/s or as a factor, not both")
+        for name in ("release_speed_m_s", "release_speed_factor", "release_height_m"):
+            v = getattr(self, name)
+            if v is not None and not (isinstance(v, (int, float)) and np.isfinite(v)):
+                raise SynergistError(f"direct: goal {name} = {v!r} is not a finite number")
+        for name in ("release_speed_m_s", "release_speed_factor"):
+            v = getattr(self, name)
+            if v is not None and v <= 0:
+                raise SynergistError(f"direct: goal {name} = {v!r} must be > 0")
+        for name in ("release_direction", "target_m"):
+            v = getattr(self, name)
+            if v is not None and (np.shape(v) != (3,) or not np.all(np.isfinite(np.asarray(v, dtype=float)))):
+                raise SynergistError(f"direct: goal {name} = {v!r} is not 3 finite numbers")
+        if self.release_direction is not None and np.linalg.norm(self.release_direction) < 1e-9:
+            raise SynergistError("direct: goal release_direction is the zero vector")
+        if all(getattr(self, n) is None for n in ("release_speed_m_s", "release_speed_factor", "release_height_m",
+                                                  "release_direction", "target_m")):
+            raise SynergistError("direct: no goal given (release speed, height, direction or target)")
+        return self
+
+
+@dataclass(frozen=True)
+class DirectSettings:
+    """Tolerances set the goal scales: speed ``tol_speed`` (fraction of the goal speed),
+    height ``tol_height_m``, direction ``tol_direction`` (unit-vector components), target
+    ``tol_target_m``. ``key_tol`` key reduction tolerance of the original curves; ``window_s`` (s): only the
+    keys in the last ``window_s`` before release are free (None: every key before release),
+    placed every ``key_step_s`` (s) there;
+    ``reg_orig``, ``joint_weight``, ``reg_W`` term weights (module doc); ``optimise_W`` with
+    relative bound ``W_bound`` (each entry within W0 +- W_bound * max W0 column entry);
+    ``max_iter`` solver iterations; stop when two successive iterations each lower the
+    objective by less than ``ftol`` (relative), or, once every goal is within its tolerance,
+    one iteration by less than ``ftol_met``; ``threads`` rollout threads; ``seed`` recorded only."""
+
+    tol_speed: float = 0.002
+    tol_height_m: float = 0.005
+    tol_direction: float = 0.005
+    tol_target_m: float = 0.01
+    key_tol: float = 0.01
+    window_s: float = 0.3
+    key_step_s: float = 0.03
+    reg_orig: float = 1e-2
+    joint_weight: float = 1e-2
+    reg_W: float = 1e-2
+    optimise_W: bool = False
+    W_bound: float = 0.25
+    max_iter: int = 25
+    ftol: float = 1e-3
+    ftol_met: float = 5e-2
+    threads: int = 2
+    seed: int = 0
+
+
+@dataclass
+class DirectResult:
+    """Result of :func:`direct`: the new keys and dense curves, W, the goal and what was
+    achieved (``release_speed_m_s``, ``release_height_m``, ``release_direction``,
+    ``landing_m``) before and after, their errors, timings."""
+
+    key_frames: np.ndarray
+    key_values: np.ndarray
+    C: np.ndarray
+    W: np.ndarray
+    q: np.ndarray
+    release_frame: int
+    goal: dict
+    original: dict
+    achieved: dict
+    errors: dict
+    r2_joints: dict
+    seconds: float
+    iterations: int
+    rollouts: int
+    seed: int
+    message: str = ""
+    settings: dict = field(default_factory=dict)
+
+    def report(self):
+        return {"goal": self.goal, "original": self.original, "achieved": self.achieved, "errors": self.errors,
+                "release_frame": int(self.release_frame), "r2_joints_to_release": self.r2_joints,
+                "seconds": round(float(self.seconds), 4), "iterations": int(self.iterations),
+                "rollouts": int(self.rollouts), "seed": int(self.seed), "message": self.message,
+                "settings": self.settings}
+
+
+class ThesisArm:
+    """The thesis arm (``sim/model.py``) behind the interface :func:`direct` uses.
+
+    ``q0``/``qd0`` initial pose (rad) / rates (rad/s); ``hand_site`` the site at the hand
+    (the model's ``hand_end``, the 3rd metacarpal end of the hand segment)."""
+
+    def __init__(self, model, rate_hz=100.0, q0=None, qd0=None, hand_site="hand_end", threads=2):
+        from .description import DOFS, MUSCLES
+        from .sensitivity import ArmRollout
+
+        self.model, self.rate_hz = model, float(rate_hz)
+        self.muscles, self.joints = list(MUSCLES), list(DOFS)
+        self.roll = ArmRollout(model, rate_hz, q0, qd0, threads)
+        self.site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, hand_site)
+        if self.site < 0:
+            raise SynergistError(f"direct: the arm model has no site {hand_site!r} at the hand")
+        self.data = mujoco.MjData(model)
+
+    @property
+    def rollouts(self):
+        return self.roll.rollouts
+
+    def run(self, U):
+        """Excitations U (B x T x 6) -> full-physics states (B x T x nstate)."""
+        return self.roll.run(U)
+
+    def angles(self, states):
+        return self.roll.angles(states)
+
+    def hand(self, states):
+        """Hand position (... x 3) m and linear velocity (... x 3) m/s (world) at ``states``."""
+        return hand_kinematics(self.model, self.data, self.site, states)
+
+
+class MyoArm:
+    """MyoArm (``sim.models.load_model("myoarm")``) behind the interface :func:`direct` uses.
+
+    ``arm`` the loaded ArmModel; ``q0``/``qd0`` (7,) rad, rad/s; ``base`` the trunk's
+    ``sim.myoarm.base.BaseTrajectory`` or None; ``hand_body`` the hand point (default
+    ``thirdmc_r``, the 3rd metacarpal: the thesis's hand marker RCAR); ``baseline`` (muscles,)
+    excitation added to W c (a muscle map's baseline), clipped to [0, 1]."""
+
+    def __init__(self, arm, rate_hz=100.0, q0=None, qd0=None, base=None, hand_body="thirdmc_r", threads=2,
+                 baseline=None):
+        from .myoarm import simulate as MSim
+
+        self.arm, self.model, self.rate_hz = arm, arm.model, float(rate_hz)
+        self.muscles, self.joints = list(arm.muscles), list(arm.dofs)
+        self.q0, self.qd0, self.base, self.threads = q0, qd0, base, int(threads)
+        self._sim = MSim
+        self.info = MSim.info(arm.model)
+        self.body = mujoco.mj_name2id(arm.model, mujoco.mjtObj.mjOBJ_BODY, hand_body)
+        if self.body < 0:
+            raise SynergistError(f"direct: MyoArm has no body {hand_body!r} at the hand")
+        self.baseline = None if baseline is None else np.asarray(baseline, dtype=float)
+        self.data = mujoco.MjData(arm.model)
+        self.rollouts = 0
+
+    def run(self, U):
+        U = np.asarray(U, dtype=float)
+        base = self.base
+        if base is not None and base.n_frames != U.shape[1]:  # the throw up to release only
+            import dataclasses
+
+            n = U.shape[1]
+            if base.n_frames < n:
+                raise SynergistError(f"direct: the trunk trajectory has {base.n_frames} frames, the curves {n}")
+            base = dataclasses.replace(base, qpos=base.qpos[:n], qvel=base.qvel[:n], qacc=base.qacc[:n])
+        states, _, _ = self._sim.run(self.model, U, self.rate_hz, self.q0, self.qd0, base, threads=self.threads,
+                                     full_state=True)
+        self.rollouts += U.shape[0]
+        return states
+
+    def angles(self, states):
+        return states[..., 1 + self.info.qadr]
+
+    def hand(self, states):
+        return hand_kinematics(self.model, self.data, self.body, states, mujoco.mjtObj.mjOBJ_BODY)
+
+
+def hand_kinematics(model, data, site, states, kind=mujoco.mjtObj.mjOBJ_SITE):
+    """Position (..., 3) m and world linear velocity (..., 3) m/s of ``site`` (a site id, or a
+    body id with ``kind`` mjOBJ_BODY) at full-physics ``states`` (..., nstate)."""
+    states = np.asarray(states, dtype=float)
+    flat = states.reshape(-1, states.shape[-1])
+    pos = np.empty((flat.shape[0], 3))
+    vel = np.empty((flat.shape[0], 3))
+    res = np.zeros(6)
+    for i, s in enumerate(flat):
+        mujoco.mj_setState(model, data, s, _FULL)
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        mujoco.mj_comVel(model, data)
+        mujoco.mj_objectVelocity(model, data, kind, site, res, 0)
+        pos[i] = data.site_xpos[site] if kind == mujoco.mjtObj.mjOBJ_SITE else data.xpos[site]
+        vel[i] = res[3:]
+    return pos.reshape(states.shape[:-1] + (3,)), vel.reshape(states.shape[:-1] + (3,))
+
+
+def release_summary(pos, vel, land_z_m=0.0):
+    """{release_speed_m_s, release_height_m, release_position_m, release_velocity_m_s,
+    release_direction, landing_m} for the hand at release (drag-free landing at ``land_z_m``)."""
+    speed = float(np.linalg.norm(vel))
+    land = ballistics.landing_point(pos, vel, land_z_m)
+    return {"release_speed_m_s": speed, "release_height_m": float(pos[2]),
+            "release_position_m": [float(x) for x in pos], "release_velocity_m_s": [float(x) for x in vel],
+            "release_direction": [float(x) for x in vel / max(speed, 1e-12)],
+            "landing_m": [float(x) for x in land], "landing_z_m": float(land_z_m)}
+
+
+def original_release(arm, W, C, release_frame=None, land_z_m=0.0):
+    """The release of the throw driven by W, C on ``arm`` as it is (no optimisation): the dict
+    of :func:`release_summary` plus ``release_frame`` (given, or the hand-speed peak)."""
+    U = np.asarray(W, dtype=float) @ np.asarray(C, dtype=float)
+    base = getattr(arm, "baseline", None)
+    U = np.clip(U.T if base is None else U.T + base[None, :], 0.0, 1.0)
+    pos, vel = arm.hand(arm.run(U[None])[0])
+    speed = np.linalg.norm(vel, axis=1)
+    rel = int(np.argmax(speed[1:-1])) + 1 if release_frame is None else int(release_frame)
+    if not 0 <= rel < len(speed):
+        raise SynergistError(f"direct: release frame {rel} is outside the {len(speed)} frames")
+    out = release_summary(pos[rel], vel[rel], land_z_m)
+    out["release_frame"] = rel
+    out["release_time_s"] = rel / arm.rate_hz
+    return out
+
+
+class _Problem:
+    def __init__(self, arm, W, C, goals, settings, cancel):
+        self.arm, self.s, self.cancel = arm, settings, cancel
+        self.W0 = np.asarray(W, dtype=float)
+        self.C0 = np.clip(np.asarray(C, dtype=float), 0.0, 1.0)
+        nm = len(arm.muscles)
+        if self.W0.ndim != 2 or self.W0.shape[0] != nm or self.C0.ndim != 2 or self.C0.shape[0] != self.W0.shape[1]:
+            raise SynergistError(f"direct: W {self.W0.shape} and C {self.C0.shape} are not {nm} x N and N x T")
+        if self.C0.shape[1] < 4:
+            raise SynergistError(f"direct: C has {self.C0.shape[1]} samples; a throw needs at least 4")
+        self.N, self.T = self.C0.shape
+        t = np.arange(self.T, dtype=float)
+        self.t = t
+        full = arm.run(self._u(self.W0, self.C0)[None])[0]
+        pos, vel = arm.hand(full)
+        speed = np.linalg.norm(vel, axis=1)
+        rel = goals.release_frame
+        if rel is None:
+            rel = int(np.argmax(speed[1:-1])) + 1
+        if not 1 <= int(rel) < self.T:
+            raise SynergistError(f"direct: release frame {rel} is outside the {self.T} frames")
+        self.rel = int(rel)
+        self.q_orig = arm.angles(full)[:self.rel + 1]
+        self.land_z = float(goals.target_m[2]) if goals.target_m is not None else 0.0
+        self.original = release_summary(pos[self.rel], vel[self.rel], self.land_z)
+        self.original["release_frame"] = self.rel
+        self.original["release_time_s"] = self.rel / arm.rate_hz
+        self.goal = {}
+        if goals.release_speed_factor is not None:
+            self.goal["release_speed_m_s"] = goals.release_speed_factor * self.original["release_speed_m_s"]
+        elif goals.release_speed_m_s is not None:
+            self.goal["release_speed_m_s"] = float(goals.release_speed_m_s)
+        if goals.release_height_m is not None:
+            self.goal["release_height_m"] = float(goals.release_height_m)
+        if goals.release_direction is not None:
+            d = np.asarray(goals.release_direction, dtype=float)
+            self.goal["release_direction"] = (d / np.linalg.norm(d)).tolist()
+        if goals.target_m is not None:
+            self.goal["landing_m"] = [float(x) for x in goals.target_m]
+        # keys of the original curves (shared frames), free where they shape the curves to release
+        idx = K.reduce_keys(t, self.C0, settings.key_tol)
+        start = 0
+        if settings.window_s is not None:
+            start = max(0, self.rel - int(round(settings.window_s * arm.rate_hz)))
+            step = max(1, int(round(settings.key_step_s * arm.rate_hz)))
+            idx = np.union1d(idx[(idx < start) | (idx > self.rel)], np.arange(start, self.rel + 1, step))
+            idx = np.union1d(idx, [min(self.rel + 1, self.T - 1)])
+        beyond = np.flatnonzero(idx > self.rel)
+        last = int(beyond[0]) if beyond.size else idx.size - 1
+        self.free = np.flatnonzero((idx >= start) & (np.arange(idx.size) <= last))
+        self.n_free = self.free.size
+        self.frames = idx.astype(float)
+        self.values0 = self.C0[:, idx].copy()
+        self.C_keys0 = self._curves(self.values0)
+        # residual scales
+        self.Tr = self.rel + 1
+        spread = np.maximum(self.q_orig.std(axis=0), 1e-3)
+        self.q_scale = np.sqrt(settings.joint_weight / self.Tr) / spread
+        self.s_orig = np.sqrt(settings.reg_orig / (self.N * self.Tr))
+        self.optimise_W = bool(settings.optimise_W)
+        lo = [np.zeros(self.N * self.n_free)]
+        hi = [np.ones(self.N * self.n_free)]
+        if self.optimise_W:
+            b = settings.W_bound * self.W0.max(axis=0, keepdims=True)
+            lo.append(np.maximum(self.W0 - b, 0.0).ravel())
+            hi.append((self.W0 + b).ravel())
+            self.s_W = np.sqrt(settings.reg_W / self.W0.size) / np.maximum(b, 1e-9)
+        self.lower, self.upper = np.concatenate(lo), np.concatenate(hi)
+        self.evals = 0
+
+    def _u(self, W, C):
+        u = (W @ C).T
+        base = getattr(self.arm, "baseline", None)
+        return np.clip(u if base is None else u + base[None, :], 0.0, 1.0)
+
+    def _curves(self, values):
+        return np.clip(K.curve_from_keys(self.frames, values, self.t), 0.0, 1.0)
+
+    def x0(self):
+        x = [self.values0[:, self.free].ravel()]
+        if self.optimise_W:
+            x.append(self.W0.ravel())
+        return np.concatenate(x)
+
+    def unpack(self, x):
+        v = self.values0.copy()
+        v[:, self.free] = x[:self.N * self.n_free].reshape(self.N, self.n_free)
+        W = x[self.N * self.n_free:].reshape(self.W0.shape) if self.optimise_W else self.W0
+        return v, W
+
+    def evaluate(self, X):
+        """X (n x B) -> list of dicts (values, W, C, states to release, hand, residual)."""
+        if self.cancel is not None and self.cancel():
+            raise Cancelled()
+        outs = []
+        for b in range(X.shape[1]):
+            v, W = self.unpack(X[:, b])
+            C = self._curves(v)
+            outs.append({"values": v, "W": W, "C": C, "u": self._u(W, C[:, :self.Tr])})
+        states = self.arm.run(np.stack([o["u"] for o in outs]))
+        pos, vel = self.arm.hand(states[:, self.rel])
+        self.evals += len(outs)
+        for o, st, p, v in zip(outs, states, pos, vel):
+            q = self.arm.angles(st)
+            r = [self._goal_residual(p, v), ((q - self.q_orig) * self.q_scale).ravel(),
+                 self.s_orig * (o["C"][:, :self.Tr] - self.C0[:, :self.Tr]).ravel()]
+            if self.optimise_W:
+                r.append(((o["W"] - self.W0) * self.s_W).ravel())
+            o.update(q=q, pos=p, vel=v, r=np.concatenate(r))
+        return outs
+
+    def _goal_residual(self, p, v):
+        s, r = self.s, []
+        speed = np.linalg.norm(v)
+        g = self.goal
+        if "release_speed_m_s" in g:
+            r.append((speed - g["release_speed_m_s"]) / (s.tol_speed * g["release_speed_m_s"]))
+        if "release_height_m" in g:
+            r.append((p[2] - g["release_height_m"]) / s.tol_height_m)
+        if "release_direction" in g:
+            r.extend((v / max(speed, 1e-9) - np.asarray(g["release_direction"])) / s.tol_direction)
+        if "landing_m" in g:
+            land = ballistics.landing_point(p, v, self.land_z)
+            if np.all(np.isfinite(land)):
+                r.extend((land[:2] - np.asarray(g["landing_m"][:2])) / s.tol_target_m)
+            else:  # never comes down through the target height: aim the apex at it
+                r.extend([(p[2] + max(v[2], 0) ** 2 / (2 * ballistics.G_M_S2) - self.land_z) / s.tol_target_m, 0.0])
+        return np.asarray(r, dtype=float)
+
+    def residual(self, X):
+        X = np.asarray(X, dtype=float).reshape(len(self.lower), -1)
+        outs = self.evaluate(X)
+        self.seen = {X[:, b].tobytes(): o for b, o in enumerate(outs)}  # the latest batch, by x
+        return np.stack([o["r"] for o in outs], axis=1)
+
+    def n_goal(self):
+        g = self.goal
+        return (("release_speed_m_s" in g) + ("release_height_m" in g) + 3 * ("release_direction" in g)
+                + 2 * ("landing_m" in g))
+
+
+class _Converged(Exception):
+    def __init__(self, x):
+        super().__init__("converged")
+        self.x = x
+
+
+def _errors(goal, achieved):
+    out = {}
+    if "release_speed_m_s" in goal:
+        e = achieved["release_speed_m_s"] - goal["release_speed_m_s"]
+        out["release_speed_m_s"] = float(e)
+        out["release_speed_relative"] = float(e / goal["release_speed_m_s"])
+    if "release_height_m" in goal:
+        out["release_height_m"] = float(achieved["release_height_m"] - goal["release_height_m"])
+    if "release_direction" in goal:
+        c = float(np.clip(np.dot(achieved["release_direction"], goal["release_direction"]), -1, 1))
+        out["release_direction_deg"] = float(np.degrees(np.arccos(c)))
+    if "landing_m" in goal:
+        out["landing_m"] = float(np.linalg.norm(np.asarray(achieved["landing_m"]) - np.asarray(goal["landing_m"])))
+    return out
+
+
+def direct(arm, W, C, goals, settings=None, progress=None, cancel=None):
+    """Re-optimise the c_i keys (and optionally W) of the throw driven by ``W`` (muscles x N)
+    and ``C`` (N x T at ``arm.rate_hz``) on ``arm`` (e.g. :class:`ThesisArm`) for ``goals``
+    (:class:`Goals`). ``settings`` a :class:`DirectSettings`; ``progress(fraction, msg)``;
+    ``cancel() -> bool`` (raises ``errors.Cancelled``). Returns a :class:`DirectResult`;
+    the dense curves C cover all T frames (after release: the original keys' curves)."""
+    t0 = time.perf_counter()
+    settings = settings or DirectSettings()
+    goals.check()
+    prob = _Problem(arm, W, C, goals, settings, cancel)
+    x0 = prob.x0()
+    iters = [0]
+
+    def on_iter(trace):
+        iters[0] = len(trace) - 1
+        if progress is not None:
+            progress(min(1.0, iters[0] / max(settings.max_iter, 1)),
+                     f"iteration {iters[0]}: objective {float(trace[-1].objective):.4g}")
+        if cancel is not None and cancel():
+            raise Cancelled()
+        obj = [float(t.objective) for t in trace[-3:]]
+        x = np.asarray(trace[-1].candidate, dtype=float).ravel()
+        seen = getattr(prob, "seen", {}).get(x.tobytes())
+        if seen is None:  # the candidate was not in the latest batch: one more rollout
+            seen = prob.evaluate(x[:, None])[0]
+        met = bool(np.all(np.abs(seen["r"][:prob.n_goal()]) <= 1.0))
+        if len(obj) >= 2 and met and obj[-2] - obj[-1] <= settings.ftol_met * obj[-2]:
+            raise _Converged(x.copy())
+        if len(obj) == 3 and all(a - b <= settings.ftol * a for a, b in zip(obj[:-1], obj[1:])):
+            raise _Converged(x.copy())
+
+    try:
+        x, _ = mjmin.least_squares(x0, prob.residual, bounds=[prob.lower, prob.upper], eps=1e-6,
+                                   max_iter=int(settings.max_iter), verbose=mjmin.Verbosity.SILENT,
+                                   iter_callback=on_iter, xtol=1e-8, gtol=1e-10)
+        message = f"{iters[0]} iterations"
+    except _Converged as done:
+        x, message = done.x, f"converged after {iters[0]} iterations"
+    best, start = prob.evaluate(np.stack([x, x0], axis=1))
+    if float(best["r"] @ best["r"]) > float(start["r"] @ start["r"]):
+        best, x = start, x0
+    achieved = release_summary(best["pos"], best["vel"], prob.land_z)
+    from ..analysis import metrics
+
+    r2j = {n: float(v) for n, v in zip(arm.joints, metrics.r2(best["q"], prob.q_orig, axis=0))}
+    return DirectResult(key_frames=prob.frames.copy(), key_values=best["values"].copy(), C=best["C"].copy(),
+                        W=np.asarray(best["W"]).copy(), q=best["q"].copy(), release_frame=prob.rel,
+                        goal=prob.goal, original=prob.original, achieved=achieved,
+                        errors=_errors(prob.goal, achieved), r2_joints=r2j, seconds=time.perf_counter() - t0,
+                        iterations=iters[0], rollouts=int(prob.evals), seed=int(settings.seed),
+                        message=message, settings=dict(settings.__dict__))

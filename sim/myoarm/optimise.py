@@ -1,0 +1,387 @@
+"""Keyframe re-optimisation of the c_i keys on MyoArm, all seven arm DoF (bpy-free).
+
+The method of ``sim/optimise.py`` (the thesis's suggested fix, 4.6): the decision variables
+are the key values of the coefficient curves c_i (PCHIP between keys, ``sim/keys.py``,
+bounded to [0, 1]); W is fixed; a = W_model c + baseline through the muscle map. Objective
+(least squares, as in ``sim/optimise.py``)::
+
+    sum_b w_b / (M s_b^2) sum_{k in targets} (q_b(t_k) - q*_b(t_k))^2      (= sum_b w_b (1 - r^2_b))
+  + reg_orig / (N T) sum (c - c_orig)^2 + reg_effort / (m T) sum a^2
+
+over the 7 DoF of ``spec.DOFS`` with per-DoF weights w_b (a DoF with a constant target gets
+weight 0). Solver: ``mujoco.minimize.least_squares`` with a Jacobian by forward differences
+of whole rollouts, all perturbed keys in batched multithreaded ``mujoco.rollout`` calls. Two
+savings make it cheap:
+
+- locality: a PCHIP key k moves the curve only from key k-2 on, so the perturbed throw is
+  identical to the nominal one before that frame; the perturbations are sorted by that start
+  frame and rolled out in ``groups`` batches, each from the nominal state at its earliest
+  start (about 60 % of the full cost with 4 groups);
+- Broyden: between fresh difference Jacobians (every ``refresh`` iterations), the Jacobian
+  is updated by Broyden's rank-one rule from the step just taken (one rollout per iteration).
+
+Why not the tangent-linear propagation of ``sim/sensitivity.py`` (mjd_transitionFD-style
+linearisation of the sample map)? Its cost is about nx + nu' + 1 one-interval rollouts per
+sample interval, i.e. nx + nu' + 1 throws with nx = nq + nv + na = 60 for the locked-girdle,
+hand-less MyoArm (100+ with the girdle and hand muscles): more than the 2 x ~20 keys + 1
+throws of differences over the keys, so the difference Jacobian is the cheaper one here.
+
+Deterministic: no random numbers; the seed is only recorded.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import mujoco.minimize as mjmin
+import numpy as np
+
+from ...errors import Cancelled, SynergistError
+from .. import keys as K
+from . import simulate as MS
+from .spec import DOFS
+
+REG_ORIG = 1e-2
+REG_EFFORT = 1e-4
+MIN_SPREAD_RAD = 1e-3
+FD_STEP = 1e-3
+
+
+@dataclass
+class OptResult:
+    key_frames: np.ndarray
+    key_values: np.ndarray
+    C: np.ndarray
+    q: np.ndarray                # T x 7 rad with the optimised keys
+    q_before: np.ndarray         # T x 7 rad with the initial keys
+    r2_before: dict              # per DoF at the target frames
+    r2_after: dict
+    objective_before: float
+    objective_after: float
+    seconds: float
+    iterations: int
+    rollouts: float              # whole-throw equivalents
+    seed: int
+    message: str = ""
+    weights: dict = field(default_factory=dict)
+
+    def table(self):
+        """Table 4.2-style rows: one per DoF, r^2 before and after, and its weight."""
+        return [{"dof": d, "weight": self.weights.get(d, 0.0), "r2_before": self.r2_before.get(d),
+                 "r2_after": self.r2_after.get(d)} for d in DOFS]
+
+
+class _Converged(Exception):
+    def __init__(self, x):
+        super().__init__("converged")
+        self.x = x
+
+
+def r2_at(q, idx, tq):
+    out = {}
+    for b, name in enumerate(DOFS):
+        y = tq[:, b]
+        ss_tot = float(np.sum((y - y.mean()) ** 2))
+        out[name] = 1.0 - float(np.sum((q[idx, b] - y) ** 2)) / ss_tot if ss_tot > 1e-12 else float("nan")
+    return out
+
+
+class KeyProblem:
+    """The least-squares problem of :func:`optimise_keys` (exposed for tests and the bench)."""
+
+    def __init__(self, model, mmap, W, key_frames, key_values, target_idx, target_q, rate_hz=100.0,
+                 n_frames=None, weights=None, reg_orig=REG_ORIG, reg_effort=REG_EFFORT, C_orig=None,
+                 q0=None, base=None, threads=2, groups=4, cancel=None):
+        v = np.atleast_2d(np.asarray(key_values, dtype=float))
+        N, nk = v.shape
+        f = np.broadcast_to(np.asarray(key_frames, dtype=float), (N, nk)).copy() if np.ndim(key_frames) == 1 \
+            else np.asarray(key_frames, dtype=float)
+        if f.shape != (N, nk):
+            raise SynergistError(f"myoarm optimise: key_frames {np.shape(key_frames)} do not match key_values {v.shape}")
+        for i in range(N):
+            K._check_keys(f[i], v[i])
+        idx = np.asarray(target_idx)
+        if idx.ndim != 1 or idx.size < 2 or not np.issubdtype(idx.dtype, np.integer):
+            raise SynergistError("myoarm optimise: target_idx must be a 1-D array of at least 2 integer frames")
+        tq = np.asarray(target_q, dtype=float)
+        if tq.shape != (idx.size, len(DOFS)) or not np.all(np.isfinite(tq)):
+            raise SynergistError(f"myoarm optimise: target_q {tq.shape} must be {idx.size} x {len(DOFS)} finite rad")
+        T = int(n_frames) if n_frames is not None else int(max(idx.max(), f.max()) + 1)
+        if idx.min() < 0 or idx.max() >= T:
+            raise SynergistError(f"myoarm optimise: target frames [{idx.min()}, {idx.max()}] outside {T} frames")
+        if base is not None and base.n_frames != T:
+            raise SynergistError(f"myoarm optimise: the trunk has {base.n_frames} frames, the throw {T}")
+        w = weights or {}
+        bad = set(w) - set(DOFS)
+        if bad:
+            raise SynergistError(f"myoarm optimise: unknown DoF {sorted(bad)[0]!r} in the weights "
+                                 f"(choose from {', '.join(DOFS)})")
+        wv = np.array([float(w.get(d, 1.0)) for d in DOFS])
+        if np.any(wv < 0) or not np.all(np.isfinite(wv)):
+            raise SynergistError(f"myoarm optimise: weights {w!r} must be >= 0")
+        spread = tq.std(axis=0)
+        wv[spread < 1e-9] = 0.0
+        self.weights = dict(zip(DOFS, wv.tolist()))
+        self.model, self.mmap, self.W = model, mmap, np.asarray(W, dtype=float)
+        self.rate_hz, self.T, self.N, self.K = float(rate_hz), T, N, nk
+        self.frames, self.values0 = f, np.clip(v, 0.0, 1.0)
+        self.idx, self.tq = idx.astype(int), tq
+        self.t_frames = np.arange(T, dtype=float)
+        self.C_orig = self.curves(self.values0) if C_orig is None else np.asarray(C_orig, dtype=float)
+        if self.C_orig.shape != (N, T):
+            raise SynergistError(f"myoarm optimise: C_orig {self.C_orig.shape} is not {N} x {T}")
+        self.row = np.sqrt(wv / idx.size) / np.maximum(spread, MIN_SPREAD_RAD)
+        self.s_orig = np.sqrt(reg_orig / (N * T))
+        self.s_eff = np.sqrt(reg_effort / (len(mmap.muscles) * T))
+        self.q0 = tq[int(np.flatnonzero(idx == 0)[0])] if q0 is None and 0 in idx else q0
+        self.base, self.threads, self.groups, self.cancel = base, int(threads), max(1, int(groups)), cancel
+        self.n_sub = MS.steps_per_sample(model, rate_hz)
+        self.lower, self.upper = np.zeros(N * nk), np.ones(N * nk)
+        self.rollouts = 0.0
+        self._cache = {}
+        # first frame each key can change: key k-2's frame (PCHIP slopes reach one key further)
+        self.start = np.floor(f[:, np.maximum(np.arange(nk) - 2, 0)]).astype(int).ravel()
+        self.start[np.repeat(np.arange(nk)[None] < 2, N, axis=0).ravel()] = 0
+
+    def curves(self, values):
+        return np.clip(np.vstack([K.curve_from_keys(self.frames[i], values[i], self.t_frames)
+                                  for i in range(self.N)]), 0.0, 1.0)
+
+    def x0(self):
+        return self.values0.ravel().copy()
+
+    def _parts(self, x):
+        v = np.asarray(x, dtype=float).reshape(self.N, self.K)
+        C = self.curves(v)
+        return v, C, self.mmap.excitations(self.W, C)
+
+    def _residual(self, q, C, a):
+        r_q = ((q[self.idx] - self.tq) * self.row).T.ravel()
+        r_q = np.where(np.isfinite(r_q), r_q, 10.0)
+        return np.concatenate([r_q, self.s_orig * (C - self.C_orig).ravel(), self.s_eff * a.ravel()])
+
+    def evaluate(self, x):
+        key = np.asarray(x, dtype=float).tobytes()
+        if key not in self._cache:
+            if self.cancel is not None and self.cancel():
+                raise Cancelled()
+            v, C, a = self._parts(x)
+            states, _, _ = MS.run(self.model, a[None], self.rate_hz, self.q0, None, self.base,
+                                  threads=0, full_state=True)
+            self.rollouts += 1
+            q = states[0][:, 1 + MS.info(self.model).qadr]
+            self._cache = {key: {"v": v, "C": C, "a": a, "states": states[0], "q": q,
+                                 "r": self._residual(q, C, a)}}
+        return self._cache[key]
+
+    def residual(self, X):
+        X = np.asarray(X, dtype=float).reshape(self.N * self.K, -1)
+        return np.stack([self.evaluate(X[:, b])["r"] for b in range(X.shape[1])], axis=1)
+
+    def objective(self, x):
+        r = self.evaluate(x)["r"]
+        return float(r @ r)
+
+    def fd_jacobian(self, x, h=FD_STEP):
+        """Forward differences over the keys, locality-grouped batched rollouts."""
+        ev = self.evaluate(x)
+        if self.cancel is not None and self.cancel():
+            raise Cancelled()
+        n = self.N * self.K
+        hx = np.where(x > 0.5, -h, h)
+        order = np.argsort(self.start, kind="stable")
+        inf = MS.info(self.model)
+        J = np.empty((ev["r"].size, n))
+        for g in np.array_split(order, min(self.groups, n)):
+            if g.size == 0:
+                continue
+            s = int(self.start[g].min())
+            X = np.repeat(x[:, None], g.size, axis=1)
+            X[g, np.arange(g.size)] += hx[g]
+            parts = [self._parts(X[:, j]) for j in range(g.size)]
+            u = np.stack([p[2] for p in parts])
+            if s == 0:
+                q = MS.run(self.model, u, self.rate_hz, self.q0, None, self.base, threads=self.threads)[0]
+            else:
+                q = self._run_from(ev, s, u[:, s:], inf)
+            self.rollouts += g.size * (self.T - s) / self.T
+            for j, col in enumerate(g):
+                J[:, col] = (self._residual(q[j], parts[j][1], parts[j][2]) - ev["r"]) / hx[col]
+        return J
+
+    def _run_from(self, ev, s, u_tail, inf):
+        """q (B x T x 7): nominal (``ev``) before frame s, then rolled out from its state at s."""
+        B, Ts = u_tail.shape[:2]
+        ctrl = np.zeros((B, Ts - 1, self.model.nu))
+        ctrl[:, :, inf.muscles] = u_tail[:, :-1]
+        ctrl = np.repeat(ctrl, self.n_sub, axis=1)
+        if self.base is not None:
+            ctrl[:, :, inf.base_act] = self.base.controls(self.n_sub, self.model.opt.timestep)[
+                None, s * self.n_sub:(self.T - 1) * self.n_sub]
+        nstep = (Ts - 1) * self.n_sub
+        out = np.empty((B, nstep, inf.nstate))
+        pool = MS.thesis_sim.rollout_pool(self.threads)
+        state0 = np.repeat(ev["states"][s][None], B, axis=0)
+        pool.rollout([self.model] * B, inf.data(self.threads), state0, ctrl, nstep=nstep, state=out,
+                     skip_checks=True, chunk_size=max(1, B // (2 * self.threads)))
+        q = np.repeat(ev["q"][None], B, axis=0)
+        q[:, s + 1:] = out[:, np.arange(1, Ts) * self.n_sub - 1][:, :, 1 + inf.qadr]
+        return q
+
+
+    def march(self, x, window=4, step=2, lookahead=10, max_iter=6, progress=None):
+        """Time-marching start: optimise ``window`` consecutive keys of every curve at a time
+        against the targets up to ``lookahead`` frames past them, each window rolled out only
+        over its own span from the current state (so the long open-loop throw never has to
+        be fitted at once), then move on by ``step`` keys. Returns the new x."""
+        x = np.asarray(x, dtype=float).copy()
+        f = self.frames[0]
+        if not np.all(self.frames == f):
+            return x  # per-curve key frames: no common windows; the global solve does it all
+        ev = self.evaluate(x)
+        states = ev["states"].copy()
+        inf = MS.info(self.model)
+        n_win = max(1, int(np.ceil(max(self.K - window, 0) / step)) + 1)
+        for w_i, j0 in enumerate(range(0, max(self.K - window, 0) + 1 if self.K > window else 1, step)):
+            if self.cancel is not None and self.cancel():
+                raise Cancelled()
+            keys = np.arange(j0, min(j0 + window, self.K))
+            sel = (np.arange(self.N)[:, None] * self.K + keys[None]).ravel()
+            s0 = int(np.floor(f[max(j0 - 2, 0)])) if j0 >= 2 else 0
+            end = int(min(self.T - 1, np.ceil(f[min(j0 + window, self.K - 1)]) + lookahead))
+            tsel = (self.idx > s0) & (self.idx <= end)
+            if not tsel.any() or end <= s0:
+                continue
+            t_idx, t_q = self.idx[tsel] - s0, self.tq[tsel]
+
+            def sim(Xs):
+                B = Xs.shape[1]
+                X = np.repeat(x[:, None], B, axis=1)
+                X[sel] = Xs
+                parts = [self._parts(X[:, b]) for b in range(B)]
+                u = np.stack([p[2][s0:end + 1] for p in parts])
+                start = (MS.initial_state(self.model, self.q0, None, u[:, 0], self.base, B) if s0 == 0
+                         else np.repeat(states[s0][None], B, axis=0))
+                st = self._states_from(start, u, s0, inf)
+                self.rollouts += B * (end - s0) / self.T
+                return parts, st
+
+            def residual(Xs):
+                Xs = np.asarray(Xs, dtype=float).reshape(len(sel), -1)
+                parts, st = sim(Xs)
+                out = []
+                for b, (v, C, a) in enumerate(parts):
+                    q = st[b][:, 1 + inf.qadr]
+                    r_q = ((q[t_idx] - t_q) * self.row).T.ravel()
+                    out.append(np.concatenate([np.where(np.isfinite(r_q), r_q, 10.0),
+                                               self.s_orig * (C[:, s0:end + 1] - self.C_orig[:, s0:end + 1]).ravel(),
+                                               self.s_eff * a[s0:end + 1].ravel()]))
+                return np.stack(out, axis=1)
+
+            xs, _ = mjmin.least_squares(x[sel], residual, bounds=[self.lower[sel], self.upper[sel]],
+                                        max_iter=max_iter, verbose=mjmin.Verbosity.SILENT, eps=FD_STEP)
+            x[sel] = xs
+            _, st = sim(xs[:, None])
+            states[s0:end + 1] = st[0]
+            if progress is not None:
+                progress(w_i / n_win, f"marching window {w_i + 1}/{n_win}")
+        return x
+
+    def _states_from(self, state, u, s0, inf):
+        """Full states (B x len(u) x nstate) rolled out from ``state`` (B x nstate) at frame s0."""
+        B, Ts = u.shape[:2]
+        ctrl = np.zeros((B, Ts - 1, self.model.nu))
+        ctrl[:, :, inf.muscles] = u[:, :-1]
+        ctrl = np.repeat(ctrl, self.n_sub, axis=1)
+        if self.base is not None:
+            ctrl[:, :, inf.base_act] = self.base.controls(self.n_sub, self.model.opt.timestep)[
+                None, s0 * self.n_sub:(s0 + Ts - 1) * self.n_sub]
+        nstep = (Ts - 1) * self.n_sub
+        out = np.empty((B, nstep, inf.nstate))
+        threads = self.threads if B > 1 else 0
+        MS.thesis_sim.rollout_pool(threads).rollout(
+            [self.model] * B, inf.data(max(threads, 1)), state, ctrl, nstep=nstep,
+            state=out, skip_checks=True, chunk_size=max(1, B // (2 * max(threads, 1))) if B > 1 else None)
+        return np.concatenate([state[:, None], out[:, np.arange(1, Ts) * self.n_sub - 1]], axis=1)
+
+
+def keys_every(step, n_frames):
+    """Key frames every ``step`` frames, the last frame included."""
+    f = np.arange(0, n_frames, max(1, int(step)))
+    return f if f[-1] == n_frames - 1 else np.append(f, n_frames - 1)
+
+
+def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, rate_hz=100.0, n_frames=None,
+                  weights=None, reg_orig=REG_ORIG, reg_effort=REG_EFFORT, C_orig=None, q0=None, base=None,
+                  max_iter=15, ftol=1e-3, atol=1e-5, refresh=3, threads=2, groups=4, seed=0,
+                  march=False, window=4, step=2, lookahead=10, progress=None, cancel=None):
+    """Optimise the c_i key values so that MyoArm's seven DoF hit the targets.
+
+    ``model`` a compiled MyoArm (``spec.build``, possibly adapted); ``mmap`` its
+    :class:`muscle_map.MuscleMap`; ``W`` (channels x N); ``key_frames`` (K,) or (N x K) frames
+    at ``rate_hz``; ``key_values`` (N x K) in [0, 1]; ``target_idx`` (M,) frames and
+    ``target_q`` (M x 7) rad; ``weights`` {dof: w}; ``base`` the trunk trajectory;
+    ``refresh``: a fresh difference Jacobian every ``refresh`` iterations, Broyden updates in
+    between (1: always fresh). ``march``: start from :meth:`KeyProblem.march` (``window``
+    keys per curve at a time, moving by ``step`` keys, targets up to ``lookahead`` frames
+    past the window) before the global solve: for long open-loop trials whose start is far
+    from the targets. ``progress(fraction, msg)``; ``cancel() -> bool`` (raises
+    errors.Cancelled). Returns :class:`OptResult`.
+    """
+    t0 = time.perf_counter()
+    prob = KeyProblem(model, mmap, W, key_frames, key_values, target_idx, target_q, rate_hz, n_frames, weights,
+                      reg_orig, reg_effort, C_orig, q0, base, threads, groups, cancel)
+    if not isinstance(max_iter, int) or max_iter < 0:
+        raise SynergistError(f"myoarm optimise: max_iter = {max_iter!r} must be an integer >= 0")
+    if not isinstance(refresh, int) or refresh < 1:
+        raise SynergistError(f"myoarm optimise: refresh = {refresh!r} must be an integer >= 1")
+    x0 = prob.x0()
+    ev0 = prob.evaluate(x0)
+    r0, q_before = ev0["r"].copy(), ev0["q"].copy()
+    x_start = x0
+    if march:
+        x_start = prob.march(x0, window, step, lookahead, progress=progress)
+        if prob.objective(x_start) > float(r0 @ r0):
+            x_start = x0
+    iters = [0]
+    jac = {"J": None, "x": None, "r": None, "age": 0}
+
+    def jacobian(x, r):
+        x = np.asarray(x, dtype=float).ravel()
+        r = prob.evaluate(x)["r"]
+        if jac["J"] is None or jac["age"] + 1 >= refresh:
+            jac.update(J=prob.fd_jacobian(x), age=0)
+        else:  # Broyden's rank-one update from the last step
+            dx, dr = x - jac["x"], r - jac["r"]
+            nn = float(dx @ dx)
+            if nn > 0:
+                jac["J"] = jac["J"] + np.outer(dr - jac["J"] @ dx, dx) / nn
+            jac["age"] += 1
+        jac.update(x=x.copy(), r=r.copy())
+        return jac["J"]
+
+    def on_iter(trace):
+        iters[0] = len(trace) - 1
+        if progress is not None:
+            progress(min(1.0, iters[0] / max(max_iter, 1)), f"iteration {iters[0]}: objective {float(trace[-1].objective):.4g}")
+        if cancel is not None and cancel():
+            raise Cancelled()
+        obj = [float(t.objective) for t in trace[-3:]]
+        if len(obj) == 3 and all(a - b <= max(ftol * a, 0.5 * atol) for a, b in zip(obj[:-1], obj[1:])):
+            raise _Converged(np.asarray(trace[-1].candidate).ravel().copy())
+
+    try:
+        x, _ = mjmin.least_squares(x_start, prob.residual, bounds=[prob.lower, prob.upper], jacobian=jacobian,
+                                   max_iter=max_iter, verbose=mjmin.Verbosity.SILENT, iter_callback=on_iter,
+                                   xtol=1e-6, gtol=1e-10)
+        message = f"{iters[0]} iterations (max_iter {max_iter})"
+    except _Converged as done:
+        x, message = done.x, f"converged after {iters[0]} iterations"
+    if prob.objective(x) > prob.objective(x_start):
+        x = x_start
+    ev = prob.evaluate(x)
+    if progress is not None:
+        progress(1.0, "done")
+    return OptResult(prob.frames.copy(), ev["v"].copy(), ev["C"].copy(), ev["q"].copy(), q_before,
+                     r2_at(q_before, prob.idx, prob.tq), r2_at(ev["q"], prob.idx, prob.tq), float(r0 @ r0),
+                     float(ev["r"] @ ev["r"]), time.perf_counter() - t0, iters[0], prob.rollouts, int(seed),
+                     message, prob.weights)

@@ -1,0 +1,122 @@
+"""One trial through MyoArm: synergies + marker targets -> adaptation -> c_i keys (bpy-free).
+
+:func:`run` is what the CLI (``--model myoarm``) and ``bench/myoarm.py`` call:
+
+1. the muscle map of the synergies' channels onto MyoArm (``muscle_map``);
+2. r^2 per DoF of the EMG-driven, published model ("before");
+3. ``rounds`` rounds of: the bounded group scalings (``adapt``) for the current c_i, then the
+   keyframe optimisation of the c_i keys (``optimise``, marching start on the first round)
+   with the adapted model; the r^2 after the first adaptation and after the last
+   optimisation are reported, every fitted value beside its published one.
+
+Synergies are rescaled first so that every c_i peaks at 1 (W columns times the same factor:
+a = W c is unchanged), because the keys are bounded to [0, 1]. A trial without EMG (the
+pitches) starts from constant keys ``c_start``.
+"""
+
+import time
+
+import numpy as np
+
+from ...errors import SynergistError
+from . import adapt as MA
+from . import optimise as MO
+from . import simulate as MS
+from .spec import DOFS
+
+
+def normalise(W, C):
+    """(W', C', scale): c_i' = c_i / max c_i and w_i' = w_i max c_i (a = W C unchanged)."""
+    W, C = np.asarray(W, dtype=float), np.asarray(C, dtype=float)
+    scale = np.maximum(C.max(axis=1), 1e-12)
+    return W * scale[None], C / scale[:, None], scale
+
+
+def synergies_from(path, n=2, seed=0, restarts=20, channels="EMG"):
+    """(channel names, W, C at 100 Hz, rate) from the EMG of a recording (analysis.pipeline)."""
+    from ...analysis import pipeline
+
+    trials, excluded = pipeline.load_trials([str(path)], channels=channels)
+    res = pipeline.extract(trials, n=n, restarts=restarts, seed=seed, excluded=excluded)
+    return list(res.muscles), np.asarray(res.W), np.asarray(res.trials[0].C), float(res.trials[0].rate)
+
+
+def run(arm, channels, W, C, targets, *, key_step=10, weights=None, rounds=2, adapt_iter=6, opt_iter=10,
+        march=True, lookahead=20, threads=2, seed=0, c_start=0.2, map_settings=None, adapt_first=True,
+        progress=None):
+    """Adapt and optimise MyoArm (``arm``: ``sim.models.load_model("myoarm")``) on one trial.
+
+    ``channels`` / ``W`` (channels x N) / ``C`` (N x T at targets.rate_hz, or None for
+    constant starting keys ``c_start``); ``targets``: :class:`targets.Targets`;
+    ``weights`` per DoF; ``adapt_first`` False: the first round optimises the keys on the
+    published model before any adaptation (the EMG-driven start can be too far off for the
+    scalings to mean much). Returns a JSON-ready report dict."""
+    if arm.kind != "myoarm":
+        raise SynergistError("myoarm pipeline: the arm must be load_model('myoarm')")
+    t_all = time.perf_counter()
+    W = np.asarray(W, dtype=float)
+    T = targets.q.shape[0]
+    if C is None:
+        C = np.full((W.shape[1], T), float(c_start))
+        W_n, C_n, scale = W, C, np.ones(W.shape[1])
+    else:
+        C = np.asarray(C, dtype=float)
+        if C.shape[0] != W.shape[1]:
+            raise SynergistError(f"myoarm pipeline: C has {C.shape[0]} synergies, W {W.shape[1]}")
+        T = min(T, C.shape[1])
+        W_n, C_n, scale = normalise(W, C[:, :T])
+    mmap = arm.muscle_map(channels, map_settings)
+    frames = targets.frames[targets.frames < T]
+    if frames.size < 2:
+        raise SynergistError("myoarm pipeline: fewer than 2 frames with all seven target angles")
+    base = targets.base
+    if base is not None and base.n_frames != T:
+        from .base import BaseTrajectory
+
+        base = BaseTrajectory(base.rate_hz, base.qpos[:T], base.qvel[:T], base.qacc[:T])
+    q0 = targets.q[frames[0]]
+    qt = targets.q[:T]
+    u0 = mmap.excitations(W_n, C_n)
+    q_pub = MS.simulate(arm.model, u0, targets.rate_hz, q0, base=base).q
+    r2_before = MO.r2_at(q_pub, frames, qt[frames])
+    kf = MO.keys_every(key_step, T)
+    values = C_n[:, kf].copy()
+    model = arm.model
+    history, ad_first, opt = [], None, None
+    t_adapt = t_opt = 0.0
+    for r in range(int(rounds)):
+        C_cur = C_n if opt is None else opt.C
+        t0 = time.perf_counter()
+        if r > 0 or adapt_first:
+            ad = MA.adapt(arm.model, mmap.excitations(W_n, C_cur), qt, targets.rate_hz, q0=q0, base=base,
+                          weights=weights, max_iter=adapt_iter, threads=threads, seed=seed, frames=frames)
+            ad_first = ad_first or ad
+            model = ad.model
+        else:
+            ad = MA.adapt(arm.model, u0, qt, targets.rate_hz, q0=q0, base=base, weights=weights, max_iter=0,
+                          threads=threads, seed=seed, frames=frames)  # the published values, reported
+        t_adapt += time.perf_counter() - t0
+        t0 = time.perf_counter()
+        opt = MO.optimise_keys(model, mmap, W_n, kf, values, frames, qt[frames], targets.rate_hz, T, weights,
+                               C_orig=C_n, q0=q0, base=base, max_iter=opt_iter, threads=threads, seed=seed,
+                               march=march and r == 0, lookahead=lookahead,
+                               progress=None if progress is None else
+                               (lambda f, m, r=r: progress((r + f) / rounds, f"round {r + 1}: {m}")))
+        t_opt += time.perf_counter() - t0
+        values = opt.key_values
+        history.append({"round": r + 1, "scalings": ad.scalings, "r2_after_adaptation": ad.r2_after,
+                        "r2_after_optimisation": opt.r2_after, "adapt_s": ad.seconds, "optimise_s": opt.seconds})
+    ad_first = ad_first or ad
+    w = opt.weights
+    rows = [{"dof": d, "weight": w[d], "r2_before": r2_before[d], "r2_after_adaptation": ad_first.r2_after[d],
+             "r2_after_optimisation": opt.r2_after[d]} for d in DOFS]
+    return {
+        "model": arm.summary(), "muscle_map": mmap.report(), "synergy_scale": scale.tolist(),
+        "frames": int(T), "target_frames": int(frames.size), "rate_hz": targets.rate_hz,
+        "keys_per_curve": int(len(kf)), "table": rows, "r2_before": r2_before,
+        "r2_after_adaptation": ad_first.r2_after, "r2_after_optimisation": opt.r2_after,
+        "parameters": ad.report, "rounds": history, "target_notes": list(targets.notes),
+        "seconds": {"adapt": t_adapt, "optimise": t_opt, "total": time.perf_counter() - t_all},
+        "seed": int(seed), "key_frames": kf.tolist(), "key_values": opt.key_values.tolist(),
+        "q": opt.q, "C": opt.C, "W": W_n, "adapted_model": model,
+    }

@@ -1,0 +1,197 @@
+"""MyoArm onto the rig (real bpy, issue 12 item 4): a Mixamo-like T-pose rig and the demo rig get
+a baked 3D arm; the baked elbow flexion (evaluated world matrices) matches the simulated one,
+no bone outside the arm is touched, and the muscle paths are drawn."""
+
+import math
+
+import bpy
+import numpy as np
+import pytest
+
+from synergist.addon.bridge import fcurves
+from synergist.addon.scene import arm_pose, rig as demo_rig, simulate as simulate_scene, simulate_myoarm
+from synergist.sim import rig_pose as RP
+
+from planted_controls import key_planted_controls
+from rigs import make_mixamo
+
+T = 80  # frames at 100 fps: 0.8 s
+
+
+def _controls():
+    # demo muscles DeltA, DeltP, Bic, TrpLg, WrstF, WrstE; synergy 1 = biceps + anterior deltoid
+    W = np.array([[0.6, 0.1], [0.0, 0.3], [1.0, 0.0], [0.05, 0.4], [0.3, 0.0], [0.0, 0.3]])
+    t = np.linspace(0, 1, T)
+    C = np.stack([0.9 * np.clip(np.sin(np.pi * t) * 1.3, 0, 1), 0.2 + 0.2 * t])
+    return key_planted_controls(W, C, np.arange(0, T, 4).tolist() + [T - 1])
+
+
+def _channels(rig, action, bones, frames):
+    """{bone: T x k} of every channel of ``bones`` in ``action`` (fcurve values at frames)."""
+    out = {}
+    for fc in fcurves.all_fcurves(action, rig):
+        b = fc.data_path.split('"')[1] if fc.data_path.startswith("pose.bones") else ""
+        if b in bones:
+            out[(fc.data_path, fc.array_index)] = fcurves.evaluate(fc, frames)
+    return out
+
+
+@pytest.mark.parametrize("which", ["mixamo", "demo"])
+def test_myoarm_bakes_a_3d_arm(empty_scene, which):
+    scene = empty_scene
+    scene.render.fps, scene.render.fps_base = 100, 1.0
+    scene.frame_start, scene.frame_end = 1, T
+    if which == "mixamo":
+        rig = make_mixamo()
+    else:
+        rig = demo_rig.create_arm_rig("Demo arm", {"upper_arm": 0.3, "forearm": 0.27, "hand": 0.08},
+                                      collection=scene.collection)
+    # the user's animation (target): spine/left arm keys on the Mixamo rig, must survive
+    user = fcurves.new_action("user anim")
+    fcurves.assign(rig, user)
+    others = [b.name for b in rig.data.bones]
+    if which == "mixamo":
+        for bone, comp, val in (("mixamorig:Spine1", 1, 0.2), ("mixamorig:LeftArm", 3, -0.4)):
+            for i in range(4):
+                fc = fcurves.ensure(user, f'pose.bones["{bone}"].rotation_quaternion', i, id_data=rig)
+                fcurves.write_keys(fc, [1.0, float(T)], [1.0, 0.95] if i == 0 else [0.0, val if i == comp else 0.0])
+    controls, _ = _controls()
+    s = scene.synergist
+    s.armature, s.controls = rig, controls
+    sim = scene.synergist_sim
+    sim.model, sim.muscle_paths = "myoarm", True
+    frames = np.arange(1, T + 1, dtype=float)
+    ab = arm_pose.detect(rig)
+    drv = set(arm_pose.driven(ab).values())
+    others = [n for n in others if n not in drv]
+    keep = [n for n in others if not any(a.name in drv for a in rig.data.bones[n].parent_recursive)]
+    before = _channels(rig, user, others, frames)
+    ev_before = arm_pose.evaluated_pose(bpy.context, rig, keep, frames[::8])
+    user_fp = fcurves.keys_fingerprint(fcurves.all_fcurves(user, rig))
+
+    action, out = simulate_scene.simulate_scene(scene)
+
+    assert action.name == f"{rig.name} Synergist sim" and fcurves.active_action(rig) == action
+    assert action["synergist_model"] == "myoarm"
+    assert ("T-pose" if which == "mixamo" else "arms down") in action["synergist_rest_pose"]
+    assert out.report["driven"] > 10  # the map drove muscles from the six channels
+    # no bone outside the arm is touched: channels equal, evaluated poses equal, user's Action intact
+    after = _channels(rig, action, others, frames)
+    assert set(after) == set(before)
+    for k in before:
+        np.testing.assert_allclose(after[k], before[k], atol=1e-7, err_msg=str(k))
+    ev_after = arm_pose.evaluated_pose(bpy.context, rig, keep, frames[::8])
+    for n in keep:
+        np.testing.assert_allclose(ev_after[n], ev_before[n], atol=1e-6, err_msg=n)
+    assert fcurves.keys_fingerprint(fcurves.all_fcurves(user, rig)) == user_fp
+    keyed = {fc.data_path.split('"')[1] for fc in fcurves.all_fcurves(action, rig)} - set(others)
+    assert keyed == drv  # clavicle (Mixamo), upper arm, forearm, hand: full rotations
+    # the baked elbow flexion, from the evaluated world matrices, is the simulated one
+    q_elbow = np.degrees(out.q[:, 3])
+    assert np.ptp(q_elbow) > 20, "the planted synergies must move the elbow"
+    dg = bpy.context.evaluated_depsgraph_get()
+    long_axis = []
+    for f in frames:
+        scene.frame_set(int(f))
+        ev = rig.evaluated_get(dg)
+        u = (ev.matrix_world @ ev.pose.bones[ab.upper_arm].matrix).to_3x3().col[1]
+        v = (ev.matrix_world @ ev.pose.bones[ab.forearm].matrix).to_3x3().col[1]
+        long_axis.append(math.degrees(u.angle(v)))
+    rest = arm_pose.rest_arm(rig, ab)
+    isb = arm_pose.measured_angles(bpy.context, rig, ab, rest, frames)
+    d_long = np.max(np.abs(np.array(long_axis) - q_elbow))
+    d_isb = np.max(np.abs(np.degrees(isb["elbow_flexion"]) - q_elbow))
+    # the shoulder: the model's own humerus-thorax rotation (independent kinematics here)
+    import mujoco
+    from synergist.sim.myoarm import simulate as MS
+
+    model = simulate_myoarm.arm().model
+    data = mujoco.MjData(model)
+    want_elv = []
+    for qk in out.q:
+        mujoco.mj_setState(model, data, MS.initial_state(model, q0=qk)[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        mujoco.mj_kinematics(model, data)
+        R = data.xmat[model.body("torso").id].reshape(3, 3).T @ data.xmat[model.body("humerus_r").id].reshape(3, 3)
+        want_elv.append(np.degrees(RP.shoulder_angles(R[None])["shoulder_elevation"][0]))
+    d_elv = np.max(np.abs(np.degrees(isb["shoulder_elevation"]) - np.array(want_elv)))
+    print(f"{which}: max |baked - simulated| elbow flexion: long axes {d_long:.4f}, ISB {d_isb:.4f}; "
+          f"elevation {d_elv:.4f} deg; range {q_elbow.min():.1f}-{q_elbow.max():.1f} deg; "
+          f"compute {out.seconds:.2f} s (rollout {out.sim_seconds * 1000:.0f} ms)")
+    assert d_long < 1.0 and d_isb < 1.0 and d_elv < 1.0
+    # the clavicle follows MyoArm's shoulder girdle (Mixamo has one)
+    if which == "mixamo":
+        L = out.local["clavicle"]
+        assert np.degrees(np.arccos(np.clip((np.trace(L, axis1=1, axis2=2) - 1) / 2, -1, 1))).max() > 0.5
+    # muscle paths: one keyed curve per muscle, in their own collection, moving with the arm
+    coll = bpy.data.collections[simulate_myoarm.paths_collection_name(rig.name)]
+    assert len(coll.objects) == len(simulate_myoarm.arm().muscles)
+    obj = next(o for o in coll.objects if o.name.endswith(" BIClong"))
+    scene.frame_set(1)
+    p1 = np.array(obj.evaluated_get(dg).data.splines[0].points[-1].co[:3])
+    k = int(np.argmax(q_elbow)) + 1
+    scene.frame_set(k)
+    pk = np.array(obj.evaluated_get(dg).data.splines[0].points[-1].co[:3])
+    assert np.linalg.norm(pk - p1) > 0.02  # the biceps insertion travels with the forearm
+    # ...and stays on the rig's forearm: within 5 cm of the forearm bone (armature space)
+    for f in (1, k, T):
+        scene.frame_set(f)
+        ev = rig.evaluated_get(dg)
+        fb = ev.pose.bones[ab.forearm]
+        a_, b_ = np.array(fb.head), np.array(fb.tail)
+        p = np.array(obj.evaluated_get(dg).data.splines[0].points[-1].co[:3])
+        s_ = np.clip((p - a_) @ (b_ - a_) / ((b_ - a_) @ (b_ - a_)), 0, 1)
+        dist = np.linalg.norm(p - (a_ + s_ * (b_ - a_)))
+        print(f"frame {f}: biceps insertion {dist * 100:.1f} cm from the forearm bone (at {s_:.2f} of it)")
+        assert dist < 0.05
+    # toggled off: the paths go away on the next bake
+    sim.muscle_paths = False
+    simulate_scene.simulate_scene(scene)
+    assert simulate_myoarm.paths_collection_name(rig.name) not in bpy.data.collections
+
+
+def test_gravity_follows_the_rigs_thorax(empty_scene):
+    """The arm rides on the rig's thorax: turning the character about the vertical changes
+    nothing, laying it on its back changes how gravity pulls the arm."""
+    scene = empty_scene
+    scene.render.fps, scene.render.fps_base = 100, 1.0
+    scene.frame_start, scene.frame_end = 1, T
+    rig = make_mixamo()
+    controls, _ = _controls()
+    scene.synergist.armature, scene.synergist.controls = rig, controls
+    scene.synergist_sim.model = "myoarm"
+    q = {}
+    for name, rot in (("upright", (0.0, 0.0, 0.0)), ("turned", (0.0, 0.0, 2.0)), ("lying", (-math.pi / 2, 0.0, 0.0))):
+        rig.rotation_euler = rot
+        bpy.context.view_layer.update()
+        q[name] = np.degrees(simulate_scene.simulate_scene(scene)[1].q)
+    print(f"turned {np.max(np.abs(q['turned'] - q['upright'])):.3f} deg, lying {np.max(np.abs(q['lying'][:, :4] - q['upright'][:, :4])):.1f} deg")
+    assert np.max(np.abs(q["turned"] - q["upright"])) < 0.5
+    assert np.max(np.abs(q["lying"][:, :4] - q["upright"][:, :4])) > 5.0
+
+
+def test_myoarm_through_the_operator_and_live_mode(empty_scene):
+    from synergist.addon.scene import controls as ctl, live
+
+    scene = empty_scene
+    scene.render.fps, scene.render.fps_base = 100, 1.0
+    scene.frame_start, scene.frame_end = 1, T
+    rig = make_mixamo()
+    controls, act = _controls()
+    scene.synergist.armature, scene.synergist.controls = rig, controls
+    scene.synergist_sim.model = "myoarm"
+    assert bpy.ops.synergist.simulate() == {"FINISHED"}
+    action = scene.synergist_sim.sim_action
+    path = 'pose.bones["mixamorig:RightForeArm"].rotation_quaternion'
+    before = fcurves.read_keys(fcurves.find(action, path, 1, id_data=rig))[1].copy()
+    live.enable(scene)
+    try:
+        c1 = fcurves.find(act, ctl.path(ctl.synergy_prop(1)), id_data=controls)
+        for kp in c1.keyframe_points:
+            kp.co.y *= 0.3  # much less biceps: the elbow flexes less
+        c1.update()
+        ms = live.update_now(scene)
+        assert ms is not None and live.last_error() == ""
+    finally:
+        live.disable()
+    after = fcurves.read_keys(fcurves.find(scene.synergist_sim.sim_action, path, 1, id_data=rig))[1]
+    assert np.max(np.abs(after - before)) > 0.05

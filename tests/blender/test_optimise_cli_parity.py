@@ -1,0 +1,108 @@
+"""Blender's Optimise operator and ``synergist optimise --blend`` run the same computation
+(issue 11, item 6): on the same saved scene they give the same r^2 per DoF and the same keys,
+with the scene's Optimisation settings (shared defaults: defaults.py) and the keyed frames of
+the target Action as the targets (real bpy)."""
+
+import json
+
+import bpy
+import numpy as np
+import pytest
+
+from synergist import cli, defaults
+from synergist.addon.bridge import fcurves
+from synergist.addon.scene import controls as ctl
+from synergist.sim.description import DOFS
+
+from test_optimise_blender import build_scene
+
+
+def test_blender_properties_default_to_the_shared_defaults():
+    props = bpy.types.Scene.bl_rna.properties["synergist_sim"].fixed_type.properties
+    O = defaults.OPTIMISE
+    assert props["opt_key_step"].default == O["key_step"]
+    assert props["opt_max_iter"].default == O["max_iter"]
+    assert props["opt_reg_orig"].default == pytest.approx(O["reg_orig"])
+    assert props["opt_reg_effort"].default == pytest.approx(O["reg_effort"])
+    assert tuple(props["opt_weights"].default_array) == pytest.approx(O["weights"])
+    # What the Optimise button gathers from a fresh scene equals the command line's defaults exactly
+    # (Blender keeps float properties as float32: 0.01 is read back as typed).
+    from synergist.addon.scene import optimise as optimise_scene
+    from synergist.sim.optimise import OptimiseSettings
+
+    scene = build_scene()[0]
+    st = optimise_scene.opt_settings(optimise_scene.gather(scene))
+    cli_default = OptimiseSettings(weights=O["weights"], threads=st.threads)
+    assert (st.reg_orig, st.reg_effort, st.max_iter, st.weights, st.seed) == (
+        cli_default.reg_orig, cli_default.reg_effort, cli_default.max_iter, cli_default.weights, cli_default.seed)
+    assert st.reg_orig == O["reg_orig"] and optimise_scene.gather(scene).key_step == O["key_step"]
+
+
+def _keys(obj, action, n):
+    out = []
+    for i in range(1, n + 1):
+        frames, values = fcurves.read_keys(fcurves.find(action, ctl.path(ctl.synergy_prop(i)), id_data=obj))
+        out.append((np.asarray(frames, float), np.asarray(values, float)))
+    return out
+
+
+def test_operator_and_cli_blend_give_the_same_result(tmp_path, capsys):
+    scene, rig, obj, act, keyed = build_scene(perturb=0.8)
+    s = scene.synergist_sim
+    # Non-default settings saved in the file: the CLI must take the scene's, as the button does.
+    s.opt_key_step, s.opt_max_iter, s.opt_reg_orig, s.opt_reg_effort = 8, 5, 0.02, 2e-4
+    path = tmp_path / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+
+    assert bpy.ops.synergist.optimise() == {"FINISHED"}  # gather -> compute -> apply
+    r2_blender = dict(zip(DOFS, s.opt_r2_after))
+    r2_before_blender = dict(zip(DOFS, s.opt_r2_before))
+    keys_blender = _keys(obj, act, 2)
+    assert min(r2_blender.values()) > min(r2_before_blender.values())  # it did optimise
+
+    out = tmp_path / "opt.json"
+    assert cli.main(["optimise", "--blend", str(path), "--out", str(out)]) == 0
+    rep = json.loads(out.read_text())
+    kf = rep["keyframes"]
+    # The same targets (only the keyed frames) and the same settings (the scene's).
+    assert rep["n_targets"] == keyed.size and rep["target_action"] == "T1 mocap"
+    assert sum(v is not None for v in rep["trajectories"]["elbow_target_deg"]) == keyed.size
+    assert rep["settings"]["key_step"] == 8 and rep["settings"]["max_iter"] == 5
+    assert rep["settings"]["reg_orig"] == pytest.approx(0.02) and rep["settings"]["reg_effort"] == pytest.approx(2e-4)
+    assert kf["iterations"] >= 1
+    # The same result: r^2 per DoF (float32 panel properties) and the keys Blender wrote.
+    for d in DOFS:
+        assert kf["r2_before"][d] == pytest.approx(r2_before_blender[d], abs=1e-6), d
+        assert kf["r2_after"][d] == pytest.approx(r2_blender[d], abs=1e-6), d
+    T = rep["n_frames"]
+    frames_cli = np.asarray(kf["key_frames"], float)
+    assert frames_cli[0] == 0 and frames_cli[-1] == T - 1 and np.all(np.diff(frames_cli)[:-1] == 8)
+    values_cli = np.asarray(kf["key_values"], float)
+    assert values_cli.max() <= 1.0  # (Blender's controls hold c_i in [0, 1])
+    for i, (frames, values) in enumerate(keys_blender):
+        np.testing.assert_allclose(frames, 1.0 + frames_cli, atol=1e-6)  # scene frame = 1 + sample
+        np.testing.assert_allclose(values, values_cli[i], atol=1e-6)
+    printed = capsys.readouterr().out
+    assert "after c_i optimisation (keyframes)" in printed
+
+    # An option given on the command line overrides the scene's setting (and changes the result).
+    assert cli.main(["optimise", "--blend", str(path), "--reg-orig", "2.0", "--out", str(out)]) == 0
+    rep2 = json.loads(out.read_text())
+    assert rep2["settings"]["reg_orig"] == 2.0
+    assert not np.allclose(np.asarray(rep2["keyframes"]["key_values"]), values_cli, atol=1e-4)
+
+
+def test_cli_blend_picks_a_trial_and_refuses_demo_settings_and_unknown_trials(tmp_path, capsys):
+    scene, rig, obj, act, keyed = build_scene()
+    action_name = act.name
+    path = tmp_path / "scene.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    out = tmp_path / "opt.json"
+    assert cli.main(["optimise", "--blend", str(path), "--trial", "T1", "--max-iter", "1", "--out", str(out)]) == 0
+    rep = json.loads(out.read_text())
+    assert rep["trial"] == action_name and rep["settings"]["max_iter"] == 1
+    for extra, words in ((["--perturb", "0.3"], "demo settings"), (["--target-step", "2"], "keyed frames"),
+                         (["--trial", "nope"], "no trial named 'nope'")):
+        assert cli.main(["optimise", "--blend", str(path)] + extra) == 1
+        err = capsys.readouterr().err.strip()
+        assert words in err and "\n" not in err, err

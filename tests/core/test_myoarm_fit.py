@@ -1,0 +1,129 @@
+"""MyoArm adaptation (bounded group scalings), keyframe optimisation on 7 DoF, marker targets."""
+
+import copy
+
+import mujoco
+import numpy as np
+import pytest
+
+from synergist.errors import SynergistError
+from synergist.sim import keys as K
+from synergist.sim.myoarm import adapt as MA
+from synergist.sim.myoarm import muscle_map as MM
+from synergist.sim.myoarm import optimise as MO
+from synergist.sim.myoarm import simulate as MS
+from synergist.sim.myoarm import spec as Sp
+from synergist.sim.myoarm import targets as Tg
+
+FAST = Sp.Options(girdle="locked", hand_muscles="none", timestep_s=0.005)
+Q0 = np.array([0.3, 0.5, 0.2, 1.0, 0.3, 0.0, 0.0])
+CHANNELS = ["DeltA", "DeltM", "DeltP", "Bic", "TrpLg", "TrapU", "Supra", "Infra", "Subscap", "Pec", "Lasti"]
+
+
+@pytest.fixture(scope="module")
+def setup():
+    model = Sp.build(FAST)[0]
+    mm = MM.build(CHANNELS, MS.info(model).muscle_names)
+    rng = np.random.default_rng(0)
+    W = rng.uniform(0, 1, (len(CHANNELS), 2))
+    W /= np.linalg.norm(W, axis=0)
+    return model, mm, W
+
+
+def planted(model, mm, W, T=101, step=10):
+    kf = MO.keys_every(step, T)
+    t = np.arange(T) / 100.0
+    true = np.vstack([0.25 + 0.2 * np.sin(2 * np.pi * t[kf]), 0.2 + 0.15 * np.cos(2 * np.pi * t[kf] / 0.7)])
+    C = np.vstack([K.curve_from_keys(kf, true[i], np.arange(T)) for i in range(2)])
+    q = MS.simulate(model, mm.excitations(W, C), 100.0, Q0).q
+    return kf, true, C, q
+
+
+def test_group_scalings_keep_tendon_and_bounds(setup):
+    model, _, _ = setup
+    ref = MA.published(model)
+    m2 = MA.apply(copy.copy(model), {"deltoid_anterior": (1.5, 0.9)}, ref)
+    a = model.actuator("DELT1").id
+    assert m2.actuator_gainprm[a, 2] == pytest.approx(1.5 * ref["DELT1"]["F0_N"])
+    assert m2.actuator_biasprm[a, 2] == pytest.approx(1.5 * ref["DELT1"]["F0_N"])
+    new = MA.published(m2)["DELT1"]
+    assert new["l_o_m"] == pytest.approx(0.9 * ref["DELT1"]["l_o_m"]) and new["l_t_m"] == pytest.approx(ref["DELT1"]["l_t_m"])
+    assert MA.published(m2)["DELT2"] == ref["DELT2"] and model.actuator_gainprm[a, 2] == ref["DELT1"]["F0_N"]
+    with pytest.raises(SynergistError, match="no muscle group 'neck'"):
+        MA.apply(copy.copy(model), {"neck": (1, 1)})
+
+
+def test_adaptation_recovers_a_planted_scaling_and_flags_bounds(setup):
+    model, mm, W = setup
+    kf, true, C, _ = planted(model, mm, W, T=61)
+    groups = ["elbow_flexors", "elbow_extensors"]
+    truth = MA.apply(copy.copy(model), {"elbow_flexors": (1.6, 1.0), "elbow_extensors": (0.7, 1.0)}, MA.published(model))
+    u = mm.excitations(W, C)
+    q_t = MS.simulate(truth, u, 100.0, Q0).q
+    res = MA.adapt(model, u, q_t, q0=Q0, groups=groups, max_iter=8, reg=0.0)
+    assert res.cost_after < 0.05 * res.cost_before
+    assert res.r2_after["elbow_flexion"] > 0.99 > res.r2_before["elbow_flexion"]
+    assert res.scalings["elbow_flexors"][0] == pytest.approx(1.6, rel=0.15)
+    rows = {r["group"]: r for r in res.report["groups"]}
+    m = rows["elbow_flexors"]["muscles"][0]
+    assert m["muscle"] == "BIClong" and m["F0_N_fitted"] == pytest.approx(res.scalings["elbow_flexors"][0] * m["F0_N_published"])
+    # a target that needs more than 2 x the published force hits the bound and says so
+    strong = MA.apply(copy.copy(model), {"elbow_flexors": (4.0, 1.0)}, MA.published(model))
+    q_s = MS.simulate(strong, u, 100.0, Q0).q
+    res2 = MA.adapt(model, u, q_s, q0=Q0, groups=["elbow_flexors"], max_iter=6, reg=0.0)
+    assert res2.scalings["elbow_flexors"][0] == pytest.approx(MA.F0_BOUNDS[1])
+    assert any("elbow_flexors: F0 x at its upper bound 2" in h for h in res2.report["bounds_hit"])
+
+
+def test_keyframe_optimisation_all_seven_dof(setup):
+    model, mm, W = setup
+    kf, true, C, q = planted(model, mm, W)
+    start = np.clip(true + np.random.default_rng(1).normal(0, 0.06, true.shape), 0, 1)
+    T = q.shape[0]
+    res = MO.optimise_keys(model, mm, W, kf, start, np.arange(T), q, q0=Q0, n_frames=T, max_iter=12)
+    assert min(res.r2_after.values()) > 0.995
+    assert min(res.r2_before.values()) < 0.99
+    assert res.objective_after < 0.05 * res.objective_before
+    rows = res.table()
+    assert [r["dof"] for r in rows] == list(Sp.DOFS) and all(r["r2_after"] >= r["r2_before"] - 1e-9 for r in rows)
+
+
+def test_grouped_jacobian_equals_full_differences(setup):
+    model, mm, W = setup
+    kf, true, C, q = planted(model, mm, W, T=61)
+    T = q.shape[0]
+    a = MO.KeyProblem(model, mm, W, kf, true * 0.9, np.arange(T), q, q0=Q0, n_frames=T, groups=4)
+    b = MO.KeyProblem(model, mm, W, kf, true * 0.9, np.arange(T), q, q0=Q0, n_frames=T, groups=1)
+    x = a.x0()
+    Ja, Jb = a.fd_jacobian(x), b.fd_jacobian(x)
+    np.testing.assert_allclose(Ja, Jb, atol=1e-9)
+    assert np.abs(Ja).max() > 1.0 and a.rollouts < b.rollouts
+    # the march only ever lowers the objective
+    xm = a.march(x, window=3, step=2, lookahead=5, max_iter=3)
+    assert a.objective(xm) <= a.objective(x)
+    with pytest.raises(SynergistError, match="unknown DoF 'wrist'"):
+        MO.KeyProblem(model, mm, W, kf, true, np.arange(T), q, q0=Q0, weights={"wrist": 1.0})
+
+
+def test_shoulder_coordinates_invert_the_model(setup):
+    """ISB Y-X-Y angles of the model's own humerus -> back to its MoBL-ARMS coordinates."""
+    from synergist.analysis.angles import joint_angles as JA
+
+    model, _, _ = setup
+    rng = np.random.default_rng(2)
+    qs = np.c_[rng.uniform(-0.5, 1.5, 8), rng.uniform(0.3, 2.0, 8), rng.uniform(-0.8, 1.0, 8)]
+    data = mujoco.MjData(model)
+    Rt, Rh = [], []
+    for q in qs:
+        mujoco.mj_setState(model, data, MS.initial_state(model, np.r_[q, np.zeros(4)])[0],
+                           mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        mujoco.mj_kinematics(model, data)
+        Rt.append(data.xmat[model.body("torso").id].reshape(3, 3).copy())
+        Rh.append(data.xmat[model.body("humerus_r").id].reshape(3, 3).copy())
+    plane, elev, rot = JA._shoulder(np.array(Rt), np.array(Rh))
+    back = Tg.shoulder_coordinates(model, plane, elev, rot)
+    np.testing.assert_allclose(back, qs, atol=1e-6)
+    # the plain relation of analysis/angles is within a few degrees of the exact one
+    approx = np.c_[plane, elev, rot + plane]
+    approx[:, [0, 2]] -= 2 * np.pi * np.round((approx[:, [0, 2]] - qs[:, [0, 2]]) / (2 * np.pi))
+    assert np.abs(approx - qs).max() < np.radians(8)
