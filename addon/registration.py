@@ -29,6 +29,8 @@ MODULES = [
     "addon.operators.optimise",
     "addon.operators.backups",
     "addon.operators.study",
+    "addon.operators.from_motion",
+    "addon.operators.throw",
     "addon.operators.common",
     "addon.panels.common",
     "addon.panels.import_panel",
@@ -39,6 +41,7 @@ MODULES = [
     "addon.panels.optimisation_panel",
     "addon.panels.study_panel",
     "addon.panels.arm_pose_panel",
+    "addon.panels.throw_panel",
 ]
 
 _cli_handle = None

@@ -14,13 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SynergistError
-
-
-def _read_json(path, what):
-    try:
-        return json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:
-        raise SynergistError(f"{path}: cannot read the {what} ({' '.join(str(exc).split())})") from None
+from .json_file import read_json
 
 
 def parse_speed(text):
@@ -40,15 +34,15 @@ def direct_files(input_path, synergies_path, out_path, *, release_speed=None, ta
     """Run ``sim.direct.direct`` on the throw of ``synergies_path`` (trial ``trial``, default
     the first) for the goals; write the report JSON to ``out_path`` (and, with
     ``synergies_out``, a synergies.json holding the new C). Returns the report dict."""
-    from ..sim import description, direct, inverse
+    from ..sim import direct, inverse
     from ..sim import model as arm_model
-    from ..sim.trials import rows_for_muscles
+    from ..sim.trials import read_arm, rows_for_muscles
     from . import motion_synergies as MS
 
     if model != "thesis":
         raise SynergistError(f"direct: --model {model!r} from files is not available yet (only 'thesis'; "
                              "sim.direct.MyoArm works from Python)")
-    syn = _read_json(synergies_path, "synergies")
+    syn = read_json(synergies_path, "synergies")
     try:
         W = rows_for_muscles(np.asarray(syn["W"], dtype=float), syn["muscles"], synergies_path)
         trials = syn["trials"]
@@ -61,8 +55,7 @@ def direct_files(input_path, synergies_path, out_path, *, release_speed=None, ta
         raise SynergistError(f"{synergies_path}: not a synergies JSON with muscles, W and trials[C] ({exc})") from None
     if desc_path is None and (Path(synergies_path).parent / "arm.json").exists():
         desc_path = Path(synergies_path).parent / "arm.json"
-    desc = description.validate(_read_json(desc_path, "arm description")) if desc_path else \
-        description.default_description()
+    desc = read_arm(desc_path)
     arm = arm_model.build_model(desc)
     cutoff = ((syn.get("settings") or {}).get("inverse_dynamics") or {}).get("cutoff_hz")
     q, info = MS.thesis_motion(input_path, rate)

@@ -211,7 +211,7 @@ def from_motion(model, q, rate_hz=100.0, joints=None, muscles=None, n="auto", ru
         for _ in range(max(int(refine_rounds), 1) if best[0] > REFINE_SKIP else 0):
             opt = optimise.optimise_keys(model, W, kf, best[1][:, kf], np.arange(C.shape[1]), inv.q, st,
                                          rate_hz=rate_hz, q0=inv.q[0], qd0=inv.qd[0])
-            Cr = np.clip(opt.C, 0.0, 1.0)
+            Cr = opt.C  # in [0, c_max_i]: c may exceed 1 (a = W c is what saturates); never clip it
             sc = score(np.asarray(fwd(W, Cr), dtype=float))
             rounds.append({"iterations": int(opt.iterations), "message": opt.message, "score": sc})
             if sc >= best[0] - 1e-4:
@@ -406,3 +406,54 @@ def motion_files(path, out_dir, model="thesis", n="auto", rule="slope", restarts
               "files": ["synergies.json", "arm.json", "activations.csv", "residuals.csv", "report.json"]}
     (out / "report.json").write_text(json.dumps(report, indent=2))
     return report
+
+
+def from_motion_myoarm(model, q, rate_hz, base=None, n="auto", rule="slope", n_max=None, restarts=20, seed=0,
+                       threshold=None, cutoff_hz=None, omega_hz=4.0, sso_iters=30, effort=1e-3, trial="motion",
+                       condition="", subject=""):
+    """:func:`from_motion` on MyoArm: ``q`` (T x 7 rad, ``sim.myoarm.spec.DOFS``) at
+    ``rate_hz``, the trunk ``base`` (``sim.myoarm.base.BaseTrajectory``, same frames) or None.
+    Steps 1-5 of the module doc with MyoArm's coupled coordinates (``sim/myoarm_motion.py``);
+    no keyframe refinement. r2_sim is that of the tracking pass, which
+    ``sim.myoarm.simulate.simulate`` of W C replays exactly."""
+    from ..sim import myoarm_motion as MM
+    from ..sim import static_opt
+    from ..sim.myoarm import spec as Sp
+
+    q = np.asarray(q, dtype=float)
+    joints = list(Sp.DOFS)
+    secs = {}
+    t0 = time.perf_counter()
+    inv = MM.inverse_dynamics(model, q, rate_hz, base=base, cutoff_hz=cutoff_hz)
+    secs["inverse_dynamics"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    maps = MM.torque_maps(model, inv)
+    so = static_opt.static_optimisation(model, inv, maps=maps)
+    secs["static_optimisation"] = time.perf_counter() - t0
+    names = so.muscles
+    n_max = min(len(names), 10) if n_max is None else n_max
+    if n != "auto":
+        n, rule = int(n), "fixed"
+        n_max = max(n_max, n)
+    t0 = time.perf_counter()
+    sw = nmf.sweep(np.maximum(so.a.T, 0.0), n_max, rule=rule, restarts=restarts, seed=seed, threshold=threshold,
+                   n=n if rule == "fixed" else None)
+    secs["nmf"] = time.perf_counter() - t0
+    W0, C0, _ = sw.model(sw.n)
+    t0 = time.perf_counter()
+    W, _, hist = static_opt.synergy_static_optimisation(maps, inv.tau, W0, C0, effort=effort, iters=sso_iters)
+    secs["synergy_refinement"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    track = MM.track(model, q, rate_hz, W=W, base=base, omega_hz=omega_hz, cutoff_hz=cutoff_hz)
+    secs["tracking"] = time.perf_counter() - t0
+    settings = {"source": "motion", "model": "myoarm", "inverse_dynamics": {"cutoff_hz": cutoff_hz,
+                                                                            "rate_hz": float(rate_hz)},
+                "nmf": {"restarts": int(restarts), "seed": int(seed), "n_max": int(n_max), "rule": rule},
+                "synergy_refinement": {"effort": effort, "iterations": len(hist)},
+                "tracking": {"omega_hz": float(omega_hz)}, "refinement": None}
+    return MotionSynergies(muscles=names, joints=joints, n=sw.n, W=W, C=np.clip(track.c.T, 0.0, 1.0),
+                           rate_hz=float(rate_hz), rule=rule, r2=sw.r2, vaf=sw.vaf, r2_muscle=sw.r2_muscle,
+                           vaf_muscle=sw.vaf_muscle, r2_sim=_r2(track.q, inv.q, joints),
+                           residual=so.residual_summary(), activations=so.a, residual_torque=so.residual,
+                           q_target=inv.q, q_sim=track.q, W_nmf=W0, seed=int(seed), restarts=int(restarts),
+                           seconds=secs, settings=settings, trial=trial, condition=condition, subject=subject)

@@ -21,6 +21,9 @@ import numpy as np
 
 from synergist.analysis import recordings
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "core"))
+from test_c3d_reader import patch, span  # noqa: E402  (the tests' byte-level C3D patching)
+
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
 
@@ -62,26 +65,8 @@ def generated(folder):
         if scale > 0:
             body.reshape(n, -1)[:, 3] = 0  # residual word: valid
         raw = raw[:start] + body.tobytes()
-        raw[8:10] = struct.pack("<H", min(n, 0xFFFF))
-        pos, groups = (raw[0] - 1) * 512 + 4, {}
-        while True:  # patch POINT:FRAMES and TRIAL:ACTUAL_END_FIELD to n
-            k, gid = struct.unpack("bb", raw[pos:pos + 2])
-            if k == 0 or gid == 0:
-                break
-            nm = raw[pos + 2:pos + 2 + abs(k)].decode()
-            nxt = pos + 2 + abs(k)
-            (step,) = struct.unpack("<h", raw[nxt:nxt + 2])
-            if gid < 0:
-                groups[-gid] = nm
-            else:
-                at = nxt + 4 + raw[nxt + 3]
-                if (groups.get(gid), nm) == ("POINT", "FRAMES"):
-                    raw[at:at + 2] = struct.pack("<H", min(n, 0xFFFF))
-                if (groups.get(gid), nm) == ("TRIAL", "ACTUAL_END_FIELD"):
-                    raw[at:at + 4] = struct.pack("<HH", n % 65536, n // 65536)
-            if step == 0:
-                break
-            pos = nxt + step
+        patch(raw, "POINT:FRAMES", "<H", min(n, 0xFFFF))
+        span(raw, n)  # TRIAL:ACTUAL_END_FIELD = n (and the header's last frame)
         path = Path(folder) / f"{name}.c3d"
         path.write_bytes(bytes(raw))
         out.append(path)

@@ -3,9 +3,9 @@
 The same synergy-driven throw on both arms: the demo's planted synergies (W 6 x 2) and the
 7 m throw's coefficients (C 2 x 200 at 100 Hz); on MyoArm through its muscle map (the
 EMG channels' synergy weights onto its 50 muscles, ``sim.models.load_model("myoarm")``).
-Release at the planted release time (1.15 s, frame 115). Two goal changes per model:
-release speed +10 %, and a target point 0.3 m beyond the original landing point (in the
-throwing direction, at ground height). Prints per model and goal the median wall time (s)
+Release at the planted release time (1.15 s, frame 115). Three goal changes per model:
+release speed +10 %, and target points 0.1 m and 0.3 m beyond the original landing point (in
+the throwing direction, at ground height; the demo throw is slow at release, 0.5-0.9 m/s). Prints per model and goal the median wall time (s)
 over ``--repeats`` runs, the goal error, and the ratio of each time to its goal (2 s on
 the thesis arm, 30 s on MyoArm: the issue's goals on a 2-core machine) and MyoArm / thesis.
 Run: ``.venv/bin/python bench/direct.py [--repeats 3] [--models thesis,myoarm]``.
@@ -59,6 +59,7 @@ def main():
         forward[2] = 0.0
         forward = forward / max(np.linalg.norm(forward), 1e-9)
         goals = {"speed +10%": direct.Goals(release_speed_factor=1.10, release_frame=RELEASE_FRAME),
+                 "target +0.1 m": direct.Goals(target_m=tuple(land + 0.1 * forward), release_frame=RELEASE_FRAME),
                  "target +0.3 m": direct.Goals(target_m=tuple(land + 0.3 * forward), release_frame=RELEASE_FRAME)}
         for name, goal in goals.items():
             times, res = [], None
@@ -72,7 +73,7 @@ def main():
             print(f"{kind:7s} {name:14s} median {med:7.3f} s over {args.repeats} (goal {GOAL_S[kind]:g} s, "
                   f"ratio {med / GOAL_S[kind]:.2f}); {res.message}; {res.rollouts} rollouts; errors: {err}; "
                   f"original speed {res.original['release_speed_m_s']:.3f} m/s")
-    for name in ("speed +10%", "target +0.3 m"):
+    for name in ("speed +10%", "target +0.1 m", "target +0.3 m"):
         if ("thesis", name) in rows and ("myoarm", name) in rows:
             print(f"ratio myoarm / thesis, {name}: {rows[('myoarm', name)] / rows[('thesis', name)]:.1f}")
     print(f"seed {SEED}")

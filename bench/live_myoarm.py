@@ -19,12 +19,13 @@ import bpy
 import numpy as np
 
 import synergist
-from synergist.addon.bridge import fcurves
-from synergist.addon.scene import controls as ctl, live, simulate as simulate_scene
+from synergist.addon.scene import live, simulate as simulate_scene
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "blender"))
 from planted_controls import key_planted_controls  # noqa: E402
 from rigs import make_mixamo  # noqa: E402
+
+from live import time_live_updates  # noqa: E402  (bench/live.py: the same edit-and-update loop)
 
 T = 200
 
@@ -53,21 +54,7 @@ def run(scene, obj, model, repeats):
         t_full.append((time.perf_counter() - t0) * 1000.0)
     rollout_ms = s.sim_seconds * 1000.0
     live.enable(scene)
-
-    def c1_key():
-        c1 = fcurves.find(fcurves.active_action(obj), ctl.path(ctl.synergy_prop(1)), id_data=obj)
-        return c1, c1.keyframe_points[len(c1.keyframe_points) // 2]
-
-    base = float(c1_key()[1].co.y)
-    t_live = []
-    for k in range(repeats):
-        c1, key = c1_key()
-        key.co.y = base * (0.9 if k % 2 else 1.05)
-        c1.update()
-        t0 = time.perf_counter()
-        ms = live.update_now(scene)
-        t_live.append((time.perf_counter() - t0) * 1000.0)
-        assert ms is not None, live.last_error()
+    t_live, _ = time_live_updates(scene, obj, repeats)
     live.disable()
     return statistics.median(t_live), max(t_live), statistics.median(t_full[1:]), rollout_ms
 

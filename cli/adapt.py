@@ -7,13 +7,10 @@ JSON (r^2 per DoF before and after, seconds, seed, per-DoF details) and ``--desc
 adapted description JSON. The core is ``sim.trials.adapt_trial`` (arrays in, dict out).
 """
 
-import json
-from pathlib import Path
-
 from .. import defaults
 from ..errors import SynergistError
 from ..sim.trials import adapt_trial
-from .simulate import add_common_arguments, load_inputs
+from .simulate import add_common_arguments, load_inputs, run_verb, write_json
 
 HELP = "adapt the arm's muscle parameters (F0, l_mr, r, q_r per DoF) to a throw's joint angles"
 
@@ -30,9 +27,28 @@ def add_arguments(parser):
                         help=f"scatter-search candidates per DoF (default {defaults.ADAPT['scatter']})")
     parser.add_argument("--desc-out", default=None, help="write the adapted arm description JSON here")
 
+def _finish(args, result, adapted, exported, notes=(), write=write_json):
+    """Print r^2 before/after per DoF (and the notes); write ``--out`` (with ``write``),
+    ``--desc-out`` (the adapted description) and ``--model-out`` (the MJCF of ``exported``)."""
+    from ..sim import model
+
+    for dof in result["r2_after"]:
+        print(f"r2 {dof} before {result['r2_before'][dof]:.4f} after {result['r2_after'][dof]:.6f}")
+    for note in notes:
+        print(f"note: {note}")
+    print(f"seconds {result['seconds']:.2f}")
+    if args.out:
+        write(args.out, result)
+    if args.desc_out:
+        write_json(args.desc_out, adapted)
+    if args.model_out:
+        model.export_mjcf(exported, args.model_out)
+    return 0
+
+
 def run_real(args):
     """``adapt --targets FILE --synergies|--emg FILE``: Eq 4.8 on real targets, physiological bounds."""
-    from ..sim import experiment, model
+    from ..sim import experiment
     from . import target_options
 
     if args.perturb:
@@ -41,47 +57,23 @@ def run_real(args):
     desc, _ = target_options.load_desc(args)
     adapted, result = experiment.adapt_real(desc, inp, starts=args.starts, seed=args.seed,
                                             max_iter=args.max_iter, scatter=args.scatter, threads=args.threads)
-    for dof in result["r2_after"]:
-        print(f"r2 {dof} before {result['r2_before'][dof]:.4f} after {result['r2_after'][dof]:.4f}")
-    for note in result["on_bounds"] + inp.drive.notes + inp.targets.notes:
-        print(f"note: {note}")
-    print(f"seconds {result['seconds']:.2f}")
-    if args.out:
-        target_options.write_report(args.out, result)
-    if args.desc_out:
-        Path(args.desc_out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.desc_out).write_text(json.dumps(adapted, indent=2))
-    if args.model_out:
-        model.export_mjcf(experiment.split_adapted(adapted)[0], args.model_out)
-    return 0
+    return _finish(args, result, adapted, experiment.split_adapted(adapted)[0],
+                   result["on_bounds"] + inp.drive.notes + inp.targets.notes, write=target_options.write_report)
 
 
-def run(args):
-    if getattr(args, "model", "thesis") == "myoarm":  # H5: MyoArm on a recording
-        from . import myoarm
-
-        return myoarm.run(args, "adapt")
-    from ..sim import model
-
-    if args.targets is not None:
-        return run_real(args)
+def run_demo(args):
+    """``adapt --truth|--blend``: one throw of the demo (or a .blend), optionally from a perturbed arm."""
     W, trials, rate, desc = load_inputs(args)
     if len(trials) != 1:
         if args.trial:
             raise SynergistError("adapt: give exactly one trial with --trial")
         trials = trials[:1]
     t = trials[0]
-    adapted, result = adapt_trial(desc, W, t["C"], t["q"], rate, args.perturb, args.starts, args.seed, args.threads)
+    adapted, result = adapt_trial(desc, W, t["C"], t["q"], rate, args.perturb, args.starts, args.seed, args.threads,
+                                  max_iter=args.max_iter, scatter=args.scatter)
     result["trial"] = t["name"]
-    for dof in result["r2_after"]:
-        print(f"r2 {dof} before {result['r2_before'][dof]:.4f} after {result['r2_after'][dof]:.6f}")
-    print(f"seconds {result['seconds']:.2f}")
-    if args.out:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(json.dumps(result, indent=2))
-    if args.desc_out:
-        Path(args.desc_out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.desc_out).write_text(json.dumps(adapted, indent=2))
-    if args.model_out:
-        model.export_mjcf(adapted, args.model_out)
-    return 0
+    return _finish(args, result, adapted, adapted)
+
+
+def run(args):
+    return run_verb(args, "adapt", run_real, run_demo)

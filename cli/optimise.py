@@ -21,15 +21,16 @@ Optimisation settings unless an option is given) and ``addon/scene/optimise.comp
 (``sim.reoptimise.optimise_coefficients``). The .blend is not written.
 """
 
-import json
-from pathlib import Path
-
 import numpy as np
 
+from ..analysis.json_file import read_json
 from ..demo.data import DEMO_TRIAL, demo_throw
 from .. import defaults
 from ..errors import SynergistError
 from ..sim.reoptimise import optimise_throw, perturb_coefficients
+from ..sim.trials import adapt_trial, read_arm, start_arm
+from . import target_options
+from .simulate import load_inputs, run_verb
 
 HELP = "re-optimise a throw's synergy coefficients (keyframe method or the thesis's per-step one)"
 O = defaults.OPTIMISE
@@ -72,19 +73,10 @@ def add_arguments(parser):
     parser.add_argument("--seed", type=int, default=0, help="seed of the perturbations (recorded)")
     parser.add_argument("--threads", type=int, default=2, help="rollout threads (default 2)")
     parser.add_argument("--out", default=None, help="write the report JSON here (and its trajectories CSV beside it)")
-    from . import target_options
-
     target_options.add_arguments(parser)  # --targets: angles.csv / C3D (or a keyed-targets JSON), --emg, ...
     from . import myoarm  # --model thesis|myoarm (H5)
 
     myoarm.add_arguments(parser)
-
-
-def _read_json(path, what):
-    try:
-        return json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:
-        raise SynergistError(f"{path}: cannot read the {what} ({' '.join(str(exc).split())})") from None
 
 
 def _targets(args, trial, rate_hz):
@@ -99,7 +91,7 @@ def _targets(args, trial, rate_hz):
         return idx, trial["q"][idx], None
     from ..sim import targets as tg
 
-    tj = _read_json(args.targets, "targets")
+    tj = read_json(args.targets, "targets")
     T = trial["q"].shape[0]
     try:
         frames = (tg.frames_to_index(tj["frames"], T, f"{args.targets}: frames") if "frames" in tj
@@ -137,7 +129,6 @@ def run_real(args):
 
     from ..sim import experiment
     from ..sim import report as Rp
-    from . import target_options
 
     if args.perturb:
         raise SynergistError("optimise: --perturb is a demo setting; real --targets start from the given arm")
@@ -175,9 +166,8 @@ def run_real(args):
 def run_blend(args):
     """``optimise --blend FILE``: Blender's Optimise (gather -> compute) on the file, reported."""
     from ..addon.scene import optimise as optimise_scene
-    from ..sim import description, reoptimise
+    from ..sim import reoptimise
     from ..sim import report as Rp
-    from . import target_options
 
     for given, what in ((args.synergies, "--synergies"), (args.truth, "--truth"), (args.targets, "--targets")):
         if given:
@@ -192,7 +182,7 @@ def run_blend(args):
                                       max_iter=args.max_iter, reg_orig=args.reg_orig, reg_effort=args.reg_effort,
                                       threads=args.threads, seed=args.seed)
     if args.desc:
-        inp = inp._replace(sim=inp.sim._replace(desc=description.validate(_read_json(args.desc, "arm description"))))
+        inp = inp._replace(sim=inp.sim._replace(desc=read_arm(args.desc)))
     methods = methods if methods[0] is not None else (inp.method,)
     results = {m.lower(): optimise_scene.compute(inp._replace(method=m)) for m in methods}
     source = args.blend or "the open .blend"
@@ -214,25 +204,22 @@ def run_blend(args):
 
 
 def run(args):
-    if getattr(args, "model", "thesis") == "myoarm":  # H5: MyoArm on a recording
-        from . import myoarm
+    return run_verb(args, "optimise", run_real, _run_given, real_targets=target_options.wants_real(args))
 
-        return myoarm.run(args, "optimise")
-    from ..sim import description
-    from . import target_options
 
-    if target_options.wants_real(args):
-        return run_real(args)
+def _run_given(args):
+    """Not on real targets: ``--blend`` (:func:`run_blend`), else the demo or ``--truth`` (:func:`run_demo`)."""
     if args.emg:
         raise SynergistError("optimise: --emg drives real --targets (an angles.csv or a C3D)")
-    if args.blend is not None:
-        return run_blend(args)
+    return run_blend(args) if args.blend is not None else run_demo(args)
+
+
+def run_demo(args):
+    """``optimise`` on the embedded demo or ``--truth``: Table 4.2 on one throw (perturbed start)."""
     args.method = args.method or "keyframes"
     args.key_step = O["key_step"] if args.key_step is None else args.key_step
     args.max_iter = O["max_iter"] if args.max_iter is None else args.max_iter
     if args.truth:
-        from .simulate import load_inputs
-
         args.trial = args.trial or None
         W, trials, rate, desc = load_inputs(args)
         if not args.trial:
@@ -241,8 +228,7 @@ def run(args):
         if args.synergies:
             raise SynergistError("optimise: --synergies needs --truth (the trials' names and angles)")
         W, trials, rate = demo_throw(args.seed)
-        desc = description.validate(_read_json(args.desc, "arm description")) if args.desc \
-            else description.default_description()
+        desc = read_arm(args.desc)
     if len(trials) != 1:
         raise SynergistError("optimise: give exactly one trial with --trial")
     trial = trials[0]
@@ -254,15 +240,9 @@ def run(args):
     if args.perturb is None:  # the demo default only on the demo (--truth is demo data); --blend: run_blend
         args.perturb = defaults.DEMO["perturb"]
     if not args.no_adapt:
-        from ..sim import adapt
-
-        start_desc = adapt.perturb(desc, args.perturb, seed=args.seed) if args.perturb else desc
-        q_dense = trial["q"]
-        res = adapt.adapt(start_desc, W, C_start, q_dense, rate_hz=rate, seed=args.seed,
-                          threads=args.threads)
-        desc_initial, desc = start_desc, res.desc
-        adapt_info = {"perturb": args.perturb, "seconds": res.seconds,
-                      "r2_before": res.r2_before, "r2_after": res.r2_after}
+        desc_initial = start_arm(desc, args.perturb, args.seed)
+        desc, res = adapt_trial(desc_initial, W, C_start, trial["q"], rate, seed=args.seed, threads=args.threads)
+        adapt_info = {"perturb": args.perturb, **{k: res[k] for k in ("seconds", "r2_before", "r2_after")}}
     methods = ("keyframes", "stepwise") if args.method == "both" else (args.method,)
     out = optimise_throw(desc, W, C_start, idx, tq, rate, methods, key_step=args.key_step,
                          weights=weights, reg_orig=args.reg_orig, reg_effort=args.reg_effort,

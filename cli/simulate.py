@@ -14,8 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..analysis.json_file import read_json
 from ..errors import SynergistError
-from ..sim.trials import rows_for_muscles, simulate_trials
+from ..sim.trials import read_arm, rows_for_muscles, simulate_trials
 
 HELP = "simulate the MuJoCo arm driven by synergies; r^2 of joint angles per DoF vs the targets"
 
@@ -45,17 +46,9 @@ def add_arguments(parser):
     add_common_arguments(parser)
 
 
-def _read_json(path, what):
-    try:
-        return json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:
-        raise SynergistError(f"{path}: cannot read the {what} ({' '.join(str(exc).split())})") from None
-
-
 def load_inputs(args):
     """(W (6 x N), trials [{name, C (N x T), q (T x 3) rad}], rate_hz, desc) from the arguments."""
     from ..demo import data as demo_data
-    from ..sim import description
 
     if getattr(args, "blend", None) is not None:
         from ..addon.scene import blend_inputs
@@ -72,7 +65,7 @@ def load_inputs(args):
     trials = [{"name": t["name"], "C": np.asarray(t["C"], dtype=float), "q": np.asarray(t["angles_rad"]).T}
               for t in truth["trials"]]
     if args.synergies:
-        syn = _read_json(args.synergies, "synergies")
+        syn = read_json(args.synergies, "synergies")
         try:
             W = rows_for_muscles(np.asarray(syn["W"], dtype=float), syn.get("muscles", truth["muscles"]),
                                   args.synergies)
@@ -88,49 +81,60 @@ def load_inputs(args):
         if unknown:
             raise SynergistError(f"{path}: no trial named {', '.join(unknown)}")
         trials = [t for t in trials if t["name"] in wanted]
-    desc = description.validate(_read_json(args.desc, "arm description")) if args.desc \
-        else description.default_description()
-    return W, trials, rate, desc
+    return W, trials, rate, read_arm(args.desc)
+
+
+def run_verb(args, verb, real, demo, real_targets=None):
+    """The run of the verb ``verb`` (simulate, adapt, optimise): ``--model myoarm`` -> ``cli.myoarm``;
+    real targets (``real_targets``, default: ``--targets`` given) -> ``real(args)``; else ``demo(args)``."""
+    if getattr(args, "model", "thesis") == "myoarm":  # H5: MyoArm on a recording
+        from . import myoarm
+
+        return myoarm.run(args, verb)
+    real_targets = args.targets is not None if real_targets is None else real_targets
+    return real(args) if real_targets else demo(args)
+
+
+def write_json(path, data):
+    """Write ``data`` as indented JSON to ``path`` (its folder made)."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text(json.dumps(data, indent=2))
+
+
+def _finish(args, result, desc, notes=(), write=write_json):
+    """Print r^2 per DoF (and the notes), write ``--model-out`` and ``--out`` (with ``write``)."""
+    from ..sim import model
+
+    result["seed"] = args.seed
+    for dof, value in result["r2"].items():
+        print(f"r2 {dof} {value:.6f}")
+    for note in notes:
+        print(f"note: {note}")
+    if "realtime_factor" in result:
+        print(f"realtime_factor {result['realtime_factor']:.1f}")
+    if args.model_out:
+        model.export_mjcf(desc, args.model_out)
+    if args.out:
+        write(args.out, result)
+    return 0
 
 
 def run_real(args):
     """``simulate --targets FILE --synergies|--emg FILE``: the arm on real targets."""
-    from ..sim import experiment, model
+    from ..sim import experiment
     from . import target_options
 
     inp = target_options.load(args, "simulate")
     desc, _ = target_options.load_desc(args)
-    result = experiment.simulate_real(desc, inp)
-    result["seed"] = args.seed
-    for dof, value in result["r2"].items():
-        print(f"r2 {dof} {value:.6f}")
-    for note in inp.drive.notes + inp.targets.notes:
-        print(f"note: {note}")
-    if args.model_out:
-        model.export_mjcf(desc, args.model_out)
-    if args.out:
-        target_options.write_report(args.out, result)
-    return 0
+    return _finish(args, experiment.simulate_real(desc, inp), desc, inp.drive.notes + inp.targets.notes,
+                   write=target_options.write_report)
+
+
+def run_demo(args):
+    """``simulate --truth|--blend``: the demo's (or a .blend's) synergies and angles."""
+    W, trials, rate, desc = load_inputs(args)
+    return _finish(args, simulate_trials(desc, W, trials, rate, threads=args.threads), desc)
 
 
 def run(args):
-    if getattr(args, "model", "thesis") == "myoarm":  # H5: MyoArm on a recording
-        from . import myoarm
-
-        return myoarm.run(args, "simulate")
-    from ..sim import model
-
-    if args.targets is not None:
-        return run_real(args)
-    W, trials, rate, desc = load_inputs(args)
-    result = simulate_trials(desc, W, trials, rate, threads=args.threads)
-    result["seed"] = args.seed
-    if args.model_out:
-        model.export_mjcf(desc, args.model_out)
-    for dof, value in result["r2"].items():
-        print(f"r2 {dof} {value:.6f}")
-    print(f"realtime_factor {result['realtime_factor']:.1f}")
-    if args.out:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(json.dumps(result, indent=2))
-    return 0
+    return run_verb(args, "simulate", run_real, run_demo)

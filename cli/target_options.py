@@ -62,17 +62,12 @@ def load(args, verb):
 
 def load_desc(args):
     """(arm, arm before adaptation or None) from ``--desc`` (default: the default arm)."""
-    import json
-
+    from ..analysis.json_file import read_json
     from ..sim import description, experiment
 
     if not args.desc:
         return description.default_description(), None
-    try:
-        desc = json.loads(Path(args.desc).read_text())
-    except (OSError, ValueError) as exc:
-        raise SynergistError(f"{args.desc}: cannot read the arm description ({' '.join(str(exc).split())})") from None
-    return experiment.split_adapted(desc)
+    return experiment.split_adapted(read_json(args.desc, "arm description"))
 
 
 def write_report(path, report, traj_key="trajectories"):

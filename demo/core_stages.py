@@ -16,9 +16,9 @@ import numpy as np
 from .. import defaults
 from ..analysis import strategy
 from ..analysis.extract_files import extract_files
-from ..sim import adapt, description, model
+from ..sim import description, model
 from ..sim.reoptimise import optimise_throw, perturb_coefficients
-from ..sim.trials import adapt_trial, rows_for_muscles, simulate_trials
+from ..sim.trials import adapt_trial, rows_for_muscles, simulate_trials, start_arm
 from . import data as demo_data
 
 DEMO_PERTURB = defaults.DEMO["perturb"]  # the demo's start arm: +/- this fraction (demo only)
@@ -126,7 +126,7 @@ def stage_optimise(ctx):
     q = np.asarray(trial["angles_rad"], dtype=float).T
     C_start = perturb_coefficients(np.asarray(trial["C"], dtype=float), ctx.seed)
     desc = ctx.data.get("arm_desc_adapted")
-    desc_initial = adapt.perturb(description.default_description(), DEMO_PERTURB, seed=ctx.seed) if desc else None
+    desc_initial = start_arm(description.default_description(), DEMO_PERTURB, ctx.seed) if desc else None
     desc = desc or description.default_description()
     idx = np.arange(q.shape[0])
     out = optimise_throw(desc, W, C_start, idx, q, rate, ("keyframes", "stepwise"),

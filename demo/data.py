@@ -186,11 +186,10 @@ def write_dataset(out_dir, seed=0, angles_fn=None):
 
 def load_truth(path):
     """ground_truth.json with W, C and angles as numpy arrays (angles_rad: 3 x T)."""
+    from ..analysis.json_file import read_json
+
     path = Path(path)
-    try:
-        truth = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise SynergistError(f"{path}: cannot read the demo ground truth ({exc})") from None
+    truth = read_json(path, "demo ground truth")
     truth["W"] = np.asarray(truth["W"])
     for trial in truth["trials"]:
         trial["C"] = np.asarray(trial["C"])

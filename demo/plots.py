@@ -55,6 +55,6 @@ def stage_plots(ctx):
                 series[f"c{i + 1} {method}"] = (lags, np.asarray(r))
         if series:
             save("xcorr_original_vs_new.png", plots.line_plot(
-                series, title="Cross-correlation of c_i with its optimised curve (Fig 4.15)",
+                series, title="Cross-correlation of c$_i$ with its optimised curve (Fig 4.15)",
                 xlabel="Lag (s; > 0: the new c$_i$ is later)", ylabel="Normalised cross-correlation"))
     ctx.report["plots"] = written

@@ -9,7 +9,11 @@ thesis's pulley routing, Eq 4.3-4.7; ``settings.moment_arms = "constant"``) or, 
 ``"wrapping"`` (:func:`with_moment_arms`), on tendons wrapping a cylinder of radius |r_m| at
 the joint, whose moment arm is r_m while wrapped and grows with the angle once the tendon
 leaves the cylinder beyond ``settings.unwrap_angle_rad`` (``sim/wrapping.py``). Optional extra hinges ("kinematic_dofs", e.g. shoulder
-abduction) follow given trajectories through stiff position servos.
+abduction) follow given trajectories through stiff position servos. ``settings.base``
+(default false: the fixed trunk of the thesis) hangs the shoulder from a moving thorax whose
+pose follows a recorded trunk (``sim/model.py``, ``sim/base.py``; ``settings.thorax_pos_m``
+the sternal notch IJ at rest, m, default the shoulder point moved onto the midline);
+:func:`with_base` makes such a copy.
 
 Segment parameters: de Leva (1996), "Adjustments to Zatsiorsky-Seluyanov's segment inertia
 parameters", J Biomech 29(9):1223-1230, Table 4 (males; reference stature 1.741 m):
@@ -161,6 +165,17 @@ def with_moment_arms(desc, mode="wrapping", unwrap_angle_rad=None):
     out.setdefault("settings", {})["moment_arms"] = mode
     if unwrap_angle_rad is not None:
         out["settings"]["unwrap_angle_rad"] = unwrap_angle_rad
+    return validate(out)
+
+
+def with_base(desc, base=True, thorax_pos_m=None):
+    """A copy of ``desc`` with ``settings.base = base`` (the moving trunk) and, if given,
+    ``settings.thorax_pos_m`` (3,) m, the sternal notch IJ at rest (the base hinges' pivot)."""
+    out = copy.deepcopy(desc)
+    out.setdefault("settings", {})["base"] = base
+    if thorax_pos_m is not None:
+        out["settings"]["thorax_pos_m"] = [float(v) for v in thorax_pos_m] \
+            if isinstance(thorax_pos_m, (list, tuple)) else thorax_pos_m
     return validate(out)
 
 
@@ -355,6 +370,10 @@ def validate(desc):
         _fail("settings", settings, "is not a table")
     if not isinstance(settings.get("joint_limits", False), bool):
         _fail("settings.joint_limits", settings.get("joint_limits"), "is not true or false")
+    if not isinstance(settings.get("base", False), bool):
+        _fail("settings.base", settings.get("base"), "is not true or false (the moving trunk)")
+    if settings.get("thorax_pos_m") is not None:
+        _vec(settings["thorax_pos_m"], "settings.thorax_pos_m", 3, -10.0, 10.0, "m")
     mode = settings.get("moment_arms", "constant")
     if mode not in ("constant", "wrapping"):
         raise SynergistError(f"arm description: settings.moment_arms {mode!r} must be 'constant' or 'wrapping'")

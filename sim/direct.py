@@ -87,7 +87,9 @@ class DirectSettings:
     placed every ``key_step_s`` (s) there;
     ``reg_orig``, ``joint_weight``, ``reg_W`` term weights (module doc); ``optimise_W`` with
     relative bound ``W_bound`` (each entry within W0 +- W_bound * max W0 column entry);
-    ``max_iter`` solver iterations; stop when two successive iterations each lower the
+    ``max_iter`` solver iterations; ``jacobian`` "tangent" (the thesis arm without
+    ``optimise_W``: sensitivities through the linearised sample map, ``sim/sensitivity.py``) or
+    "fd" (mujoco.minimize's finite differences, one batched rollout of n + 1 throws); stop when two successive iterations each lower the
     objective by less than ``ftol`` (relative), or, once every goal is within its tolerance,
     one iteration by less than ``ftol_met``; ``threads`` rollout threads; ``seed`` recorded only."""
 
@@ -104,6 +106,7 @@ class DirectSettings:
     optimise_W: bool = False
     W_bound: float = 0.25
     max_iter: int = 25
+    jacobian: str = "tangent"
     ftol: float = 1e-3
     ftol_met: float = 5e-2
     threads: int = 2
@@ -377,7 +380,7 @@ class _Problem:
                  self.s_orig * (o["C"][:, :self.Tr] - self.C0[:, :self.Tr]).ravel()]
             if self.optimise_W:
                 r.append(((o["W"] - self.W0) * self.s_W).ravel())
-            o.update(q=q, pos=p, vel=v, r=np.concatenate(r))
+            o.update(q=q, pos=p, vel=v, r=np.concatenate(r), states=st)
         return outs
 
     def _goal_residual(self, p, v):
@@ -403,6 +406,71 @@ class _Problem:
         outs = self.evaluate(X)
         self.seen = {X[:, b].tobytes(): o for b, o in enumerate(outs)}  # the latest batch, by x
         return np.stack([o["r"] for o in outs], axis=1)
+
+    # --- tangent-linear Jacobian (thesis arm: sim.sensitivity.ArmRollout) ---------------------
+    def tangent_ok(self):
+        return hasattr(self.arm, "roll") and not self.optimise_W
+
+    def _single(self, x):
+        x = np.asarray(x, dtype=float).ravel()
+        seen = getattr(self, "seen", {}).get(x.tobytes())
+        return seen if seen is not None else self.evaluate(x[:, None])[0]
+
+    def curve_jacobian(self, values, h=1e-7):
+        """dC/dx (N x T x n) of the free key values, by differences of the interpolation."""
+        n = self.N * self.n_free
+        dC = np.zeros((self.N, self.T, n))
+        base = self._curves(values)
+        for i in range(self.N):
+            hv = np.where(values[i, self.free] > 0.5, -h, h)
+            vp = np.repeat(values[i][None, :], self.n_free, axis=0)
+            vp[np.arange(self.n_free), self.free] += hv
+            Cp = np.clip(K.curve_from_keys(self.frames, vp, self.t), 0.0, 1.0)
+            dC[i, :, i * self.n_free:(i + 1) * self.n_free] = ((Cp - base[i]) / hv[:, None]).T
+        return dC
+
+    def jacobian(self, x, r=None):
+        """Jacobian (m x n) of the residual: the excitations' sensitivities propagated through
+        the linearised sample map (``ArmRollout.linearise``) from the first frame the free
+        keys reach, instead of n + 1 whole-throw rollouts."""
+        if self.cancel is not None and self.cancel():
+            raise Cancelled()
+        ev = self._single(x)
+        roll = self.arm.roll
+        dC = self.curve_jacobian(ev["values"])[:, :self.Tr]                # N x Tr x n
+        W = ev["W"]
+        u_raw = (W @ ev["C"][:, :self.Tr]).T
+        inside = (u_raw > 0) & (u_raw < 1)
+        G = np.einsum("mn,ntj->tmj", W, dC) * inside[:, :, None]           # Tr x 6 x n
+        touched = np.flatnonzero(np.any(G != 0, axis=(1, 2)))
+        n = G.shape[2]
+        nx = roll.nx
+        q_rows = roll.qcols - 1
+        act_rows = np.arange(self.arm.model.nq + self.arm.model.nv, nx)
+        dq = np.zeros((self.Tr, len(q_rows), n))
+        Sx = np.zeros((nx, n))
+        k0 = int(touched[0]) if touched.size else self.rel
+        if k0 == 0:
+            Sx[act_rows] = G[0]  # the first activations are settled at u_0
+        if k0 < self.rel:
+            A, B = roll.linearise(ev["states"][k0:], ev["u"][k0:])
+            for i, k in enumerate(range(k0, self.rel)):
+                Sx = A[i] @ Sx + B[i] @ G[k]
+                dq[k + 1] = Sx[q_rows]
+        # goal residual derivative wrt the release state (qpos, qvel), by differences
+        st = ev["states"][self.rel]
+        r0 = self._goal_residual(ev["pos"], ev["vel"])
+        dg = np.zeros((r0.size, nx))
+        eps = 1e-6
+        for j in range(self.arm.model.nq + self.arm.model.nv):
+            sp = st.copy()
+            sp[1 + j] += eps
+            p, v = self.arm.hand(sp[None])
+            dg[:, j] = (self._goal_residual(p[0], v[0]) - r0) / eps
+        J_goal = dg @ Sx
+        J_q = (dq * self.q_scale[None, :, None]).reshape(-1, n)
+        J_c = self.s_orig * dC.reshape(-1, n)
+        return np.concatenate([J_goal, J_q, J_c])
 
     def n_goal(self):
         g = self.goal
@@ -441,6 +509,7 @@ def direct(arm, W, C, goals, settings=None, progress=None, cancel=None):
     t0 = time.perf_counter()
     settings = settings or DirectSettings()
     goals.check()
+    rollouts0 = getattr(arm, "rollouts", 0)
     prob = _Problem(arm, W, C, goals, settings, cancel)
     x0 = prob.x0()
     iters = [0]
@@ -464,8 +533,9 @@ def direct(arm, W, C, goals, settings=None, progress=None, cancel=None):
             raise _Converged(x.copy())
 
     try:
+        jac = prob.jacobian if (settings.jacobian == "tangent" and prob.tangent_ok()) else None
         x, _ = mjmin.least_squares(x0, prob.residual, bounds=[prob.lower, prob.upper], eps=1e-6,
-                                   max_iter=int(settings.max_iter), verbose=mjmin.Verbosity.SILENT,
+                                   jacobian=jac, max_iter=int(settings.max_iter), verbose=mjmin.Verbosity.SILENT,
                                    iter_callback=on_iter, xtol=1e-8, gtol=1e-10)
         message = f"{iters[0]} iterations"
     except _Converged as done:
@@ -481,5 +551,36 @@ def direct(arm, W, C, goals, settings=None, progress=None, cancel=None):
                         W=np.asarray(best["W"]).copy(), q=best["q"].copy(), release_frame=prob.rel,
                         goal=prob.goal, original=prob.original, achieved=achieved,
                         errors=_errors(prob.goal, achieved), r2_joints=r2j, seconds=time.perf_counter() - t0,
-                        iterations=iters[0], rollouts=int(prob.evals), seed=int(settings.seed),
+                        iterations=iters[0], rollouts=int(round(getattr(arm, "rollouts", prob.evals) - rollouts0)), seed=int(settings.seed),
                         message=message, settings=dict(settings.__dict__))
+
+
+def ball_path(arm, result, land_z_m=None, drag=None):
+    """The ball of a directed throw for baking: in the hand until the release, then free.
+
+    Runs the result's curves (``result.W``, ``result.C``) on ``arm`` up to the release frame
+    and samples the ball's flight (``sim/ballistics.py``, drag-free unless ``drag``) at the
+    same rate until it comes down through ``land_z_m`` (default: the goal target's height,
+    else 0). Returns (t (n,) s from the throw's start, positions (n x 3) m in the arm model's
+    frame, index of the release sample, landing point (3,) m); the last position is the
+    landing point, the one at the release index the hand's release position."""
+    rel = int(result.release_frame)
+    if land_z_m is None:
+        land_z_m = float(result.goal["landing_m"][2]) if "landing_m" in result.goal else \
+            float(result.achieved.get("landing_z_m", 0.0))
+    U = np.asarray(result.W, dtype=float) @ np.asarray(result.C, dtype=float)[:, :rel + 1]
+    base = getattr(arm, "baseline", None)
+    U = np.clip(U.T if base is None else U.T + base[None, :], 0.0, 1.0)
+    pos, vel = arm.hand(arm.run(U[None])[0])
+    dt = 1.0 / arm.rate_hz
+    first = ballistics.flight(pos[rel], vel[rel], land_z_m, drag=drag, samples=2)
+    n = max(int(np.ceil(first.time_s / dt)) - 1, 0)  # whole samples of flight strictly before the landing
+    tf = np.arange(1, n + 1) * dt
+    if drag is None:
+        free = pos[rel] + vel[rel] * tf[:, None] + 0.5 * np.array([0.0, 0.0, -ballistics.G_M_S2]) * tf[:, None] ** 2
+    else:  # the integrated path, sampled at the arm's rate
+        dense = ballistics.flight(pos[rel], vel[rel], land_z_m, drag=drag, samples=20 * (n + 2))
+        free = np.stack([np.interp(tf, dense.t, dense.path_m[:, i]) for i in range(3)], axis=1)
+    t = np.concatenate([np.arange(rel + 1) * dt, rel * dt + tf, [rel * dt + first.time_s]])
+    path = np.concatenate([pos[:rel + 1], free.reshape(-1, 3), first.landing_m[None]])
+    return t, path, rel, first.landing_m.copy()

@@ -15,12 +15,12 @@ factors, so a = W C is unchanged and C keeps its given values otherwise (never c
 :attr:`Drive.scaling` says so with the factors.
 """
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from ..analysis.json_file import read_json
 from ..errors import SynergistError
 from .description import MUSCLE_EMG, MUSCLES
 
@@ -123,13 +123,6 @@ def unit_columns(W6, C):
     return W6 / k, C * k[:, None], k
 
 
-def _read_json(path):
-    try:
-        return json.loads(Path(path).read_text())
-    except (OSError, ValueError) as exc:
-        raise SynergistError(f"{path}: cannot read the synergies JSON ({' '.join(str(exc).split())})") from None
-
-
 def _finish(W6, C, used, rate, t0, kind, source, trial, extra_note=None):
     W6n, Cn, k = unit_columns(W6, np.asarray(C, dtype=float))
     if not np.all(np.isfinite(Cn)) or Cn.shape[1] < 2:
@@ -145,7 +138,7 @@ def _finish(W6, C, used, rate, t0, kind, source, trial, extra_note=None):
 
 def from_synergies(path, trial=None, muscle_map=None):
     """The drive of one trial of a synergies JSON (``trial`` name, default: the only or first)."""
-    syn = _read_json(path)
+    syn = read_json(path, "synergies JSON")
     try:
         names = list(syn["muscles"])
         W = np.asarray(syn["W"], dtype=float)

@@ -25,7 +25,19 @@ Actuator order: the six muscles m1..m6, then per kinematic DoF a servo pair
 ``kin_<name>`` (position, control = target angle rad) and ``kinv_<name>`` (velocity,
 control = target rate rad/s), in description order, then one per muscle DoF named in
 ``settings.servo_dofs`` (those DoFs follow a trajectory and their muscles get F0 = 0: the
-"other DoFs driven kinematically" of the thesis's per-DoF adaptation, Eq 4.8).
+"other DoFs driven kinematically" of the thesis's per-DoF adaptation, Eq 4.8), then, with a
+moving trunk, the six base actuators.
+
+The moving trunk (``settings.base = true``; default false leaves the model exactly as
+without it): the shoulder point hangs from a body ``thorax`` placed at the model's sternal
+notch IJ (:func:`thorax_point`: ``settings.thorax_pos_m``, default the shoulder point moved
+onto the midline, y = 0), carrying the six prescribed base joints of ``sim/base.py`` (slides
+along world x, y, z, then intrinsic Z-X-Y hinges pivoting at IJ; huge armature and one
+acceleration-feedforward actuator each, first in qpos/qvel). The three hinges stay relative
+to the thorax; gravity and the trunk's accelerations act on the arm. The thorax's ISB axes at
+rest are :data:`THORAX_AXES0` (X anterior = world x, Y superior = z, Z right = -y); a recorded
+thorax becomes the base trajectory through ``sim.base.from_thorax`` /
+``sim.base.from_joint_angles`` with :func:`thorax_point` and :data:`THORAX_AXES0`.
 """
 
 from pathlib import Path
@@ -33,6 +45,7 @@ from pathlib import Path
 import mujoco
 
 from ..errors import SynergistError
+from . import base as B
 from . import description as D
 from . import muscle as M
 from . import wrapping as W
@@ -51,6 +64,27 @@ def muscle_lengthrange(desc, name):
     """The explicit MuJoCo lengthrange (m) of muscle ``name`` (see sim/muscle.py)."""
     m = D.muscle(desc, name)
     return M.lengthrange(m["l_o_m"], m["l_mr_m"], rest_length(desc, name), desc["muscle_curve"]["range"])
+
+
+# The thesis arm's thorax at rest: columns the ISB thorax axes X anterior (+x), Y superior
+# (+z), Z right (-y) in world coordinates (x forward, y left, z up).
+THORAX_AXES0 = ((1.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0))
+THORAX_MASS_KG = 1.0  # the thorax body's own (nominal) mass: carried by the prescribed base, felt by nothing
+
+
+def has_base(desc):
+    """True if ``desc`` asks for the moving trunk (``settings.base``)."""
+    return bool(desc.get("settings", {}).get("base", False))
+
+
+def thorax_point(desc):
+    """The model's IJ (sternal notch) at rest, world m: ``settings.thorax_pos_m`` or the
+    shoulder point moved onto the midline (y = 0), the base hinges' pivot."""
+    p = desc.get("settings", {}).get("thorax_pos_m")
+    if p is None:
+        s = desc["shoulder_pos_m"]
+        p = [s[0], 0.0, s[2]]
+    return [float(v) for v in p]
 
 
 def wrapping(desc):
@@ -113,6 +147,16 @@ def _spec(desc, lengthranges):
         spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
     parent = spec.worldbody
     pos = [float(p) for p in desc["shoulder_pos_m"]]
+    base = has_base(desc)
+    if base:  # the shoulder hangs from the moving thorax, pivoting at IJ
+        ij = thorax_point(desc)
+        thorax = parent.add_body(name="thorax", pos=ij)
+        thorax.explicitinertial = True
+        thorax.ipos = [0.0, 0.0, 0.0]
+        thorax.mass = THORAX_MASS_KG
+        thorax.inertia = [0.01, 0.01, 0.01]
+        B.add_base(spec, thorax, actuators=False)
+        parent, pos = thorax, [p - c for p, c in zip(pos, ij)]
     hinge = mujoco.mjtJoint.mjJNT_HINGE
     for seg, dof in zip(desc["segments"], desc["dofs"]):
         if wrap:  # origin sites of this joint's muscles, in the parent (world for the shoulder)
@@ -135,7 +179,7 @@ def _spec(desc, lengthranges):
         if wrap:
             W.add_distal(body, desc, dof)
         parent, pos = body, [0.0, 0.0, -float(seg["length_m"])]
-    qpos = []
+    qpos = [0.0] * len(B.BASE_DOFS) if base else []
     for seg, dof in zip(desc["segments"], desc["dofs"]):
         qpos += [0.0 for k in kin if k["segment"] == seg["name"]] + [float(dof.get("q0_rad", 0.0))]
     spec.add_key(name="q0", qpos=qpos)
@@ -157,6 +201,8 @@ def _spec(desc, lengthranges):
         _add_servo(spec, k["name"], k["kp_Nm_rad"], k["kv_Nms_rad"])
     for name in servo:
         _add_servo(spec, name, *servo_gains(desc, name))
+    if base:
+        B.add_base_actuators(spec)
     return spec
 
 

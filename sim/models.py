@@ -2,10 +2,15 @@
 
 - ``"thesis"``: the thesis's arm (``sim/description.py`` + ``sim/model.py``: three sagittal
   hinges, six muscles m1..m6 on constant moment arms), unchanged; the default, for
-  reproducing the thesis. Its trunk is fixed (a moving trunk for it is requested from the
-  description's owner; passing a moving ``base`` raises).
+  reproducing the thesis. Its trunk is fixed unless a ``base`` trajectory is given: then the
+  same arm hanging from a moving thorax (``settings.base``, ``sim/model.py``; built once, on
+  first use) rides on it, its three hinges relative to the thorax.
 - ``"myoarm"``: MyoArm from the pinned myo-sim package (``sim/myoarm``), 7 arm DoF, its
   published muscles; the trunk follows a recorded thorax (``sim/myoarm/base.py``).
+
+The trunk's trajectory for either model: ``sim.base.BaseTrajectory``;
+:meth:`ArmModel.trunk_from_angles` builds it from the markers' thorax pose
+(``analysis.angles`` ``JointAngles``).
 
 Both give :class:`ArmModel`: ``dofs``, ``muscles``, ``simulate`` / ``simulate_batch`` with
 excitations (T x muscles) in [0, 1] at ``rate_hz``, ``muscle_map(channels)`` (EMG channel
@@ -31,6 +36,37 @@ class ArmModel:
     options: dict = field(default_factory=dict)
     removed: dict = field(default_factory=dict)
     desc: dict = None             # the thesis arm's description
+    base_model: object = field(default=None, repr=False)  # the thesis arm on a moving trunk (built on use)
+
+    def _thesis(self, base):
+        """The compiled thesis arm for ``base``: this model, or its moving-trunk variant."""
+        from . import simulate as S
+
+        if base is None or S.model_info(self.model)["base"] is not None:
+            return self.model
+        if self.base_model is None:
+            from . import description as D
+            from . import model as Mo
+
+            self.base_model = Mo.build_model(D.with_base(self.desc))
+        return self.base_model
+
+    def trunk_from_angles(self, ja, rate_hz=100.0, n_frames=None, cutoff_hz=10.0):
+        """The trunk's ``sim.base.BaseTrajectory`` for this model at ``rate_hz`` (Hz) from a
+        ``JointAngles`` (``analysis.angles``: thorax_origin_m, thorax_axes; a left arm is
+        mirrored with it), ``n_frames`` samples from the recording's first (default: its length)."""
+        from . import base as SB
+
+        if n_frames is None:
+            n_frames = int(np.floor((len(ja.time_s) - 1) / float(ja.rate_hz) * rate_hz + 1e-9)) + 1
+        t = np.arange(int(n_frames)) / float(rate_hz)
+        if self.kind == "myoarm":
+            from .myoarm import spec as Sp
+
+            return SB.from_joint_angles(ja, t, Sp.base_point(self.model), Sp.THORAX_AXES0, cutoff_hz)
+        from . import model as Mo
+
+        return SB.from_joint_angles(ja, t, Mo.thorax_point(self.desc), Mo.THORAX_AXES0, cutoff_hz)
 
     def simulate(self, u, rate_hz=100.0, q0=None, qd0=None, base=None):
         """One throw; returns a SimResult (t, q (T x dofs) rad, seconds, act)."""
@@ -40,8 +76,7 @@ class ArmModel:
             return MS.simulate(self.model, u, rate_hz, q0, qd0, base)
         from . import simulate as S
 
-        _fixed_trunk(base)
-        return S.simulate(self.model, u, rate_hz, q0, qd0)
+        return S.simulate(self._thesis(base), u, rate_hz, q0, qd0, base=base)
 
     def simulate_batch(self, u, rate_hz=100.0, q0=None, qd0=None, base=None, threads=2, models=None):
         """B throws: u (B x T x muscles) -> q (B x T x dofs) rad."""
@@ -51,8 +86,7 @@ class ArmModel:
             return MS.simulate_batch(self.model, u, rate_hz, q0, qd0, base, threads, models)
         from . import simulate as S
 
-        _fixed_trunk(base)
-        return S.simulate_batch(self.model, u, rate_hz, q0, qd0, threads, models=models)
+        return S.simulate_batch(self._thesis(base), u, rate_hz, q0, qd0, threads, models=models, base=base)
 
     def muscle_map(self, channels, settings=None):
         """:class:`sim.myoarm.muscle_map.MuscleMap` of EMG ``channels`` onto this model."""
@@ -92,15 +126,10 @@ class ArmModel:
                 "nq": int(self.model.nq), "nu": int(self.model.nu), "timestep_s": float(self.model.opt.timestep)}
 
 
-def _fixed_trunk(base):
-    if base is not None and np.any(np.abs(base.qpos - base.qpos[0]) > 0):
-        raise SynergistError("thesis arm: its trunk is fixed; a moving trunk (--model myoarm) is "
-                             "only available for MyoArm so far")
-
-
 def load_model(kind="thesis", desc=None, **options):
     """An :class:`ArmModel`. ``kind``: "thesis" (``desc``: its description, default
-    ``description.default_description()``) or "myoarm" (``options``: the fields of
+    ``description.default_description()``; option ``base=True``: build it on the moving trunk
+    at once, ``settings.base``) or "myoarm" (``options``: the fields of
     ``sim.myoarm.spec.Options``: lock_fingers, hand_muscles, contacts, girdle, base,
     timestep_s)."""
     if kind == "myoarm":
@@ -116,11 +145,17 @@ def load_model(kind="thesis", desc=None, **options):
 
         return ArmModel("myoarm", model, Sp.DOFS, MS.info(model).muscle_names, asdict(opts), removed)
     if kind == "thesis":
+        base = options.pop("base", None)
         if options:
             raise SynergistError(f"thesis arm: unknown option(s) {', '.join(sorted(options))}")
         from . import description as D
         from . import model as Mo
 
         desc = desc if desc is not None else D.default_description()
-        return ArmModel("thesis", Mo.build_model(desc), tuple(D.DOFS), tuple(D.MUSCLES), desc=desc)
+        if base is not None:
+            if not isinstance(base, bool):
+                raise SynergistError(f"thesis arm: base = {base!r} must be true or false")
+            desc = D.with_base(desc, base)
+        return ArmModel("thesis", Mo.build_model(desc), tuple(D.DOFS), tuple(D.MUSCLES),
+                        options={"base": Mo.has_base(desc)}, desc=desc)
     raise SynergistError(f"model {kind!r}: choose one of {', '.join(KINDS)}")

@@ -162,8 +162,6 @@ def track(model, q_target, rate_hz, W=None, base=None, omega_hz=4.0, weight=SO.T
     res = np.zeros((T, len(Sp.DOFS)))
     coef = np.zeros((T, W.shape[1])) if W is not None else None
     for k in range(T):
-        if k == 0:
-            start = None
         q[k], qd[k] = sim.qpos[inf.qadr], sim.qvel[inf.vadr]
         if k:
             act[k] = sim.act[inf.act_adr]

@@ -53,9 +53,10 @@ class OptResult:
     """Result of :func:`optimise_keys`. Angles in rad, times in s, r^2 per DoF name."""
 
     key_frames: np.ndarray      # N x K frames (sample indices at rate_hz)
-    key_values: np.ndarray      # N x K values in [0, 1]
-    C: np.ndarray               # N x T dense coefficients from the keys
-    q: np.ndarray               # T x 3 simulated joint angles (rad) with C
+    key_values: np.ndarray      # N x K values in [0, c_max_i] (c_max_i >= 1: may exceed 1, see c_max)
+    C: np.ndarray               # N x T dense coefficients from the keys, in [0, c_max_i]; never clip them
+    q: np.ndarray               # T x 3 simulated joint angles (rad): exactly
+                                # sim.simulate.simulate(model, activations_from_synergies(W, C), rate_hz, q0, qd0).q
     r2_before: dict             # r^2 per DoF at the target frames, initial keys
     r2_after: dict              # r^2 per DoF at the target frames, optimised keys
     objective_before: float
@@ -69,6 +70,9 @@ class OptResult:
     r2_dense_before: dict = field(default_factory=dict)  # vs q_reference, every frame
     r2_dense_after: dict = field(default_factory=dict)
     settings: object = None     # the OptimiseSettings used
+    q0: np.ndarray = None       # (3,) rad, the initial pose the throw was simulated from (the default resolved)
+    qd0: np.ndarray = None      # (3,) rad/s, the initial rates
+    c_max: np.ndarray = None    # (N,) upper bounds of the c_i: 1 / max_j W_ji, at least 1 and the given keys' max
 
 
 @dataclass(frozen=True)
@@ -141,7 +145,7 @@ class KeyProblem:
     """The least-squares problem of :func:`optimise_keys` (exposed for tests and benches)."""
 
     def __init__(self, model, W, key_frames, key_values, target_idx, target_q, settings=None, *,
-                 rate_hz=100.0, n_frames=None, C_orig=None, q0=None, qd0=None, cancel=None):
+                 rate_hz=100.0, n_frames=None, C_orig=None, q0=None, qd0=None, cancel=None, base=None):
         settings = OptimiseSettings() if settings is None else settings
         weights, dofs, threads = settings.weights, settings.dofs, settings.threads
         reg_orig, reg_effort, optimise_frames = settings.reg_orig, settings.reg_effort, settings.optimise_frames
@@ -182,15 +186,16 @@ class KeyProblem:
             raise SynergistError(f"optimise: weights {weights!r} must be 3 non-negative numbers")
         w = w * np.array([d in dofs for d in DOFS])
         self.model, self.rate_hz, self.T, self.N, self.K = model, float(rate_hz), T, N, nk
-        self.W = np.asarray(W, dtype=float)
+        # private copies: nothing the caller changes later (in place) can reach cached evaluations
+        self.W = np.array(W, dtype=float)
         w_top = np.max(self.W.reshape(-1, self.W.shape[-1]), axis=0) if self.W.shape[-1] == N else np.ones(N)
         self.c_max = np.maximum.reduce([np.ones(N), np.where(w_top > 0, 1.0 / np.maximum(w_top, 1e-12), 1.0),
                                         v.max(axis=1)])
         self.frames0, self.values0 = f, np.clip(v, 0.0, self.c_max[:, None])
-        self.idx, self.tq, self.dofs = idx.astype(int), tq, tuple(d for d in DOFS if d in dofs)
+        self.idx, self.tq, self.dofs = idx.astype(int), tq.copy(), tuple(d for d in DOFS if d in dofs)
         self.t_frames = np.arange(T, dtype=float)
         self.C_orig = (self.curves(self.frames0, self.values0) if C_orig is None
-                       else np.asarray(C_orig, dtype=float))
+                       else np.array(C_orig, dtype=float))
         if self.C_orig.shape != (N, T):
             raise SynergistError(f"optimise: C_orig shape {self.C_orig.shape} is not {N} x {T}")
         spread = np.maximum(tq.std(axis=0), MIN_SPREAD_RAD)
@@ -199,8 +204,11 @@ class KeyProblem:
         self.s_eff = np.sqrt(reg_effort / (len(MUSCLES) * T))
         self.optimise_frames = bool(optimise_frames) and nk > 2
         if q0 is None and 0 in self.idx:
-            q0 = tq[int(np.flatnonzero(self.idx == 0)[0])]  # start at rest in the keyed first pose
-        self.sim = sensitivity.ArmRollout(model, rate_hz, q0, qd0, threads)
+            q0 = self.tq[int(np.flatnonzero(self.idx == 0)[0])]  # start at rest in the keyed first pose
+        if base is not None and base.n_frames != T:
+            raise SynergistError(f"optimise: the trunk trajectory has {base.n_frames} frames, the throw {T}")
+        self.sim = sensitivity.ArmRollout(model, rate_hz, q0, qd0, threads, base=base)
+        self.q0, self.qd0 = self.sim.start_pose()
         S.activations_from_synergies(self.W, self.C_orig)  # shape check of W against C
         self.cancel = cancel
         self._cache = {}
@@ -222,7 +230,7 @@ class KeyProblem:
         return np.concatenate(x)
 
     def unpack(self, x):
-        x = np.asarray(x, dtype=float).ravel()
+        x = np.array(x, dtype=float).ravel()  # a copy: the keys never alias the solver's x
         v = x[:self.N * self.K].reshape(self.N, self.K)
         f = self.frames0.copy()
         if self.optimise_frames:
@@ -237,9 +245,13 @@ class KeyProblem:
     # --- evaluation -----------------------------------------------------------------------
     def evaluate(self, x):
         """Dict with C, a (T x 6), states, q (T x 3) and the residual r for one x."""
-        key = np.asarray(x, dtype=float).tobytes()
+        x = np.array(x, dtype=float).ravel()
+        key = x.tobytes()
         if key not in self._cache:
-            self._cache = {key: self._evaluate_batch(np.asarray(x, dtype=float).reshape(-1, 1))[0]}
+            ev = self._evaluate_batch(x.reshape(-1, 1))[0]
+            for v in ev.values():  # read-only: a cached evaluation cannot be changed by its users
+                v.flags.writeable = False
+            self._cache = {key: ev}
         return self._cache[key]
 
     def _evaluate_batch(self, X):
@@ -309,7 +321,7 @@ class KeyProblem:
 
 def optimise_keys(model, W, key_frames, key_values, target_idx, target_q, settings=None, *,
                   rate_hz=100.0, n_frames=None, C_orig=None, q0=None, qd0=None, q_reference=None,
-                  progress=None, cancel=None):
+                  progress=None, cancel=None, base=None):
     """Optimise the values (and optionally frames) of the c_i keys so that the muscle-driven
     motion hits the target angles.
 
@@ -323,8 +335,11 @@ def optimise_keys(model, W, key_frames, key_values, target_idx, target_q, settin
     in ``sim.simulate.simulate`` (default q0: the target at frame 0 when frame 0 is keyed, else
     the model's keyframe pose); ``q_reference`` (T x 3) rad optional dense reference for the
     ``r2_dense_*`` figures; ``progress(fraction, msg)``; ``cancel() -> bool``: when it returns
-    True, ``errors.Cancelled`` is raised (as is any Cancelled raised by ``progress``).
-    Returns an :class:`OptResult` (its ``settings`` the ones used).
+    True, ``errors.Cancelled`` is raised (as is any Cancelled raised by ``progress``);
+    ``base`` the trunk's ``sim.base.BaseTrajectory`` (T frames) for a model on a moving trunk
+    (``settings.base``), or None. Returns an :class:`OptResult` (its ``settings`` the ones
+    used); its q is ``simulate.simulate(model, activations_from_synergies(W, C), rate_hz,
+    q0=res.q0, qd0=res.qd0, base=base).q`` exactly.
     """
     t0 = time.perf_counter()
     settings = OptimiseSettings() if settings is None else settings
@@ -333,7 +348,7 @@ def optimise_keys(model, W, key_frames, key_values, target_idx, target_q, settin
     max_iter, ftol, atol, seed, jacobian = (settings.max_iter, settings.ftol, settings.atol, settings.seed,
                                             settings.jacobian)
     prob = KeyProblem(model, W, key_frames, key_values, target_idx, target_q, settings, rate_hz=rate_hz,
-                      n_frames=n_frames, C_orig=C_orig, q0=q0, qd0=qd0, cancel=cancel)
+                      n_frames=n_frames, C_orig=C_orig, q0=q0, qd0=qd0, cancel=cancel, base=base)
     x0 = prob.x0()
     iters = [0]
 
@@ -357,7 +372,8 @@ def optimise_keys(model, W, key_frames, key_values, target_idx, target_q, settin
             r2_after=r2_at(ev["q"], prob.idx, prob.tq, prob.dofs),
             objective_before=float(ev0["r"] @ ev0["r"]), objective_after=float(ev["r"] @ ev["r"]),
             seconds=time.perf_counter() - t0, iterations=iters[0], rollouts=prob.sim.rollouts,
-            seed=int(seed), cancelled=cancelled, message=message)
+            seed=int(seed), cancelled=cancelled, message=message, q0=prob.q0.copy(), qd0=prob.qd0.copy(),
+            c_max=prob.c_max.copy())
         if q_reference is not None:
             ref = np.asarray(q_reference, dtype=float)
             if ref.shape != (prob.T, len(DOFS)):

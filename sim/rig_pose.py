@@ -118,23 +118,25 @@ def _perp(v, axis):
     return v - (v @ axis) * axis
 
 
+def _across(Y, hint, what, direction):
+    """The unit vector perpendicular to the unit long axis ``Y`` closest to ``hint``."""
+    h = _perp(np.asarray(hint, dtype=float), Y)
+    if np.linalg.norm(h) < 1e-6:
+        raise SynergistError(f"rig: {what}: the {direction} direction is parallel to the long axis")
+    return _unit(h, what)
+
+
 def frame(y, z_hint, what):
     """Right-handed frame (columns X Y Z) with Y along ``y`` and Z as close to ``z_hint`` as allowed."""
     Y = _unit(y, what)
-    z = _perp(np.asarray(z_hint, dtype=float), Y)
-    if np.linalg.norm(z) < 1e-6:
-        raise SynergistError(f"rig: {what}: the lateral direction is parallel to the long axis")
-    Z = _unit(z, what)
+    Z = _across(Y, z_hint, what, "lateral")
     return np.column_stack([np.cross(Y, Z), Y, Z])
 
 
 def frame_xy(y, x_hint, what):
     """Right-handed frame with Y along ``y`` and X as close to ``x_hint`` as allowed."""
     Y = _unit(y, what)
-    x = _perp(np.asarray(x_hint, dtype=float), Y)
-    if np.linalg.norm(x) < 1e-6:
-        raise SynergistError(f"rig: {what}: the forward direction is parallel to the long axis")
-    X = _unit(x, what)
+    X = _across(Y, x_hint, what, "forward")
     return np.column_stack([X, Y, np.cross(X, Y)])
 
 

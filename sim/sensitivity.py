@@ -11,7 +11,9 @@ against one throw per variable for finite differences of whole rollouts.
 
 The arm must have no kinematic (servo) DoFs. :class:`ArmRollout` reproduces
 ``simulate.simulate`` exactly (same initial state: the model's keyframe pose or ``q0``,
-activations settled at u_0; checked by the tests).
+activations settled at u_0; checked by the tests), on a moving trunk too (``base``: a
+``sim.base.BaseTrajectory`` for a model built with ``settings.base``; the base's controls are
+fixed inputs, so they enter every rollout and linearisation but are not differentiated).
 """
 
 import mujoco
@@ -27,10 +29,11 @@ class ArmRollout:
     """Batched rollouts of one arm model returning the full state at every sample.
 
     ``rate_hz`` (Hz) sample rate of the excitations; ``q0`` (3,) rad / ``qd0`` (3,) rad/s
-    initial pose and rates (default as ``simulate.simulate``); ``threads`` worker threads.
+    initial pose and rates (default as ``simulate.simulate``); ``threads`` worker threads;
+    ``base`` the trunk's trajectory (``sim.base.BaseTrajectory``, the throw's frames) or None.
     """
 
-    def __init__(self, model, rate_hz=100.0, q0=None, qd0=None, threads=2):
+    def __init__(self, model, rate_hz=100.0, q0=None, qd0=None, threads=2, base=None):
         self.model = model
         self.info = S.model_info(model)
         if self.info["servos"]:
@@ -43,14 +46,28 @@ class ArmRollout:
                                  f"the {1.0 / model.opt.timestep:g} Hz physics rate")
         self.rate_hz = float(rate_hz)
         self.threads = max(1, int(threads))
-        self.q0 = None if q0 is None else np.asarray(q0, dtype=float)
-        self.qd0 = None if qd0 is None else np.asarray(qd0, dtype=float)
+        # copies: a caller changing its arrays later cannot move this rollout's start
+        self.q0 = None if q0 is None else np.array(q0, dtype=float)
+        self.qd0 = None if qd0 is None else np.array(qd0, dtype=float)
         self.nx = model.nq + model.nv + model.na  # the perturbed part of the state
         self.qcols = self.info["qadr"]            # joint angles inside the full state
         self.xcols = np.arange(1, 1 + self.nx)    # qpos, qvel, act inside the full state
         self.datas = [mujoco.MjData(model) for _ in range(self.threads)]
         self.pool = S.rollout_pool(self.threads)
         self.rollouts = 0  # whole-throw equivalents simulated so far
+        self.base, self._base_ctrl = base, None
+        if base is not None:
+            S._check_base(self.info, base, base.n_frames, self.rate_hz)
+            self._base_ctrl = base.controls(self.n_sub, model.opt.timestep)  # ((T-1) n_sub) x 6
+
+    def start_pose(self):
+        """(q0 (3,) rad, qd0 (3,) rad/s) every rollout starts from (defaults resolved)."""
+        m, info = self.model, self.info
+        q0 = self.q0
+        if q0 is None:
+            q0 = m.key_qpos[0, info["qadr"] - 1] if m.nkey else np.zeros(3)
+        qd0 = np.zeros(3) if self.qd0 is None else self.qd0
+        return np.array(q0, dtype=float), np.array(qd0, dtype=float)
 
     def initial_state(self, u0):
         """Full-physics states (B x nstate) for first excitations ``u0`` (B x 6): the model's
@@ -73,6 +90,9 @@ class ArmRollout:
         state[:, info["qadr"]] = q0
         state[:, 1 + m.nq + info["vadr"]] = qd0
         state[:, info["act_state"]] = np.clip(u0, 0.0, 1.0)
+        if self.base is not None:
+            state[:, 1 + info["base"]["qadr"]] = self.base.qpos[0]
+            state[:, 1 + m.nq + info["base"]["vadr"]] = self.base.qvel[0]
         return state
 
     def _controls(self, u):
@@ -87,6 +107,11 @@ class ArmRollout:
         B, T = ctrl.shape[:2]
         state0 = self.initial_state(ctrl[:, 0])
         controls = np.repeat(self._controls(ctrl[:, :-1]), self.n_sub, axis=1)
+        if self.base is not None:
+            if T != self.base.n_frames:
+                raise SynergistError(f"optimisation: the trunk trajectory has {self.base.n_frames} frames, "
+                                     f"the excitations {T}")
+            controls[:, :, self.info["base"]["act"]] = self._base_ctrl[None]
         nstep = (T - 1) * self.n_sub
         out = np.empty((B, nstep, self.info["nstate"]))
         self.pool.rollout([self.model] * B, self.datas, state0, controls, nstep=nstep,
@@ -123,8 +148,11 @@ class ArmRollout:
         c0[:, 1 + nx + j, j] += hu
         B_ = (T - 1) * npert
         out = np.empty((B_, self.n_sub, self.info["nstate"]))
-        self.pool.rollout([self.model] * B_, self.datas, s0.reshape(B_, -1),
-                          np.repeat(self._controls(c0.reshape(B_, 1, nu)), self.n_sub, axis=1),
+        controls = np.repeat(self._controls(c0.reshape(B_, 1, nu)), self.n_sub, axis=1)
+        if self.base is not None:  # interval k's own base controls, for each of its perturbations
+            bc = self._base_ctrl[:(T - 1) * self.n_sub].reshape(T - 1, 1, self.n_sub, -1)
+            controls.reshape(T - 1, npert, self.n_sub, -1)[:, :, :, self.info["base"]["act"]] = bc
+        self.pool.rollout([self.model] * B_, self.datas, s0.reshape(B_, -1), controls,
                           nstep=self.n_sub, state=out,
                           skip_checks=True, chunk_size=max(1, B_ // (8 * self.threads)))
         self.rollouts += B_ / (T - 1)

@@ -6,6 +6,12 @@ t_k = k / rate_hz, k = 0..T-1 (q[0] is the initial pose, so T samples need (T-1)
 per sample physics steps). All stepping runs inside ``mujoco.rollout`` (C++), with
 persistent ``Rollout`` objects (thread pools) and one ``MjData`` per thread, reused
 (cached per model: do not simulate one model from two Python threads at once).
+
+The moving trunk (a model built with ``settings.base``, ``sim/model.py``): a
+``sim.base.BaseTrajectory`` (T x 6 base joint positions, rates and accelerations at
+``rate_hz``) gives the base actuators' controls at every physics step and the base's
+initial pose and rates; without one the base stays at rest. The outputs stay the three
+hinges (relative to the thorax); :func:`states` / :func:`base_positions` give the rest.
 """
 
 import time
@@ -17,6 +23,7 @@ import numpy as np
 
 from ..analysis import metrics
 from ..errors import SynergistError
+from . import base as B
 from .description import DOFS, MUSCLES
 
 SimResult = namedtuple("SimResult", "t q seconds act")
@@ -52,11 +59,19 @@ def model_info(model):
             av = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, "kinv_" + name[4:])
             servos[name[4:]] = (a, int(model.jnt_qposadr[j]), av)
     nstate = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    base = None  # the moving trunk's joints (sim/base.py), if the model has them
+    bj = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in B.BASE_DOFS]
+    if min(bj) >= 0:
+        base = {"qadr": np.array([model.jnt_qposadr[j] for j in bj]),
+                "vadr": np.array([model.jnt_dofadr[j] for j in bj]),
+                "act": np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, n) for n in B.BASE_DOFS])}
+        if base["act"].min() < 0:
+            raise SynergistError("arm model: its base joints lack the base actuators base_tx..base_ry")
     # offsets inside the FULLPHYSICS state: time, qpos, qvel, act, ...
     info = {"qadr": np.array([model.jnt_qposadr[j] for j in jid]) + 1,
             "vadr": np.array([model.jnt_dofadr[j] for j in jid]),
             "act_state": 1 + model.nq + model.nv + np.array([model.actuator_actadr[a] for a in aid]),
-            "muscles": np.array(aid), "servos": servos, "nstate": nstate,
+            "muscles": np.array(aid), "servos": servos, "nstate": nstate, "base": base,
             "steps_per_s": 1.0 / model.opt.timestep, "datas": []}
     _INFO.append((model, info))
     del _INFO[:-16]  # keep the cache small
@@ -98,9 +113,10 @@ def _steps_per_sample(model, rate_hz):
     return n
 
 
-def _controls(model, info, ctrl, n_sub, kinematic, nbatch, rate_hz):
-    """(B x T x 6) excitations (+ servo trajectories) -> controls (B x (T-1) n_sub x nu) per
-    physics step, and the servo joints' initial {qpos address: (angle (B,), rate (B,))}."""
+def _controls(model, info, ctrl, n_sub, kinematic, nbatch, rate_hz, base=None):
+    """(B x T x 6) excitations (+ servo trajectories, + the trunk's trajectory) -> controls
+    (B x (T-1) n_sub x nu) per physics step, and the servo joints' initial {qpos address:
+    (angle (B,), rate (B,))}."""
     ctrl = np.asarray(ctrl, dtype=float)
     if ctrl.ndim != 3 or ctrl.shape[2] != len(MUSCLES) or ctrl.shape[1] < 2:
         raise SynergistError(f"simulation: excitations of shape {ctrl.shape[1:]} are not T x 6 with T >= 2")
@@ -135,10 +151,22 @@ def _controls(model, info, ctrl, n_sub, kinematic, nbatch, rate_hz):
             full[:, :, a_pos] = spline(t_step)
             full[:, :, a_vel] = spline(t_step, 1) * rate_hz
             start[qadr] = (spline(0.0), spline(0.0, 1) * rate_hz)
+    if base is not None:
+        _check_base(info, base, T, rate_hz)
+        full[:, :, info["base"]["act"]] = base.controls(n_sub, model.opt.timestep)[None]
     return full, start
 
 
-def _initial_state(model, info, q0, qd0, act0, servo_start, nbatch):
+def _check_base(info, base, T, rate_hz):
+    if info["base"] is None:
+        raise SynergistError("simulation: a trunk trajectory was given but the arm model has a fixed trunk "
+                             "(build it with settings.base = true: description.with_base)")
+    if not isinstance(base, B.BaseTrajectory):
+        raise SynergistError(f"simulation: the trunk {type(base).__name__} is not a sim.base.BaseTrajectory")
+    base.check(T, rate_hz)
+
+
+def _initial_state(model, info, q0, qd0, act0, servo_start, nbatch, base=None):
     data = _datas(model, info, 1)[0]
     mujoco.mj_resetData(model, data)
     q0 = model.key_qpos[0, info["qadr"] - 1] if q0 is None and model.nkey else q0
@@ -156,16 +184,19 @@ def _initial_state(model, info, q0, qd0, act0, servo_start, nbatch):
         j = np.flatnonzero(model.jnt_qposadr == qadr)[0]
         state[:, 1 + qadr] = angle
         state[:, 1 + model.nq + model.jnt_dofadr[j]] = rate
+    if base is not None:  # the trunk starts where (and as fast as) its trajectory does
+        state[:, 1 + info["base"]["qadr"]] = base.qpos[0]
+        state[:, 1 + model.nq + info["base"]["vadr"]] = base.qvel[0]
     return state
 
 
-def _run(model, ctrl_b, rate_hz, q0, qd0, threads, kinematic, models=None):
+def _run(model, ctrl_b, rate_hz, q0, qd0, threads, kinematic, models=None, base=None, full_state=False):
     info = model_info(model)
     n_sub = _steps_per_sample(model, rate_hz)
     B, T = ctrl_b.shape[0], ctrl_b.shape[1]
-    controls, servo_start = _controls(model, info, ctrl_b, n_sub, kinematic, B, rate_hz)
+    controls, servo_start = _controls(model, info, ctrl_b, n_sub, kinematic, B, rate_hz, base)
     act0 = np.clip(ctrl_b[:, 0, :], 0.0, 1.0)  # start with settled activations
-    state0 = _initial_state(model, info, q0, qd0, act0, servo_start, B)
+    state0 = _initial_state(model, info, q0, qd0, act0, servo_start, B, base)
     nstep = (T - 1) * n_sub
     out = np.empty((B, nstep, info["nstate"]))
     sens = np.empty((B, nstep, model.nsensordata))
@@ -177,41 +208,70 @@ def _run(model, ctrl_b, rate_hz, q0, qd0, threads, kinematic, models=None):
                  initial_warmstart=None, chunk_size=max(1, B // (2 * max(threads, 1))) if B > 1 else None)
     seconds = time.perf_counter() - start
     idx = np.arange(1, T) * n_sub - 1
+    if full_state:
+        return np.concatenate([state0[:, None], out[:, idx]], axis=1), seconds
     q = np.concatenate([state0[:, None, info["qadr"]], out[:, idx][:, :, info["qadr"]]], axis=1)
     act = np.concatenate([state0[:, None, info["act_state"]], out[:, idx][:, :, info["act_state"]]], axis=1)
     return q, act, seconds
 
 
-def simulate(model, ctrl, rate_hz=100.0, q0=None, qd0=None, kinematic=None):
+def simulate(model, ctrl, rate_hz=100.0, q0=None, qd0=None, kinematic=None, base=None):
     """Simulate one throw. ``ctrl`` (T x 6) muscle excitations in [0, 1] sampled at ``rate_hz``
     (Hz), held over the physics steps; ``q0`` / ``qd0`` (3,) initial shoulder, elbow, wrist
-    angles (rad) / rates (rad/s), default the model's first keyframe (the description's
-    q0_rad) / 0; ``kinematic`` {name: (T,) rad} trajectories of the
-    model's kinematic DoFs. Activations start settled at ctrl[0]. Returns a :data:`SimResult`."""
+    angles (rad) / rates (rad/s) relative to the trunk, default the model's first keyframe
+    (the description's q0_rad) / 0; ``kinematic`` {name: (T,) rad} trajectories of the
+    model's kinematic DoFs; ``base`` the trunk's ``sim.base.BaseTrajectory`` (T frames at
+    ``rate_hz``; only for a model with a moving trunk, ``settings.base``; None: at rest).
+    Activations start settled at ctrl[0]. Returns a :data:`SimResult`."""
     ctrl = np.asarray(ctrl, dtype=float)
     if ctrl.ndim != 2:
         raise SynergistError(f"simulation: excitations of shape {ctrl.shape} are not T x 6")
-    q, act, seconds = _run(model, ctrl[None], rate_hz, q0, qd0, 0, kinematic)
+    q, act, seconds = _run(model, ctrl[None], rate_hz, q0, qd0, 0, kinematic, base=base)
     t = np.arange(ctrl.shape[0]) / rate_hz
     return SimResult(t, q[0], seconds, act[0])
 
 
-def simulate_batch(model, ctrl_batch, rate_hz=100.0, q0=None, qd0=None, threads=2, kinematic=None, models=None):
+def simulate_batch(model, ctrl_batch, rate_hz=100.0, q0=None, qd0=None, threads=2, kinematic=None, models=None,
+                   base=None):
     """Simulate B throws in parallel: ``ctrl_batch`` (B x T x 6) -> joint angles (B x T x 3) rad.
 
     Uses a persistent ``mujoco.rollout.Rollout(nthread=threads)`` and one MjData per thread.
     ``q0``/``qd0`` (3,) or (B x 3); ``models`` optionally B compiled variants of ``model``
-    (same sizes, e.g. other muscle parameters) to roll out one each.
+    (same sizes, e.g. other muscle parameters) to roll out one each; ``base`` one trunk
+    trajectory shared by the B throws (as :func:`simulate`).
     """
     ctrl_batch = np.asarray(ctrl_batch, dtype=float)
     if ctrl_batch.ndim != 3:
         raise SynergistError(f"simulation: batch of shape {ctrl_batch.shape} is not B x T x 6")
     if models is not None and len(models) != ctrl_batch.shape[0]:
         raise SynergistError(f"simulation: {len(models)} models for a batch of {ctrl_batch.shape[0]}")
+    if models is not None and any((m.nq, m.nv, m.nu, m.na) != (model.nq, model.nv, model.nu, model.na)
+                                  for m in models):
+        raise SynergistError("simulation: the batch's models differ in size from the model (a fixed-trunk "
+                             "variant for a model on a moving trunk, or the reverse?)")
     if not isinstance(threads, int) or threads < 1:
         raise SynergistError(f"simulation: threads = {threads!r} must be a positive integer")
-    q, _, _ = _run(model, ctrl_batch, rate_hz, q0, qd0, threads, kinematic, models)
+    q, _, _ = _run(model, ctrl_batch, rate_hz, q0, qd0, threads, kinematic, models, base)
     return q
+
+
+def states(model, ctrl, rate_hz=100.0, q0=None, qd0=None, kinematic=None, base=None):
+    """The full-physics states (T x nstate: time, qpos, qvel, act, ...) at the sample times of
+    the throw :func:`simulate` would give for the same arguments."""
+    ctrl = np.asarray(ctrl, dtype=float)
+    if ctrl.ndim != 2:
+        raise SynergistError(f"simulation: excitations of shape {ctrl.shape} are not T x 6")
+    st, _ = _run(model, ctrl[None], rate_hz, q0, qd0, 0, kinematic, base=base, full_state=True)
+    return st[0]
+
+
+def base_positions(model, states_):
+    """The trunk's base joint positions (T x 6: m, m, m, rad, rad, rad; ``sim.base.BASE_DOFS``)
+    inside states from :func:`states`."""
+    info = model_info(model)
+    if info["base"] is None:
+        raise SynergistError("simulation: the arm model has a fixed trunk (no base joints)")
+    return np.asarray(states_)[..., 1 + info["base"]["qadr"]]
 
 
 def r2(q_sim, q_target):

@@ -122,6 +122,11 @@ def solve_frame(A, c, tau, weight=TORQUE_WEIGHT, W=None, upper=None):
     lhs = np.vstack([weight * M, np.eye(n)])
     rhs = np.concatenate([weight * (tau - c), np.zeros(n)])
     sol = lsq_linear(lhs, rhs, bounds=(np.zeros(n), hi), method="bvls", tol=1e-12)
+    if not np.all(np.isfinite(sol.x)):  # bvls on an ill-conditioned frame: the robust solver
+        sol = lsq_linear(lhs, rhs, bounds=(np.zeros(n), hi), method="trf", tol=1e-10)
+    if not np.all(np.isfinite(sol.x)):
+        raise SynergistError("static optimisation: the bounded least squares gave non-finite activations "
+                             f"(torque equations of norm {np.linalg.norm(rhs):.3g})")
     return np.clip(sol.x, 0.0, hi)
 
 

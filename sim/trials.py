@@ -2,8 +2,9 @@
 
 :func:`rows_for_muscles` puts a W's rows (named by EMG names or m1..m6) into m1..m6 order;
 :func:`simulate_trials` drives the arm with synergies and scores r^2 per DoF against the
-targets; :func:`adapt_trial` adapts the muscle parameters (thesis Eq 4.8) to one throw. The
-``simulate`` and ``adapt`` verbs and the demo call these.
+targets; :func:`adapt_trial` adapts the muscle parameters (thesis Eq 4.8) to one throw, from
+the arm :func:`start_arm` gives; :func:`read_arm` reads an arm description file. The
+``simulate``, ``adapt`` and ``optimise`` verbs and the demo call these.
 """
 
 import time
@@ -11,6 +12,15 @@ import time
 import numpy as np
 
 from ..errors import SynergistError
+
+
+def read_arm(path=None):
+    """The validated arm description of the JSON file ``path``; the default arm when ``path``
+    is empty or None. Unreadable or invalid: a one-line ``SynergistError`` naming the file/field."""
+    from ..analysis.json_file import read_json
+    from . import description
+
+    return description.validate(read_json(path, "arm description")) if path else description.default_description()
 
 
 def rows_for_muscles(W, names, path):
@@ -68,15 +78,34 @@ def simulate_trials(desc, W, trials, rate_hz=100.0, threads=2):
             "r2_definition": Rp.R2_DEFINITION, "trajectories": trajectories}
 
 
-def adapt_trial(desc, W, C, q, rate_hz=100.0, perturb=0.0, starts=4, seed=0, threads=2):
-    """Adapt ``desc`` (optionally perturbed by ``perturb``, seeded) to one throw: synergies
-    W (6 x N), C (N x T), target angles q (T x 3) rad. Returns (adapted desc, JSON-ready dict)."""
+def start_arm(desc, perturb=0.0, seed=0):
+    """The arm an adaptation starts from: ``desc`` with every F0, l_mr, r, q_r moved by the
+    fraction ``perturb`` in [0, 1) (signs seeded by ``seed``; ``sim.adapt.perturb``), the demo's
+    start; ``desc`` itself when ``perturb`` is 0."""
     from . import adapt
 
-    if not 0.0 <= perturb < 1.0:
+    if not (isinstance(perturb, (int, float)) and 0.0 <= perturb < 1.0):
         raise SynergistError(f"adapt: --perturb {perturb!r} must be in [0, 1)")
-    start = adapt.perturb(desc, perturb, seed=seed) if perturb else desc
-    res = adapt.adapt(start, W, C, q, rate_hz=rate_hz, starts=starts, seed=seed, threads=threads)
+    return adapt.perturb(desc, perturb, seed=seed) if perturb else desc
+
+
+def adapt_trial(desc, W, C, q, rate_hz=100.0, perturb=0.0, starts=None, seed=0, threads=2, max_iter=None,
+                scatter=None):
+    """Adapt ``desc`` (started from :func:`start_arm`: perturbed by ``perturb``, seeded) to one
+    throw: synergies W (6 x N), C (N x T), target angles q (T x 3) rad at ``rate_hz`` (Hz);
+    ``starts`` / ``max_iter`` / ``scatter`` as ``sim.adapt.adapt`` (None: ``defaults.ADAPT``).
+    Returns (adapted desc, JSON-ready dict)."""
+    from .. import defaults
+    from . import adapt
+
+    A = defaults.ADAPT
+    starts = A["starts"] if starts is None else starts
+    max_iter = A["max_iter"] if max_iter is None else max_iter
+    scatter = A["scatter"] if scatter is None else scatter
+    start = start_arm(desc, perturb, seed)
+    res = adapt.adapt(start, W, C, q, rate_hz=rate_hz, starts=starts, seed=seed, threads=threads,
+                      max_iter=max_iter, scatter=scatter)
     return res.desc, {"r2_before": res.r2_before, "r2_after": res.r2_after, "seconds": res.seconds,
-                      "seed": res.seed, "perturb": perturb, "starts": starts, "per_dof": res.per_dof,
-                      "parameters": res.parameters, "on_bounds": adapt.on_bounds(res.parameters)}
+                      "seed": res.seed, "perturb": perturb, "starts": starts, "max_iter": max_iter,
+                      "scatter": scatter, "per_dof": res.per_dof, "parameters": res.parameters,
+                      "on_bounds": adapt.on_bounds(res.parameters)}

@@ -181,12 +181,53 @@ def remove(action, fcurve, id_data=None):
     fcurve_collection(action, id_data).remove(fcurve)
 
 
+def fresh_action(name, id_data, source=None, drop_paths=()):
+    """A new Action ``name`` for ``id_data`` (fake user; an older Action of that name is removed):
+    a copy of the Action ``source`` without its ``synergist*`` markers (the curves not in
+    ``drop_paths`` keep their animation), or an empty Action; the F-curves whose data path is
+    in ``drop_paths`` are removed. Not assigned to ``id_data``."""
+    action = source.copy() if source is not None else new_action(name)
+    for key in list(action.keys()):  # no Synergist markers inherited from the source
+        if key.startswith("synergist"):
+            del action[key]
+    old = bpy.data.actions.get(name)
+    if old is not None and old != action:
+        bpy.data.actions.remove(old)
+    action.name = name
+    action.use_fake_user = True
+    fcurve_collection(action, id_data, ensure=True)  # a slot for id_data (4.4+)
+    drop = set(drop_paths)
+    for fc in list(all_fcurves(action, id_data)):
+        if fc.data_path in drop:
+            remove(action, fc, id_data)
+    return action
+
+
 def _check_keys(fcurve, frames, values):
     frames = np.asarray(frames, dtype=np.float64).ravel()
     values = np.asarray(values, dtype=np.float64).ravel()
     if frames.shape != values.shape:
         raise SynergistError(f"F-curve {fcurve.data_path}: {frames.size} frames but {values.size} values")
     return frames, values
+
+
+def _coords(frames, values):
+    """Interleaved (frame, value) float32 pairs: the layout of ``foreach_set("co", ...)``."""
+    co = np.empty(2 * frames.size, dtype=np.float32)
+    co[0::2] = frames
+    co[1::2] = values
+    return co
+
+
+def _replace_keys(fcurve, co):
+    """Delete every key of ``fcurve`` and add one key per (frame, value) pair of ``co``;
+    returns the keyframe points."""
+    kp = fcurve.keyframe_points
+    kp.clear()
+    if co.size:
+        kp.add(co.size // 2)
+        kp.foreach_set("co", co)
+    return kp
 
 
 def write_keys(fcurve, frames, values, interpolation="BEZIER", handles="AUTO_CLAMPED", easing="AUTO"):
@@ -202,15 +243,10 @@ def write_keys(fcurve, frames, values, interpolation="BEZIER", handles="AUTO_CLA
     interp = _codes(INTERPOLATIONS, interpolation, n, f"{what} interpolation")
     htype = _codes(HANDLE_TYPES, handles, n, f"{what} handle type")
     ease = _codes(EASINGS, easing, n, f"{what} easing")
-    kp = fcurve.keyframe_points
-    kp.clear()
+    co = _coords(frames, values)
+    kp = _replace_keys(fcurve, co)
     if n == 0:
         return fcurve
-    kp.add(n)
-    co = np.empty(2 * n, dtype=np.float32)
-    co[0::2] = frames
-    co[1::2] = values
-    kp.foreach_set("co", co)
     kp.foreach_set("handle_left", co)
     kp.foreach_set("handle_right", co)
     kp.foreach_set("interpolation", interp)
@@ -242,9 +278,7 @@ def set_key_values(fcurve, frames, values, interpolation="LINEAR"):
     kp = fcurve.keyframe_points
     if len(kp) != frames.size or frames.size != values.size:
         return write_keys(fcurve, frames, values, interpolation=interpolation, handles="VECTOR")
-    co = np.empty(2 * frames.size, dtype=np.float32)
-    co[0::2] = frames
-    co[1::2] = values
+    co = _coords(frames, values)
     kp.foreach_set("co", co)
     if interpolation != "BEZIER":  # handles are unused: keep them on the keys
         kp.foreach_set("handle_left", co)
@@ -269,12 +303,9 @@ def write_bezier_keys(fcurve, frames, values, left, right, handle_type="FREE"):
         raise SynergistError(f"F-curve {fcurve.data_path}: {n} frames, {values.size} values, "
                              f"{left.shape[0]}/{right.shape[0]} handles")
     code = _codes(HANDLE_TYPES, handle_type, n, f"F-curve {fcurve.data_path} handle type")
-    kp = fcurve.keyframe_points
-    kp.clear()
+    kp = _replace_keys(fcurve, _coords(frames, values))
     if n == 0:
         return fcurve
-    kp.add(n)
-    kp.foreach_set("co", np.stack([frames, values], axis=1).astype(np.float32).ravel())
     kp.foreach_set("interpolation", np.full(n, INTERPOLATIONS["BEZIER"], dtype=np.int32))
     kp.foreach_set("handle_left_type", code)
     kp.foreach_set("handle_right_type", code)

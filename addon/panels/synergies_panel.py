@@ -2,7 +2,7 @@
 
 import bpy
 
-from ..scene import controls
+from ..scene import controls, from_motion
 from ..bridge import previews
 from . import common
 
@@ -34,7 +34,9 @@ class SYNERGIST_PT_synergies(common.SynergistPanel, bpy.types.Panel):
         col.prop(s, "restarts")
         col.prop(s, "seed")
         layout.prop(s, "n_override")
-        layout.operator("synergist.extract", icon="PLAY")
+        row = layout.row(align=True)
+        row.operator("synergist.extract", icon="PLAY")
+        row.operator("synergist.from_motion", icon="ARMATURE_DATA")  # issue 13: no EMG needed
         obj = controls.find_controls(context)
         result = cached_result(obj)
         if not result:
@@ -43,6 +45,8 @@ class SYNERGIST_PT_synergies(common.SynergistPanel, bpy.types.Panel):
         k = result["n"] - 1
         layout.label(text=f"N = {result['n']} ({result['rule']}): r2 {result['r2'][k]:.3f}, "
                           f"VAF {result['vaf'][k]:.3f}")
+        if result.get("motion"):
+            layout.label(text=from_motion.panel_line(result))
         for name in (previews.QUALITY_IMAGE, previews.WEIGHTS_IMAGE):
             if bpy.data.images.get(name) is not None:
                 layout.template_icon(icon_value=previews.icon_id(name), scale=8.0)

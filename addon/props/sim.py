@@ -125,6 +125,38 @@ class SYNERGIST_PG_sim(bpy.types.PropertyGroup):
     opt_seconds: FloatProperty(name="Optimisation time", default=0.0, description="s")
     opt_image: StringProperty(name="Picture", default="", description="Image of the original vs new c_i")
 
+    # Throw to Target and From Motion (issue 13: addon/scene/throw.py, addon/scene/from_motion.py)
+    throw_goal: EnumProperty(
+        name="Goal", default="TARGET",
+        items=[("TARGET", "Target", "The ball must land on the target Empty (drag-free flight, g = 9.81 m/s²)"),
+               ("SPEED", "Speed", "Release speed in m/s"),
+               ("PERCENT", "+%", "Release speed as a change of the current one, in percent")])
+    throw_target: PointerProperty(name="Target", type=bpy.types.Object, poll=lambda self, ob: ob.type == "EMPTY",
+                                  description="Empty the ball must land on (its height is the landing height)")
+    throw_speed_m_s: FloatProperty(name="Speed", default=10.0, min=0.1, max=60.0,
+                                   description="Release speed goal, m/s")
+    throw_speed_percent: FloatProperty(name="Change", default=10.0, min=-90.0, max=300.0,
+                                       description="Release speed goal: the current release speed + this, %")
+    throw_release_frame: bpy.props.IntProperty(
+        name="Release frame", default=0, min=0,
+        description="Scene frame of the release (0: the hand-speed peak of the current throw)")
+    throw_max_iter: bpy.props.IntProperty(name="Iterations", default=25, min=1, max=200,
+                                          description="Most solver iterations of Throw to Target")
+    throw_report: StringProperty(name="Throw report", default="",
+                                 description="JSON of the last Throw to Target (goal, achieved, errors, landing)")
+    motion_source: EnumProperty(
+        name="Motion", default="AUTO",
+        items=[("AUTO", "Auto", "The C3D markers behind the target Action (Drive Arm) or the active marker "
+                                "collection, else the target Action's hinge angles"),
+               ("MARKERS", "C3D markers", "The joint angles of the recorded C3D markers (analysis.angles)"),
+               ("ACTION", "Target Action", "The hinge angles of the rig's target Action")],
+        description="Where From Motion takes the joint-angle targets")
+    motion_adapt: BoolProperty(name="Adapt arm", default=True,
+                               description="Adapt the arm's parameters to the recorded motion first (stored as "
+                                           "the scene's adapted model)")
+    motion_refine: BoolProperty(name="Refine", default=True,
+                                description="Last stage: keyframe optimisation of the c_i against the whole motion")
+
 
 CLASSES = (SYNERGIST_PG_sim,)
 

@@ -10,8 +10,6 @@ built from the rig). A trial's target is the Action "<trial> mocap" when it exis
 naming), else the scene's target Action.
 """
 
-import json
-from pathlib import Path
 
 import numpy as np
 
@@ -98,10 +96,7 @@ def load_inputs(args):
     if not trials:
         raise SynergistError(f"{source}: no trial named {', '.join(wanted or [])}")
     if getattr(args, "desc", None):
-        from ...sim import description
+        from ...sim.trials import read_arm
 
-        try:
-            desc = description.validate(json.loads(Path(args.desc).read_text()))
-        except (OSError, ValueError) as exc:
-            raise SynergistError(f"{args.desc}: cannot read the arm description ({' '.join(str(exc).split())})") from None
+        desc = read_arm(args.desc)
     return W_out, trials, rate, desc

@@ -192,7 +192,7 @@ def apply(context, result):
             _clear_synergist_curves(obj, action)
         else:
             action = controls.trial_action(obj, tr["trial"], tr["condition"], tr["subject"], tr["file"])
-        controls.set_dense(action, tr["C"], tr["rate_hz"], frame_start=1.0)
+        controls.set_dense(action, tr["C"], tr["rate_hz"], frame_start=float(tr.get("frame_start", 1.0)))
         fcurves.assign(obj, action)
         controls.reduce_coefficients(obj, action, result["key_tolerance"])
         for j, m in enumerate(names):

@@ -199,25 +199,9 @@ def _rotation_paths(bone):
 def _new_sim_action(scene, rig, inp):
     """A fresh sim Action: a copy of the target (other bones keep their animation) without
     the mapped bones' rotation curves."""
-    name = sim_action_name(rig)
     target = bpy.data.actions.get(inp.target_name) if inp.target_name else None
-    action = target.copy() if target is not None else fcurves.new_action(name)
-    for key in list(action.keys()):  # no Synergist markers inherited from the target
-        if key.startswith("synergist"):
-            del action[key]
-    old = bpy.data.actions.get(name)
-    if old is not None and old != action:
-        bpy.data.actions.remove(old)
-    action.name = name
-    action.use_fake_user = True
-    fcurves.fcurve_collection(action, rig, ensure=True)  # a slot for the rig (4.4+)
-    paths = set()
-    for bone in inp.bones:
-        paths.update(_rotation_paths(bone))
-    for fc in list(fcurves.all_fcurves(action, rig)):
-        if fc.data_path in paths:
-            fcurves.remove(action, fc, rig)
-    return action
+    return fcurves.fresh_action(sim_action_name(rig), rig, target,
+                                [p for bone in inp.bones for p in _rotation_paths(bone)])
 
 
 def apply(scene, inp, out, rebuild=True):

@@ -240,25 +240,9 @@ def compute(inp, progress=None, model=None):
 
 
 def _new_sim_action(rig, inp, names):
-    name = sim_action_name(rig)
     target = bpy.data.actions.get(inp.target_name) if inp.target_name else None
-    action = target.copy() if target is not None else fcurves.new_action(name)
-    for key in list(action.keys()):
-        if key.startswith("synergist"):
-            del action[key]
-    old = bpy.data.actions.get(name)
-    if old is not None and old != action:
-        bpy.data.actions.remove(old)
-    action.name = name
-    action.use_fake_user = True
-    fcurves.fcurve_collection(action, rig, ensure=True)
-    paths = set()
-    for n in names:
-        paths |= arm_pose._transform_paths(n)
-    for fc in list(fcurves.all_fcurves(action, rig)):
-        if fc.data_path in paths:
-            fcurves.remove(action, fc, rig)
-    return action
+    return fcurves.fresh_action(sim_action_name(rig), rig, target,
+                                set().union(*(arm_pose._transform_paths(n) for n in names)))
 
 
 def remove_paths(rig_name):

@@ -43,14 +43,15 @@ def synergies_from(path, n=2, seed=0, restarts=20, channels="EMG"):
 
 def run(arm, channels, W, C, targets, *, key_step=10, weights=None, rounds=2, adapt_iter=6, opt_iter=10,
         march=True, lookahead=20, threads=2, seed=0, c_start=0.2, map_settings=None, adapt_first=True,
-        progress=None):
+        remarch=False, progress=None):
     """Adapt and optimise MyoArm (``arm``: ``sim.models.load_model("myoarm")``) on one trial.
 
     ``channels`` / ``W`` (channels x N) / ``C`` (N x T at targets.rate_hz, or None for
     constant starting keys ``c_start``); ``targets``: :class:`targets.Targets`;
     ``weights`` per DoF; ``adapt_first`` False: the first round optimises the keys on the
     published model before any adaptation (the EMG-driven start can be too far off for the
-    scalings to mean much). Returns a JSON-ready report dict."""
+    scalings to mean much); ``remarch``: march again on every round's adapted model (else the
+    first round only). Returns a JSON-ready report dict."""
     if arm.kind != "myoarm":
         raise SynergistError("myoarm pipeline: the arm must be load_model('myoarm')")
     t_all = time.perf_counter()
@@ -99,7 +100,7 @@ def run(arm, channels, W, C, targets, *, key_step=10, weights=None, rounds=2, ad
         t0 = time.perf_counter()
         opt = MO.optimise_keys(model, mmap, W_n, kf, values, frames, qt[frames], targets.rate_hz, T, weights,
                                C_orig=C_n, q0=q0, base=base, max_iter=opt_iter, threads=threads, seed=seed,
-                               march=march and r == 0, lookahead=lookahead,
+                               march=march and (r == 0 or remarch), lookahead=lookahead,
                                progress=None if progress is None else
                                (lambda f, m, r=r: progress((r + f) / rounds, f"round {r + 1}: {m}")))
         t_opt += time.perf_counter() - t0

@@ -58,9 +58,7 @@ INTRINSIC_PREFIXES = ("OP", "RI", "LU_RB", "UI_UB")
 EXTRINSIC_FINGER_PREFIXES = ("FDS", "FDP", "EDC", "EDM", "EIP", "EPL", "EPB", "FPL", "APL")
 
 BASE_BODY = "Full Body"
-BASE_DOFS = ("base_tx", "base_ty", "base_tz", "base_rz", "base_rx", "base_ry")
-BASE_ARMATURE = 1.0e5   # kg (slides) / kg m^2 (hinges)
-BASE_OMEGA = 60.0       # rad/s, drift correction of the prescribed base
+from ..base import BASE_ARMATURE, BASE_DOFS, BASE_OMEGA  # noqa: E402,F401  (shared: sim/base.py)
 # The model's thorax frame at rest (columns: ISB thorax X anterior, Y superior, Z right, in
 # world coordinates) and the sternal notch (IJ), world m, from the compiled published model.
 THORAX_AXES0 = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -170,25 +168,9 @@ def _add_base(spec):
     root = spec.body(BASE_BODY)
     if root is None:
         raise SynergistError(f"myoarm: the model has no body {BASE_BODY!r} to carry the trunk")
-    axes = {"base_tx": (1, 0, 0), "base_ty": (0, 1, 0), "base_tz": (0, 0, 1),
-            "base_rz": (0, 0, 1), "base_rx": (1, 0, 0), "base_ry": (0, 1, 0)}
-    for name in BASE_DOFS:
-        kind = mujoco.mjtJoint.mjJNT_SLIDE if name[5] == "t" else mujoco.mjtJoint.mjJNT_HINGE
-        spec_j = root.add_joint(name=name, type=kind, axis=axes[name])
-        spec_j.armature = BASE_ARMATURE
-        spec_j.limited = mujoco.mjtLimited.mjLIMITED_FALSE
-        act = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
-        act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
-        gain = np.zeros(10)
-        gain[0] = BASE_ARMATURE
-        bias = np.zeros(10)
-        bias[1] = -BASE_ARMATURE * BASE_OMEGA ** 2
-        bias[2] = -2.0 * BASE_ARMATURE * BASE_OMEGA
-        act.gainprm = gain
-        act.biasprm = bias
-        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
-        act.forcelimited = mujoco.mjtLimited.mjLIMITED_FALSE
+    from ..base import add_base
+
+    add_base(spec, root)
 
 
 def _place_base(model):

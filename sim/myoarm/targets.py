@@ -27,10 +27,9 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from ...errors import SynergistError
-from . import base as Ba
 from . import simulate as MS
 from . import spec as Sp
 
@@ -141,19 +140,7 @@ def from_angles(ja, model, rate_hz=100.0, trunk=True, cutoff_hz=10.0):
         col[m] = np.clip(col[m], inf.range[j, 0], inf.range[j, 1])
     base = None
     if trunk:
-        if ja.thorax_origin_m is None or ja.thorax_axes is None:
-            raise SynergistError(f"{ja.source or 'angles'}: no thorax pose for the trunk")
-        origin = np.asarray(ja.thorax_origin_m, dtype=float)
-        axes = np.asarray(ja.thorax_axes, dtype=float)
-        if ja.side == "L":  # the arm was mirrored to a right arm: mirror the trunk with it
-            origin = origin * np.array([1.0, -1.0, 1.0])
-            axes = np.swapaxes(np.swapaxes(axes, 1, 2) * np.array([1.0, -1.0, 1.0]), 1, 2)
-            axes[:, :, 2] *= -1.0
-        ok = np.all(np.isfinite(origin), axis=1) & np.all(np.isfinite(axes), axis=(1, 2))
-        if ok.sum() < 2:
-            raise SynergistError(f"{ja.source or 'angles'}: the thorax pose is missing")
-        ts = np.clip(t_out, t_in[ok][0], t_in[ok][-1])
-        o = np.stack([np.interp(ts, t_in[ok], origin[ok, i]) for i in range(3)], axis=1)
-        R = Slerp(t_in[ok], Rotation.from_matrix(axes[ok]))(ts).as_matrix()
-        base = Ba.from_thorax(o, R, rate_hz, Sp.base_point(model), cutoff_hz=cutoff_hz)
+        from ..base import from_joint_angles  # resampled, mirrored with a left arm (shared: sim/base.py)
+
+        base = from_joint_angles(ja, t_out, Sp.base_point(model), Sp.THORAX_AXES0, cutoff_hz=cutoff_hz)
     return Targets(t_out, q, base, float(rate_hz), ja.side, notes)

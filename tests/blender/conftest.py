@@ -47,6 +47,16 @@ def empty_scene(registered):
     return bpy.context.scene
 
 
+@pytest.fixture
+def ctl(empty_scene):
+    """An Empty "ctl" in an empty file with the custom properties synergy_1, synergy_2 = 0."""
+    ob = bpy.data.objects.new("ctl", None)
+    empty_scene.collection.objects.link(ob)
+    ob["synergy_1"] = 0.0
+    ob["synergy_2"] = 0.0
+    return ob
+
+
 def simple_angles(W, C, rate_hz):
     """Stand-in joint angles (T x 3, rad) for the demo data: smooth functions of the C."""
     C = np.asarray(C)

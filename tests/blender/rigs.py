@@ -25,20 +25,8 @@ MIXAMO = (
 
 
 def make_mixamo(name="Mixamo"):
-    """A Mixamo-like T-pose armature (quaternion pose bones, odd rolls) with an animated spine."""
-    arm = bpy.data.armatures.new(name)
-    rig = bpy.data.objects.new(name, arm)
-    bpy.context.scene.collection.objects.link(rig)
-    bpy.context.view_layer.objects.active = rig
-    bpy.ops.object.mode_set(mode="EDIT")
-    for bone, parent, head, tail, roll in MIXAMO:
-        eb = arm.edit_bones.new(bone)
-        eb.head, eb.tail, eb.roll = head, tail, roll
-        if parent:
-            eb.parent = arm.edit_bones[parent]
-            eb.use_connect = tuple(arm.edit_bones[parent].tail) == tuple(eb.head)
-    bpy.ops.object.mode_set(mode="OBJECT")
-    return rig
+    """A Mixamo-like T-pose armature (quaternion pose bones, odd rolls)."""
+    return make_rig(MIXAMO, name)
 
 
 # Rigify's human metarig (A-pose, arms ~40 deg below horizontal, elbows slightly bent; faces -Y)

@@ -24,12 +24,8 @@ EXTRAPS = [i for i, _ in _rna(bpy.types.FCurve, "extrapolation")]
 
 
 @pytest.fixture
-def ob():
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    o = bpy.data.objects.new("ctl", None)
-    bpy.context.scene.collection.objects.link(o)
-    o["synergy_1"] = 0.0
-    return o
+def ob(ctl):
+    return ctl  # conftest.py: an Empty with synergy_1, synergy_2
 
 
 @pytest.fixture

@@ -54,3 +54,17 @@ def test_blend_holds_the_pipeline(demo_out):
     assert len([a for a in bpy.data.actions if a.name.endswith(" mocap")]) == 18
     assert "Synergist study.json" in bpy.data.texts
     assert any(img.name.startswith("Synergist study ") for img in bpy.data.images)
+
+
+def test_every_demo_figure_is_written_by_matplotlib(demo_out):
+    """Every PNG the demo writes (its plots and the study's figures) carries matplotlib's
+    ``Software`` text chunk: no figure comes from a hand-written encoder."""
+    from synergist.analysis import plots
+
+    rep = json.loads((demo_out / "report.json").read_text())
+    pngs = sorted(demo_out.rglob("*.png"))
+    written = {p.relative_to(demo_out).as_posix() for p in pngs}
+    assert set(rep["plots"]) <= written
+    assert len(pngs) >= len(rep["plots"]) + 8, written  # the study writes its figures too
+    for p in pngs:
+        assert plots.png_text(p).get("Software", "").startswith("Matplotlib"), p

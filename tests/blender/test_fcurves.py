@@ -9,14 +9,7 @@ import pytest
 from synergist.addon.bridge import fcurves as fcb  # the package's module (it imports synergist.errors)
 
 
-@pytest.fixture
-def ctl():
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    ob = bpy.data.objects.new("ctl", None)
-    bpy.context.scene.collection.objects.link(ob)
-    ob["synergy_1"] = 0.0
-    ob["synergy_2"] = 0.0
-    return ob
+# the `ctl` fixture (an Empty with synergy_1, synergy_2) is conftest.py's
 
 
 def test_write_read_evaluate(ctl):

@@ -26,6 +26,18 @@ def _controls():
     return key_planted_controls(W, C, np.arange(0, T, 4).tolist() + [T - 1])
 
 
+def _myoarm_scene(scene):
+    """``scene`` at 100 fps, frames 1..T, a Mixamo rig and keyed controls, the MyoArm model:
+    (rig, controls, its Action)."""
+    scene.render.fps, scene.render.fps_base = 100, 1.0
+    scene.frame_start, scene.frame_end = 1, T
+    rig = make_mixamo()
+    controls, act = _controls()
+    scene.synergist.armature, scene.synergist.controls = rig, controls
+    scene.synergist_sim.model = "myoarm"
+    return rig, controls, act
+
+
 def _channels(rig, action, bones, frames):
     """{bone: T x k} of every channel of ``bones`` in ``action`` (fcurve values at frames)."""
     out = {}
@@ -153,12 +165,7 @@ def test_gravity_follows_the_rigs_thorax(empty_scene):
     """The arm rides on the rig's thorax: turning the character about the vertical changes
     nothing, laying it on its back changes how gravity pulls the arm."""
     scene = empty_scene
-    scene.render.fps, scene.render.fps_base = 100, 1.0
-    scene.frame_start, scene.frame_end = 1, T
-    rig = make_mixamo()
-    controls, _ = _controls()
-    scene.synergist.armature, scene.synergist.controls = rig, controls
-    scene.synergist_sim.model = "myoarm"
+    rig, _, _ = _myoarm_scene(scene)
     q = {}
     for name, rot in (("upright", (0.0, 0.0, 0.0)), ("turned", (0.0, 0.0, 2.0)), ("lying", (-math.pi / 2, 0.0, 0.0))):
         rig.rotation_euler = rot
@@ -173,12 +180,7 @@ def test_myoarm_through_the_operator_and_live_mode(empty_scene):
     from synergist.addon.scene import controls as ctl, live
 
     scene = empty_scene
-    scene.render.fps, scene.render.fps_base = 100, 1.0
-    scene.frame_start, scene.frame_end = 1, T
-    rig = make_mixamo()
-    controls, act = _controls()
-    scene.synergist.armature, scene.synergist.controls = rig, controls
-    scene.synergist_sim.model = "myoarm"
+    rig, controls, act = _myoarm_scene(scene)
     assert bpy.ops.synergist.simulate() == {"FINISHED"}
     action = scene.synergist_sim.sim_action
     path = 'pose.bones["mixamorig:RightForeArm"].rotation_quaternion'

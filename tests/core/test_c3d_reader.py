@@ -79,6 +79,16 @@ def header(raw, field, value):
     raw[off:off + 2] = struct.pack("<H", value)
 
 
+def span(raw, last, first=None):
+    """Set the last frame (and, given, the first) in the header (16 bits, saturated) and in
+    TRIAL:ACTUAL_END_FIELD / ACTUAL_START_FIELD (32 bits: low word, high word)."""
+    if first is not None:
+        header(raw, "first_frame", first)
+        patch(raw, "TRIAL:ACTUAL_START_FIELD", "<HH", first % 65536, first // 65536)
+    header(raw, "last_frame", min(last, 0xFFFF))
+    patch(raw, "TRIAL:ACTUAL_END_FIELD", "<HH", last % 65536, last // 65536)
+
+
 def save(tmp_path, raw, name="f.c3d"):
     p = tmp_path / name
     p.write_bytes(bytes(raw))
@@ -113,8 +123,7 @@ def test_real_throws_nul_padded_metres_and_force_plates():
 # ----------------------------------------------------------------------------- real quirks
 def test_frame_counts_that_disagree_read_what_the_file_holds(tmp_path):
     raw = write_c3d(n_frames=375)
-    header(raw, "last_frame", 376)  # the header says 376, POINT:FRAMES and the data say 375
-    patch(raw, "TRIAL:ACTUAL_END_FIELD", "<HH", 376, 0)
+    span(raw, 376)  # the header says 376, POINT:FRAMES and the data say 375
     with pytest.warns(c3d_reader.C3DWarning, match=r"the header 376.*POINT:FRAMES 375.*read 375 frames"):
         rec = recordings.load_c3d(save(tmp_path, raw))
     assert rec.points.shape == (375, 3, 3) and rec.analog.shape == (2, 750)
@@ -131,10 +140,7 @@ def test_truncated_file_is_an_error(tmp_path):
 
 def test_first_frame_zero(tmp_path):
     raw = write_c3d(n_frames=375)
-    header(raw, "first_frame", 0)
-    header(raw, "last_frame", 374)
-    patch(raw, "TRIAL:ACTUAL_START_FIELD", "<HH", 0, 0)
-    patch(raw, "TRIAL:ACTUAL_END_FIELD", "<HH", 374, 0)
+    span(raw, 374, first=0)
     # POINT:FRAMES stays 375: the c3d package would read it as the last frame (376 frames).
     with warnings.catch_warnings():
         warnings.simplefilter("error")
@@ -145,10 +151,7 @@ def test_first_frame_zero(tmp_path):
 def test_first_frame_zero_with_a_last_frame_index(tmp_path):
     """Header frames 0..375 (376 by last - first + 1) while POINT:FRAMES and the data say 375."""
     raw = write_c3d(n_frames=375)
-    header(raw, "first_frame", 0)
-    header(raw, "last_frame", 375)
-    patch(raw, "TRIAL:ACTUAL_START_FIELD", "<HH", 0, 0)
-    patch(raw, "TRIAL:ACTUAL_END_FIELD", "<HH", 375, 0)
+    span(raw, 375, first=0)
     with pytest.warns(c3d_reader.C3DWarning, match=r"the header 376, POINT:FRAMES 375.*holds 375: read 375"):
         rec = recordings.load_c3d(save(tmp_path, raw))
     assert rec.points.shape[0] == 375 and rec.first_frame == 0
@@ -247,8 +250,7 @@ def test_zero_width_frames_and_huge_end_field(tmp_path):
     raw = write_c3d(n_frames=10, n_points=1, analog=())
     patch(raw, "POINT:USED", "<H", 0)
     header(raw, "point_count", 0)
-    header(raw, "last_frame", 0xFFFF)
-    patch(raw, "TRIAL:ACTUAL_END_FIELD", "<HH", 0xFFFF, 0xFFFF)
+    span(raw, 0xFFFFFFFF)
     raw += bytes(2 * 2 ** 20 - len(raw))
     with pytest.raises(SynergistError, match="a frame holds no data"):
         recordings.load_c3d(save(tmp_path, raw))
@@ -256,8 +258,7 @@ def test_zero_width_frames_and_huge_end_field(tmp_path):
 
 def test_huge_end_field_reads_only_what_is_there(tmp_path):
     raw = write_c3d(n_frames=10, n_points=1, analog=())
-    header(raw, "last_frame", 0xFFFF)
-    patch(raw, "TRIAL:ACTUAL_END_FIELD", "<HH", 0xFFFF, 0xFFFF)
+    span(raw, 0xFFFFFFFF)
     raw += bytes(2 * 2 ** 20 - len(raw))  # 2 MB of zeros after the 10 real frames
     with pytest.warns(c3d_reader.C3DWarning, match="frame counts disagree"):
         rec = recordings.load_c3d(save(tmp_path, raw))
@@ -361,9 +362,8 @@ def test_more_than_65535_frames(tmp_path):
     frames = np.zeros((n, 4), np.float32)
     frames[:, 0] = np.arange(n)
     raw = raw[:start] + frames.tobytes()
-    header(raw, "last_frame", 0xFFFF)
     patch(raw, "POINT:FRAMES", "<H", 0xFFFF)
-    patch(raw, "TRIAL:ACTUAL_END_FIELD", "<HH", n % 65536, n // 65536)
+    span(raw, n)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         rec = recordings.load_c3d(save(tmp_path, raw))

@@ -73,3 +73,19 @@ def test_goals_are_checked_and_cancel_stops(throw):
         direct.direct(arm, W, C, direct.Goals(release_speed_factor=1.1, release_frame=500))
     with pytest.raises(Cancelled):
         direct.direct(arm, W, C, direct.Goals(release_speed_factor=1.1), cancel=lambda: True)
+
+
+def test_ball_path_for_baking_ends_where_the_report_lands(throw):
+    arm, W, C = throw
+    first = direct.original_release(arm, W, C)
+    target = np.array(first["landing_m"]) + np.array([0.2, 0.0, 0.0])
+    res = direct.direct(arm, W, C, direct.Goals(target_m=tuple(target)))
+    t, path, rel, land = direct.ball_path(arm, res)
+    assert np.allclose(path[rel], res.achieved["release_position_m"], atol=1e-9)  # in the hand until release
+    assert np.allclose(land, res.achieved["landing_m"], atol=1e-9) and np.allclose(path[-1], land)
+    assert np.all(np.diff(t) > 0) and t[rel] == pytest.approx(rel / RATE_HZ)
+    v = (path[rel + 1] - path[rel]) / (t[rel + 1] - t[rel])  # free flight: starts at the release velocity
+    assert np.allclose(v, np.array(res.achieved["release_velocity_m_s"]) + [0, 0, -0.5 * 9.81 * (t[rel + 1] - t[rel])],
+                       atol=1e-9)
+    _, dragged, _, land_d = direct.ball_path(arm, res, drag=ballistics.Drag())
+    assert np.linalg.norm(land_d[:2] - path[rel][:2]) <= np.linalg.norm(land[:2] - path[rel][:2]) + 1e-9

@@ -5,28 +5,14 @@ import numpy as np
 import pytest
 
 from synergist.errors import SynergistError
-from synergist.sim import description, inverse, model, simulate, static_opt
+from synergist.sim import description, inverse, static_opt
 
-RATE_HZ = 100.0
-W_PLANTED = np.array([[0.90, 0.15], [0.10, 0.55], [0.15, 0.85], [0.80, 0.15], [0.70, 0.10], [0.10, 0.75]])
-
-
-def planted_motion(T=120, rate_hz=RATE_HZ):
-    """A throw simulated from known synergies: W (6 x 2), C (2 x T), q (T x 3) rad, act (T x 6)."""
-    W = W_PLANTED / np.linalg.norm(W_PLANTED, axis=0)
-    t = np.arange(T) / rate_hz
-    c1 = 0.9 * np.exp(-0.5 * ((t - 0.7) / 0.12) ** 2)
-    c2 = 0.04 + 0.6 * np.exp(-0.5 * ((t - 0.4) / 0.09) ** 2) + 0.45 * np.exp(-0.5 * ((t - 0.95) / 0.08) ** 2)
-    C = np.stack([c1, c2])
-    arm = model.build_model(description.default_description())
-    a = simulate.activations_from_synergies(W, C)
-    res = simulate.simulate(arm, a, rate_hz, q0=simulate.equilibrium(arm, a[0]))
-    return arm, W, C, res.q, res.act
+RATE_HZ = 100.0  # the rate of conftest.synergy_motion
 
 
 @pytest.fixture(scope="module")
-def motion():
-    return planted_motion()
+def motion(synergy_motion):
+    return synergy_motion
 
 
 def test_derivatives_of_a_sine_match_the_analytic_ones():

@@ -155,6 +155,9 @@ def test_load_model_interface(fast):
         models.load_model("opensim")
     with pytest.raises(SynergistError, match="myoarm"):
         models.load_model("myoarm", fingers=True)
-    with pytest.raises(SynergistError, match="trunk is fixed"):
-        thesis.simulate(u, base=Ba.BaseTrajectory(100.0, np.arange(66.0).reshape(11, 6), np.zeros((11, 6)),
-                                                  np.zeros((11, 6))))
+    # the thesis arm rides on a moving trunk too (sim/base.py; tests/core/test_trunk.py)
+    lift = Ba.BaseTrajectory(100.0, np.c_[np.zeros((11, 2)), 2.0 * (np.arange(11) / 100.0) ** 2, np.zeros((11, 3))],
+                             np.c_[np.zeros((11, 2)), 4.0 * np.arange(11) / 100.0, np.zeros((11, 3))],
+                             np.c_[np.zeros((11, 2)), np.full(11, 4.0), np.zeros((11, 3))])
+    q_lift = thesis.simulate(u, base=lift).q
+    assert q_lift.shape == (11, 3) and np.abs(q_lift - thesis.simulate(u).q).max() > 1e-4

@@ -16,17 +16,7 @@ from synergist.sim import sensitivity, simulate, stepwise, xcorr
 RATE_HZ = 100.0
 
 
-@pytest.fixture(scope="module")
-def arm():
-    return model.build_model(description.default_description())
-
-
-@pytest.fixture(scope="module")
-def throw():
-    """The planted 7 m demo throw: W (6 x 2), C (2 x 200), target angles (200 x 3) rad."""
-    W, trials = demo_data.make_trials(seed=0)
-    trial = [t for t in trials if t["condition"] == "7m"][-1]
-    return W, trial["C"], demo_targets.target_angles(W, trial["C"], RATE_HZ)
+# fixtures `arm` (the default arm) and `throw` (the planted 7 m demo throw): conftest.py
 
 
 def perturbed(C, seed=1):

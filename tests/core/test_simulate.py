@@ -14,9 +14,7 @@ from synergist.sim import model as Mo
 from synergist.sim import simulate as S
 
 
-@pytest.fixture(scope="module")
-def arm():
-    return Mo.build_model(D.default_description())
+# fixture `arm` (the default arm): conftest.py
 
 
 @pytest.fixture(scope="module")

@@ -8,34 +8,18 @@ from synergist.analysis import pipeline
 from synergist.errors import SynergistError
 from synergist.sim import cmc, inverse, simulate, static_opt
 
-RATE_HZ = 100.0
-W_PLANTED = np.array([[0.90, 0.15], [0.10, 0.55], [0.15, 0.85], [0.80, 0.15], [0.70, 0.10], [0.10, 0.75]])
-
-
-def planted_motion(T=120, rate_hz=RATE_HZ):
-    """A throw simulated from known synergies: arm, W (6 x 2), C (2 x T), q (T x 3) rad, act (T x 6)."""
-    from synergist.sim import description, model
-
-    W = W_PLANTED / np.linalg.norm(W_PLANTED, axis=0)
-    t = np.arange(T) / rate_hz
-    c1 = 0.9 * np.exp(-0.5 * ((t - 0.7) / 0.12) ** 2)
-    c2 = 0.04 + 0.6 * np.exp(-0.5 * ((t - 0.4) / 0.09) ** 2) + 0.45 * np.exp(-0.5 * ((t - 0.95) / 0.08) ** 2)
-    C = np.stack([c1, c2])
-    arm = model.build_model(description.default_description())
-    a = simulate.activations_from_synergies(W, C)
-    res = simulate.simulate(arm, a, rate_hz, q0=simulate.equilibrium(arm, a[0]))
-    return arm, W, C, res.q, res.act
+RATE_HZ = 100.0  # the rate of conftest.synergy_motion
 
 
 @pytest.fixture(scope="module")
-def motion():
-    arm, W, C, q, act = planted_motion()
+def motion(synergy_motion):
+    arm, W, C, q, act = synergy_motion
     inv = inverse.inverse_dynamics(arm, q, RATE_HZ)
     return arm, W, C, q, act, inv
 
 
 def test_static_optimisation_meets_the_torques_with_no_more_effort_than_the_truth(motion):
-    arm, _, _, _, act, inv = motion
+    arm, W, _, _, act, inv = motion
     so = static_opt.static_optimisation(arm, inv)
     assert so.a.shape == act.shape and so.a.min() >= 0.0 and so.a.max() <= 1.0
     summary = so.residual_summary()
@@ -45,7 +29,7 @@ def test_static_optimisation_meets_the_torques_with_no_more_effort_than_the_trut
     # optimum spends at most their effort, and far less: no co-contraction
     assert np.sum(so.a ** 2) < 0.8 * np.sum(act ** 2)
     # synergy-space static optimisation with the planted W: a = W c within the bounds
-    so_w = static_opt.static_optimisation(arm, inv, W=W_PLANTED / np.linalg.norm(W_PLANTED, axis=0))
+    so_w = static_opt.static_optimisation(arm, inv, W=W)
     assert so_w.c.shape == (act.shape[0], 2) and so_w.c.min() >= 0.0
     with pytest.raises(SynergistError, match="non-negative 6 x N"):
         static_opt.static_optimisation(arm, inv, W=-np.ones((6, 2)))

@@ -1,0 +1,181 @@
+"""Throw to Target in real bpy (issue 13 item 2): new c_i keys for a target Empty or a release
+speed, the arm re-simulated and baked, the ball held by the hand until release and then flying
+to where the report says it lands; old curves in a backup; a cancelled job changes nothing."""
+
+import json
+import threading
+
+import bpy
+import numpy as np
+import pytest
+
+from synergist.addon import jobs
+from synergist.addon.bridge import fcurves
+from synergist.addon.operators import throw as throw_op
+from synergist.addon.scene import backups, throw
+from synergist.sim import direct
+
+from test_simulate_blender import build_demo_scene
+from ui_driver import StandIn, UIContext, event, run_modal
+
+
+def curves_snapshot(obj, action):
+    """Keys and handles of the synergy and weight curves of ``action``."""
+    out = {}
+    for fc in fcurves.all_fcurves(action, obj):
+        if fc.data_path.startswith(('["synergy_', '["weight_')):
+            kp = fc.keyframe_points
+            buf = [np.empty(2 * len(kp), dtype=np.float32) for _ in range(3)]
+            for b, what in zip(buf, ("co", "handle_left", "handle_right")):
+                kp.foreach_get(what, b)
+            out[(fc.data_path, fc.array_index)] = np.concatenate(buf)
+    return out
+
+
+def assert_same(a, b):
+    assert a.keys() == b.keys() and a
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=str(k))
+
+
+def scene_with_target(dx=0.1, z=0.3):
+    """The demo scene (rig, target Action, planted controls reduced to keys) and an Empty ``dx`` m
+    beyond where the current throw comes down through height ``z``."""
+    scene, rig, obj, mocap, q = build_demo_scene(tol=0.01)
+    from synergist.addon.scene import simulate as simulate_scene
+
+    sim = simulate_scene.gather(scene)
+    arm = direct.ThesisArm(simulate_scene.model_for(sim.desc), sim.rate_hz, q0=sim.q0, qd0=sim.qd0)
+    first = direct.original_release(arm, sim.W[0], sim.C, land_z_m=z)
+    empty = bpy.data.objects.new("Target", None)
+    scene.collection.objects.link(empty)
+    empty.location = (first["landing_m"][0] + dx, first["landing_m"][1], z)
+    s = scene.synergist_sim
+    s.throw_goal, s.throw_target = "TARGET", empty
+    return scene, rig, obj, fcurves.active_action(obj), empty, first
+
+
+def test_throw_to_target_lands_the_baked_ball_where_the_report_says():
+    scene, rig, obj, act, empty, first = scene_with_target()
+    before = curves_snapshot(obj, act)
+    assert bpy.ops.synergist.throw_to_target() == {"FINISHED"}
+    rep = json.loads(scene.synergist_sim.throw_report)
+    print("throw", rep["errors"], rep["message"], f"{rep['seconds']:.2f} s")
+    target = np.array(empty.location)
+    assert rep["goal"]["landing_m"] == pytest.approx(list(target))
+    assert rep["errors"]["landing_m"] < 0.1  # the issue's criterion for hitting a target
+    # The baked ball: at its landing frame it is where the report says it lands (and on the target).
+    ball = bpy.data.objects[rep["ball"]]
+    at_land = throw.evaluated_world(scene, rep["landing_scene_frame"], ball)
+    assert np.linalg.norm(at_land - np.array(rep["landing_m"])) < 0.05
+    assert np.linalg.norm(at_land - target) < 0.1
+    assert np.array(bpy.data.objects[rep["landing_object"]].location) == pytest.approx(rep["landing_m"], abs=1e-6)
+    # At the release frame the ball is in the hand (the evaluated hand bone of the re-simulated rig).
+    f_rel = rep["release_scene_frame"]
+    hand = throw.evaluated_world(scene, f_rel, rig, "hand.R")
+    assert np.linalg.norm(throw.evaluated_world(scene, f_rel, ball) - hand) < 1e-3
+    assert np.linalg.norm(hand - np.array(rep["achieved"]["release_position_m"])) < 1e-3  # the report's release
+    # Held before (the hand moves, the ball with it), free after the release (it leaves the hand).
+    early = f_rel - 20
+    assert np.linalg.norm(throw.evaluated_world(scene, early, ball) - throw.evaluated_world(scene, early, rig, "hand.R")) < 1e-3
+    later = f_rel + 5
+    assert np.linalg.norm(throw.evaluated_world(scene, later, ball) - throw.evaluated_world(scene, later, rig, "hand.R")) > 0.02
+    # The old c_i keys are in a backup Action; the controls' curves were rewritten.
+    found = backups.backups(act.name)
+    assert len(found) == 1 and backups.info(found[0])["operation"] == "Throw to Target"
+    assert_same(before, curves_snapshot(obj, found[0]))
+    with pytest.raises(AssertionError):
+        assert_same(before, curves_snapshot(obj, act))
+    # The arm was re-simulated and baked into the sim Action shown on the rig.
+    s = scene.synergist_sim
+    assert s.sim_action is not None and fcurves.active_action(rig) == s.sim_action and s.has_result
+    assert fcurves.active_action(obj) == act
+
+
+def test_release_speed_goal_in_percent_and_the_modal_path(monkeypatch):
+    scene, rig, obj, mocap, q = build_demo_scene(tol=0.01)
+    s = scene.synergist_sim
+    s.throw_goal, s.throw_speed_percent = "PERCENT", 10.0
+    monkeypatch.setattr(jobs, "_interactive", lambda context: True)
+    ctx = UIContext()
+    op = StandIn(throw_op.SYNERGIST_OT_throw_to_target)
+    assert op.invoke(ctx, event("NONE")) == {"RUNNING_MODAL"}
+    assert run_modal(op, ctx) == {"FINISHED"}
+    assert ("progress", 100) in ctx.window_manager.calls
+    rep = json.loads(s.throw_report)
+    assert rep["goal"]["release_speed_m_s"] == pytest.approx(1.10 * rep["original"]["release_speed_m_s"])
+    assert abs(rep["errors"]["release_speed_relative"]) < 0.02
+    # The ball still lands where the report says (landing height z = 0 without a target).
+    ball = bpy.data.objects[rep["ball"]]
+    at_land = throw.evaluated_world(scene, rep["landing_scene_frame"], ball)
+    assert np.linalg.norm(at_land - np.array(rep["landing_m"])) < 0.05 and abs(at_land[2]) < 1e-6
+    lines = throw.report_lines(rep)
+    assert lines[0].startswith("speed goal") and any(line.startswith("landing ") for line in lines)
+    assert op.reports[-1][0] == "INFO" and "Thrown in" in op.reports[-1][1]
+    # A second throw reuses the ball; its previous flight is stashed, not lost.
+    first_action = fcurves.active_action(ball).name
+    s.throw_goal, s.throw_speed_m_s = "SPEED", 0.9 * rep["achieved"]["release_speed_m_s"]
+    assert bpy.ops.synergist.throw_to_target() == {"FINISHED"}
+    rep2 = json.loads(s.throw_report)
+    assert rep2["ball"] == ball.name and abs(rep2["errors"]["release_speed_relative"]) < 0.02
+    assert [backups.info(b)["of"] for b in backups.backups(first_action)] == [first_action]
+
+
+def test_cancelled_throw_changes_nothing(monkeypatch):
+    scene, rig, obj, act, empty, first = scene_with_target()
+    before = curves_snapshot(obj, act)
+    objects = {o.name for o in bpy.data.objects}
+    actions = {a.name for a in bpy.data.actions}
+    inp = throw.gather(scene)
+    cancelled = jobs.Progress()
+    cancelled.cancel()
+    with pytest.raises(jobs.Cancelled):
+        throw.compute(inp, cancelled)
+    # Esc while the worker runs: the job ends Cancelled and nothing is applied.
+    monkeypatch.setattr(jobs, "_interactive", lambda context: True)
+    gate = threading.Event()
+
+    def held(inputs, progress):
+        gate.wait(5.0)
+        return throw.compute(inputs, progress)
+
+    monkeypatch.setattr(throw_op.SYNERGIST_OT_throw_to_target, "compute", staticmethod(held))
+    ctx = UIContext()
+    op = StandIn(throw_op.SYNERGIST_OT_throw_to_target)
+    assert op.invoke(ctx, event("NONE")) == {"RUNNING_MODAL"}
+    assert op.modal(ctx, event("ESC")) == {"CANCELLED"}
+    gate.set()
+    assert op._job.join(10.0) and isinstance(op._job.error, jobs.Cancelled) and op._job.result is None
+    assert {o.name for o in bpy.data.objects} == objects and {a.name for a in bpy.data.actions} == actions
+    assert_same(before, curves_snapshot(obj, act))
+    assert scene.synergist_sim.throw_report == "" and not backups.backups()
+
+
+def test_throw_refuses_bad_input():
+    scene, rig, obj, mocap, q = build_demo_scene(tol=0.01)
+    s = scene.synergist_sim
+    s.throw_goal = "TARGET"
+    assert not throw_op.SYNERGIST_OT_throw_to_target.poll(bpy.context)  # no target Empty yet
+    s.throw_goal, s.throw_release_frame = "SPEED", 5000
+    with pytest.raises(RuntimeError, match="release frame 5000 is outside"):
+        bpy.ops.synergist.throw_to_target()
+    s.throw_release_frame, s.model = 0, "myoarm"
+    with pytest.raises(RuntimeError, match="MyoArm is not supported"):
+        bpy.ops.synergist.throw_to_target()
+    assert s.throw_report == ""
+
+
+def test_throw_panel_shows_goal_and_achieved():
+    from layout_recorder import draw_panel
+    from synergist.addon.panels.throw_panel import SYNERGIST_PT_throw
+
+    scene, rig, obj, act, empty, first = scene_with_target()
+    rec = draw_panel(SYNERGIST_PT_throw)
+    assert {"synergist.throw_to_target", "synergist.restore_backup"} <= set(rec.names("operator"))
+    labels = [c[2].get("text", "") for c in rec.calls if c[0] == "label"]
+    assert "No throw yet" in labels
+    throw.throw_scene(scene)
+    rec = draw_panel(SYNERGIST_PT_throw)
+    labels = [c[2].get("text", "") for c in rec.calls if c[0] == "label"]
+    assert any(t.startswith("target ") and "error" in t for t in labels)
+    assert any(t.startswith("landing ") and t.endswith(" m") for t in labels)
