@@ -2,7 +2,10 @@
 task goals (``sim/direct.py``) and the report with ``goal`` / ``achieved`` / ``errors``.
 
 The arm is the thesis arm described by ``--desc`` (default: the ``arm.json`` that
-``motion-synergies`` wrote next to the synergies, else the default arm); it starts in the
+``motion-synergies`` wrote next to the synergies, else the default arm), or with ``model``
+"myoarm" MyoArm's motion build (``analysis.motion_synergies.myoarm_model``, its prescribed
+DoF from the synergies' settings) riding on the recorded trunk, from rest in the recording's
+first pose (as ``motion-synergies --model myoarm`` made the synergies); the thesis arm starts in the
 recording's first pose and rates (the angles of ``analysis.angles``, smoothed as the
 synergies' inverse dynamics were: ``settings.inverse_dynamics`` of synergies.json); the
 release is the recording's (hand-marker speed peak) unless a frame is given.
@@ -39,12 +42,16 @@ def direct_files(input_path, synergies_path, out_path, *, release_speed=None, ta
     from ..sim.trials import read_arm, rows_for_muscles
     from . import motion_synergies as MS
 
-    if model != "thesis":
-        raise SynergistError(f"direct: --model {model!r} from files is not available yet (only 'thesis'; "
-                             "sim.direct.MyoArm works from Python)")
+    if model not in ("thesis", "myoarm"):
+        raise SynergistError(f"direct: --model {model!r}: choose thesis or myoarm")
     syn = read_json(synergies_path, "synergies")
+    if (syn.get("model") == "myoarm") != (model == "myoarm"):
+        raise SynergistError(f"{synergies_path}: synergies of the {syn.get('model', 'thesis')} arm; pass "
+                             f"--model {syn.get('model', 'thesis')}")
     try:
-        W = rows_for_muscles(np.asarray(syn["W"], dtype=float), syn["muscles"], synergies_path)
+        W = np.asarray(syn["W"], dtype=float)
+        if model == "thesis":
+            W = rows_for_muscles(W, syn["muscles"], synergies_path)
         trials = syn["trials"]
         tr = trials[0] if trial is None else next(t for t in trials if t["name"] == trial)
         C = np.asarray(tr["C"], dtype=float)
@@ -53,15 +60,30 @@ def direct_files(input_path, synergies_path, out_path, *, release_speed=None, ta
         raise SynergistError(f"{synergies_path}: no trial named {trial!r}") from None
     except (KeyError, TypeError, ValueError) as exc:
         raise SynergistError(f"{synergies_path}: not a synergies JSON with muscles, W and trials[C] ({exc})") from None
-    if desc_path is None and (Path(synergies_path).parent / "arm.json").exists():
-        desc_path = Path(synergies_path).parent / "arm.json"
-    desc = read_arm(desc_path)
-    arm = arm_model.build_model(desc)
     cutoff = ((syn.get("settings") or {}).get("inverse_dynamics") or {}).get("cutoff_hz")
-    q, info = MS.thesis_motion(input_path, rate)
-    if q.shape[0] < C.shape[1]:
-        raise SynergistError(f"{input_path}: {q.shape[0]} frames at {rate:g} Hz, the synergies' C has {C.shape[1]}")
-    inv = inverse.inverse_dynamics(arm, q[:C.shape[1]], rate, cutoff_hz=cutoff)
+    if model == "myoarm":  # the build of motion-synergies --model myoarm (myoarm.json next to the synergies)
+        from ..sim.myoarm import simulate as MSim
+
+        kin = (syn.get("settings") or {}).get("prescribed", list(MS.MYOARM_PRESCRIBED))
+        marm = MS.myoarm_model(kinematic=kin)
+        if list(syn["muscles"]) != list(MSim.info(marm.model).muscle_names):
+            raise SynergistError(f"{synergies_path}: its muscles are not those of MyoArm's motion build "
+                                 "(make it with motion-synergies --model myoarm)")
+        q, base, info = MS.myoarm_motion(input_path, marm.model, rate, cutoff or 10.0)
+        if q.shape[0] < C.shape[1]:
+            raise SynergistError(f"{input_path}: {q.shape[0]} frames at {rate:g} Hz, the synergies' C has {C.shape[1]}")
+        start = inverse.derivatives(q[:C.shape[1]], rate, cutoff)[0][0]
+        base = base.head(C.shape[1])
+        desc_path = None
+    else:
+        if desc_path is None and (Path(synergies_path).parent / "arm.json").exists():
+            desc_path = Path(synergies_path).parent / "arm.json"
+        desc = read_arm(desc_path)
+        arm = arm_model.build_model(desc)
+        q, info = MS.thesis_motion(input_path, rate)
+        if q.shape[0] < C.shape[1]:
+            raise SynergistError(f"{input_path}: {q.shape[0]} frames at {rate:g} Hz, the synergies' C has {C.shape[1]}")
+        inv = inverse.inverse_dynamics(arm, q[:C.shape[1]], rate, cutoff_hz=cutoff)
     kind = None
     goal_kw = {}
     if release_speed is not None:
@@ -77,7 +99,10 @@ def direct_files(input_path, synergies_path, out_path, *, release_speed=None, ta
     if rel is not None and not 1 <= int(rel) < C.shape[1]:
         raise SynergistError(f"direct: release frame {rel} is outside the throw's {C.shape[1]} frames")
     goals = direct.Goals(release_frame=None if rel is None else int(rel), **goal_kw)
-    throw = direct.ThesisArm(arm, rate, q0=inv.q[0], qd0=inv.qd[0])
+    if model == "myoarm":  # from rest in the recording's first pose, as the synergies were made
+        throw = direct.MyoArm(marm, rate, q0=start, qd0=None, base=base)
+    else:
+        throw = direct.ThesisArm(arm, rate, q0=inv.q[0], qd0=inv.qd[0])
     res = direct.direct(throw, W, C, goals, settings, progress=progress)
     report = res.report()
     report.update(input=str(input_path), synergies=str(synergies_path), arm=str(desc_path or "default"),

@@ -365,9 +365,11 @@ def _write_csv(path, t, columns, names):
             w.writerow([f"{t[k]:.6f}"] + [f"{v:.6g}" for v in columns[k]])
 
 
-def motion_files(path, out_dir, model="thesis", n="auto", rule="slope", restarts=20, seed=0, rate_hz=200.0,
+def motion_files(path, out_dir, model="thesis", n="auto", rule=None, restarts=20, seed=0, rate_hz=200.0,
                  cutoff_hz=10.0, adapt=True, side="auto", progress=None):
-    """The ``motion-synergies`` verb's work: a recording with markers (C3D) or an angles.csv ->
+    """The ``motion-synergies`` verb's work (``model`` "thesis", or "myoarm":
+    :func:`motion_files_myoarm`; ``rule`` default slope on the thesis arm, vaf on MyoArm):
+    a recording with markers (C3D) or an angles.csv ->
     ``out_dir``/synergies.json (the ``extract`` format plus a ``motion`` report),
     activations.csv (static optimisation, per muscle), residuals.csv (N m per DoF),
     arm.json (the arm description used, adapted to the motion when ``adapt``) and
@@ -377,9 +379,12 @@ def motion_files(path, out_dir, model="thesis", n="auto", rule="slope", restarts
 
     from ..sim import description, model as arm_model
 
+    if model == "myoarm":
+        return motion_files_myoarm(path, out_dir, n=n, rule="vaf" if rule is None else rule, restarts=restarts,
+                                   seed=seed, rate_hz=rate_hz, cutoff_hz=cutoff_hz, progress=progress)
     if model != "thesis":
-        raise SynergistError(f"motion synergies: --model {model!r} is not available yet (only 'thesis'); "
-                             "MyoArm's inverse dynamics with its coupled shoulder girdle is not done")
+        raise SynergistError(f"motion synergies: --model {model!r}: choose thesis or myoarm")
+    rule = "slope" if rule is None else rule
     src = Path(path)
     if src.suffix.lower() not in (".c3d", ".csv"):
         raise SynergistError(f"{path}: motion synergies read a C3D with markers or an angles.csv")
@@ -408,52 +413,275 @@ def motion_files(path, out_dir, model="thesis", n="auto", rule="slope", restarts
     return report
 
 
-def from_motion_myoarm(model, q, rate_hz, base=None, n="auto", rule="slope", n_max=None, restarts=20, seed=0,
-                       threshold=None, cutoff_hz=None, omega_hz=4.0, sso_iters=30, effort=1e-3, trial="motion",
-                       condition="", subject=""):
+def _subset(inv, maps, cols):
+    """The inverse dynamics and torque maps restricted to the columns ``cols`` (the muscle-driven DoF)."""
+    from ..sim.inverse import InverseResult
+
+    A, c, names = maps
+    sub = InverseResult(joints=[inv.joints[j] for j in cols], t=inv.t, q=inv.q[:, cols], qd=inv.qd[:, cols],
+                        qdd=inv.qdd[:, cols], tau=inv.tau[:, cols], rate_hz=inv.rate_hz, kinematic={},
+                        cutoff_hz=inv.cutoff_hz)
+    return sub, (A[:, cols], c[:, cols], names)
+
+
+MYOARM_PRESCRIBED = ("elv_angle", "shoulder_rot", "pro_sup", "deviation")
+MYOARM_REFINE_WEIGHTS = {"shoulder_elv": 1.0, "elbow_flexion": 1.0, "flexion": 0.1}
+
+
+def identity_map(model):
+    """A ``sim.myoarm.muscle_map.MuscleMap`` whose channels are the model's own muscles (W rows)."""
+    from ..sim.myoarm import muscle_map, simulate as MSim
+
+    names = list(MSim.info(model).muscle_names)
+    return muscle_map.MuscleMap(channels=names, muscles=tuple(names), source={m: ("channel", m) for m in names},
+                                not_mapped={})
+
+
+def myoarm_forward(model, q0, rate_hz, base=None):
+    """``forward(W, C) -> q (T x 7)``: ``sim.myoarm.simulate.simulate`` of a = clip(W C) from the
+    pose ``q0`` (rad) at rest (the start ``sim.myoarm.optimise`` uses), riding on ``base``."""
+    from ..sim.myoarm import simulate as MSim
+
+    def forward(W, C):
+        u = np.clip(np.asarray(W, dtype=float) @ np.asarray(C, dtype=float), 0.0, 1.0).T
+        return MSim.simulate(model, u, rate_hz, q0=q0, base=base).q
+
+    return forward
+
+
+def from_motion_myoarm(model, q, rate_hz, base=None, n="auto", rule="vaf", n_max=None, restarts=20, seed=0,
+                       threshold=None, cutoff_hz=None, omega_hz=4.0, trial="motion", condition="", subject="",
+                       refine=True, refine_weights=None, key_step=10, refine_iter=15, refine_rounds=3,
+                       threads=2, progress=None):
     """:func:`from_motion` on MyoArm: ``q`` (T x 7 rad, ``sim.myoarm.spec.DOFS``) at
-    ``rate_hz``, the trunk ``base`` (``sim.myoarm.base.BaseTrajectory``, same frames) or None.
-    Steps 1-5 of the module doc with MyoArm's coupled coordinates (``sim/myoarm_motion.py``);
-    no keyframe refinement. r2_sim is that of the tracking pass, which
-    ``sim.myoarm.simulate.simulate`` of W C replays exactly."""
+    ``rate_hz`` (a whole fraction of the physics rate); ``base`` the trunk
+    (``sim.base.BaseTrajectory``, same frames, with the model's prescribed arm DoF
+    (``Options.kinematic``, :data:`MYOARM_PRESCRIBED` in :func:`motion_files`: the thesis's
+    protocol, everything kinematic but shoulder elevation, elbow and wrist flexion) as columns
+    6.., ``sim.myoarm.targets.prescribed``) or None.
+
+    1. inverse dynamics in the seven coordinates (``sim/myoarm_motion.py``; couplings and the
+       trunk spread to every joint) and the static optimisation of the muscle-driven DoF
+       (residuals reported);
+    2. the feedback pass with every muscle free (computed muscle control,
+       ``sim.myoarm_motion.track``): activations whose forward simulation tracks the
+       recording (the minimum-effort static activations of step 1 do not: they leave gravity
+       and the passive forces to do what the forward simulation then gets wrong);
+    3. NMF of those activations (muscles x time) with the model-order ``rule`` (default
+       ``vaf``, 90 %: the slope rule's knee at N = 2-3 of a 32-muscle pitch leaves fewer
+       synergies than the agonist/antagonist directions of three muscle-driven DoF), W
+       scaled so each column peaks at 1 (c in [0, 1] then reaches full activation);
+    4. the feedback pass in synergy space (W fixed): c_i(t);
+    5. ``refine``: keyframe refinement of those c_i (``sim.myoarm.optimise.optimise_keys``,
+       keys every ``key_step`` frames, every frame a target, DoF ``refine_weights``, default
+       :data:`MYOARM_REFINE_WEIGHTS`; up to ``refine_rounds`` rounds of ``refine_iter``
+       iterations, each kept only when the plain forward simulation confirms the gain).
+
+    r2_sim: the plain forward simulation of W C (:func:`myoarm_forward`) against the
+    (low-passed) recording, every DoF; ``settings["prescribed"]`` lists the DoF that follow
+    the recording (their r2 is not a result). Returns a :class:`MotionSynergies`."""
     from ..sim import myoarm_motion as MM
     from ..sim import static_opt
+    from ..sim.myoarm import optimise as MO
+    from ..sim.myoarm import simulate as MSim
     from ..sim.myoarm import spec as Sp
 
+    note = progress or (lambda f, m: None)
     q = np.asarray(q, dtype=float)
     joints = list(Sp.DOFS)
+    if q.ndim != 2 or q.shape[1] != len(joints) or q.shape[0] < 10 or not np.all(np.isfinite(q)):
+        raise SynergistError(f"motion synergies (myoarm): angles of shape {q.shape} are not T x 7 finite values "
+                             f"({', '.join(joints)}) with T >= 10")
+    inf = MSim.info(model)
+    kin = list(getattr(inf, "kinematic", ()))
+    if kin and base is None:
+        raise SynergistError(f"motion synergies (myoarm): the DoF {', '.join(kin)} are prescribed; give the trunk "
+                             "trajectory with their columns (sim.myoarm.targets.prescribed)")
+    driven = [j for j, d in enumerate(joints) if d not in kin]
+    dof_w = np.array([0.0 if d in kin else 1.0 for d in joints])
     secs = {}
     t0 = time.perf_counter()
+    note(0.0, "inverse dynamics")
     inv = MM.inverse_dynamics(model, q, rate_hz, base=base, cutoff_hz=cutoff_hz)
     secs["inverse_dynamics"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    maps = MM.torque_maps(model, inv)
-    so = static_opt.static_optimisation(model, inv, maps=maps)
+    note(0.03, "static optimisation")
+    inv_d, maps = _subset(inv, MM.torque_maps(model, inv), driven)
+    so = static_opt.static_optimisation(model, inv_d, maps=maps)
     secs["static_optimisation"] = time.perf_counter() - t0
-    names = so.muscles
-    n_max = min(len(names), 10) if n_max is None else n_max
-    if n != "auto":
-        n, rule = int(n), "fixed"
-        n_max = max(n_max, n)
     t0 = time.perf_counter()
-    sw = nmf.sweep(np.maximum(so.a.T, 0.0), n_max, rule=rule, restarts=restarts, seed=seed, threshold=threshold,
+    note(0.06, "feedback pass, every muscle")
+    full = MM.track(model, q, rate_hz, base=base, omega_hz=omega_hz, cutoff_hz=cutoff_hz, dof_weights=dof_w)
+    secs["tracking_muscles"] = time.perf_counter() - t0
+    names = list(inf.muscle_names)
+    n_max = min(len(names), 10) if n_max is None else int(n_max)
+    if n != "auto":
+        try:
+            n = int(n)
+        except (TypeError, ValueError):
+            raise SynergistError(f"motion synergies: n={n!r}: give 'auto' or a number of synergies") from None
+        if not 1 <= n <= len(names):
+            raise SynergistError(f"motion synergies: n={n}: the number of synergies must be 1..{len(names)}")
+        n_max, rule = max(n_max, n), "fixed"
+    t0 = time.perf_counter()
+    note(0.1, "NMF sweep")
+    A = np.maximum(full.act.T, 0.0)
+    sw = nmf.sweep(A, n_max, rule=rule, restarts=restarts, seed=seed, threshold=threshold,
                    n=n if rule == "fixed" else None)
     secs["nmf"] = time.perf_counter() - t0
     W0, C0, _ = sw.model(sw.n)
+    peak = np.maximum(W0.max(axis=0), 1e-12)
+    W = W0 / peak[None, :]
     t0 = time.perf_counter()
-    W, _, hist = static_opt.synergy_static_optimisation(maps, inv.tau, W0, C0, effort=effort, iters=sso_iters)
-    secs["synergy_refinement"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    track = MM.track(model, q, rate_hz, W=W, base=base, omega_hz=omega_hz, cutoff_hz=cutoff_hz)
+    note(0.2, "feedback pass in synergy space")
+    track = MM.track(model, q, rate_hz, W=W, base=base, omega_hz=omega_hz, cutoff_hz=cutoff_hz, dof_weights=dof_w)
+    C = C_track = np.clip(track.c.T, 0.0, 1.0)
     secs["tracking"] = time.perf_counter() - t0
-    settings = {"source": "motion", "model": "myoarm", "inverse_dynamics": {"cutoff_hz": cutoff_hz,
-                                                                            "rate_hz": float(rate_hz)},
-                "nmf": {"restarts": int(restarts), "seed": int(seed), "n_max": int(n_max), "rule": rule},
-                "synergy_refinement": {"effort": effort, "iterations": len(hist)},
-                "tracking": {"omega_hz": float(omega_hz)}, "refinement": None}
-    return MotionSynergies(muscles=names, joints=joints, n=sw.n, W=W, C=np.clip(track.c.T, 0.0, 1.0),
-                           rate_hz=float(rate_hz), rule=rule, r2=sw.r2, vaf=sw.vaf, r2_muscle=sw.r2_muscle,
-                           vaf_muscle=sw.vaf_muscle, r2_sim=_r2(track.q, inv.q, joints),
-                           residual=so.residual_summary(), activations=so.a, residual_torque=so.residual,
-                           q_target=inv.q, q_sim=track.q, W_nmf=W0, seed=int(seed), restarts=int(restarts),
-                           seconds=secs, settings=settings, trial=trial, condition=condition, subject=subject)
+    fwd = myoarm_forward(model, inv.q[0], rate_hz, base)
+    weights = {d: 0.0 for d in joints}
+    weights.update({d: float(w) for d, w in (MYOARM_REFINE_WEIGHTS if refine_weights is None
+                                                else refine_weights).items()})
+    for d in kin:
+        weights[d] = 0.0
+    wv = np.array([weights[d] for d in joints])
+
+    def score(qq):  # sum_b w_b (1 - r^2_b) of a plain forward simulation
+        return float(np.sum(wv * (1.0 - np.array(list(_r2(qq, inv.q, joints).values())))))
+
+    refined = None
+    if refine:
+        t0 = time.perf_counter()
+        note(0.3, "keyframe refinement of the c_i")
+        mm = identity_map(model)
+        T = C.shape[1]
+        kf = MO.keys_every(key_step, T)
+        best = (score(fwd(W, C)), C)
+        rounds = []
+        for r in range(max(int(refine_rounds), 1)):
+            opt = MO.optimise_keys(model, mm, W, kf, best[1][:, kf], np.arange(T), inv.q, rate_hz=rate_hz,
+                                   n_frames=T, weights=weights, C_orig=C_track, q0=inv.q[0], base=base,
+                                   max_iter=int(refine_iter), reg_orig=1e-4, reg_effort=1e-5, threads=threads,
+                                   progress=lambda f, m, r=r: note(0.3 + 0.65 * (r + f) / refine_rounds, m))
+            sc = score(fwd(W, opt.C))
+            rounds.append({"iterations": int(opt.iterations), "message": opt.message, "score": sc,
+                           "rollouts": float(opt.rollouts), "seconds": float(opt.seconds)})
+            if sc >= best[0] - 1e-4:
+                if sc < best[0]:
+                    best = (sc, opt.C)
+                break
+            best = (sc, opt.C)
+        C = best[1]
+        refined = {"key_step": int(key_step), "keys": int(kf.size), "weights": weights, "rounds": rounds,
+                   "score_tracking": score(fwd(W, C_track)), "score": best[0]}
+        secs["refinement"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    q_sim = fwd(W, C)
+    secs["forward"] = time.perf_counter() - t0
+    residual = so.residual_summary()
+    settings = {"source": "motion", "model": "myoarm", "prescribed": kin,
+                "muscle_driven": [joints[j] for j in driven],
+                "inverse_dynamics": {"cutoff_hz": cutoff_hz, "rate_hz": float(rate_hz)},
+                "static_optimisation": {"criterion": "sum a^2", "torque_weight_per_Nm": static_opt.TORQUE_WEIGHT},
+                "feedback_all_muscles": {"omega_hz": float(omega_hz),
+                                         "r2": {k: float(v) for k, v in full.r2.items()}},
+                "nmf": {"input": "activations of the feedback pass", "restarts": int(restarts), "seed": int(seed),
+                        "n_max": int(n_max), "rule": rule, "threshold": threshold, "samples": int(A.shape[1]),
+                        "W_column_peak": "1 (c in [0, 1])"},
+                "tracking": {"omega_hz": float(omega_hz), "r2": {k: float(v) for k, v in track.r2.items()}},
+                "refinement": refined}
+    note(1.0, "done")
+    return MotionSynergies(muscles=names, joints=joints, n=sw.n, W=W, C=C, rate_hz=float(rate_hz), rule=rule,
+                           r2=sw.r2, vaf=sw.vaf, r2_muscle=sw.r2_muscle, vaf_muscle=sw.vaf_muscle,
+                           r2_sim=_r2(q_sim, inv.q, joints), residual=residual, activations=full.act,
+                           residual_torque=so.residual, q_target=inv.q, q_sim=q_sim, W_nmf=W0, seed=int(seed),
+                           restarts=int(restarts), seconds=secs, settings=settings, trial=trial,
+                           condition=condition, subject=subject)
+
+
+MYOARM_BUILD = {"girdle": "locked", "hand_muscles": "none", "timestep_s": 0.005, "lock_fingers": True,
+                "contacts": False, "base": True}
+
+
+def myoarm_model(kinematic=MYOARM_PRESCRIBED):
+    """The MyoArm build of the motion pipeline (``sim.models.load_model``): the fast build
+    (:data:`MYOARM_BUILD`: locked girdle, no finger muscles, 5 ms) with ``kinematic`` prescribed."""
+    from ..sim.models import load_model
+
+    return load_model("myoarm", kinematic=tuple(kinematic), **MYOARM_BUILD)
+
+
+def myoarm_motion(path, model, rate_hz=200.0, cutoff_hz=10.0):
+    """MyoArm's targets from a C3D with markers: (q (T x 7) rad in ``sim.myoarm.spec.DOFS``
+    at ``rate_hz``, gaps bridged linearly; the trunk's trajectory with the model's prescribed
+    DoF as columns 6..; info dict: source, side, notes, release frame). ``model`` a compiled
+    MyoArm (e.g. ``myoarm_model().model``)."""
+    from pathlib import Path
+
+    from ..sim import base as B
+    from ..sim.myoarm import simulate as MSim
+    from ..sim.myoarm import targets as TG
+    from . import angles
+
+    src = Path(path)
+    if src.suffix.lower() != ".c3d":
+        raise SynergistError(f"{path}: motion synergies on MyoArm read a C3D with markers (the trunk's pose "
+                             "comes from them)")
+    ja = angles.from_c3d(str(src))
+    tg = TG.from_angles(ja, model, rate_hz=rate_hz, cutoff_hz=cutoff_hz)
+    q = np.array(tg.q, dtype=float)
+    k = np.arange(q.shape[0])
+    for j, name in enumerate(TG.Sp.DOFS):
+        ok = np.isfinite(q[:, j])
+        if ok.sum() < 2:
+            raise SynergistError(f"{path}: MyoArm target {name} is defined on {int(ok.sum())} frames")
+        q[:, j] = np.interp(k, k[ok], q[ok, j])
+    base = tg.base if tg.base is not None else B.at_rest(q.shape[0], rate_hz)
+    kin = list(getattr(MSim.info(model), "kinematic", ()))
+    if kin and base.qpos.shape[1] == len(B.BASE_DOFS):  # targets.from_angles appends them with a trunk
+        base = TG.prescribed(base, q, kin, cutoff_hz=cutoff_hz)
+    info = {"source": str(src), "side": tg.side, "rate_hz": float(rate_hz), "notes": list(tg.notes),
+            "source_rate_hz": float(ja.rate_hz)}
+    events = getattr(ja, "events", None) or {}
+    t0 = float(ja.time_s[0]) if len(ja.time_s) else 0.0
+    if "release_s" in events:
+        info["release_s"] = float(events["release_s"]) - t0
+        info["release_frame"] = int(round(info["release_s"] * float(rate_hz)))
+    return q, base, info
+
+
+def motion_files_myoarm(path, out_dir, n="auto", rule="vaf", restarts=20, seed=0, rate_hz=200.0, cutoff_hz=10.0,
+                        progress=None, **kw):
+    """``motion-synergies --model myoarm``: a C3D with markers -> ``out_dir``/synergies.json
+    (the ``extract`` format; its muscles are MyoArm's), activations.csv (the feedback pass,
+    per muscle), residuals.csv (static optimisation, N m per muscle-driven DoF), myoarm.json
+    (the model build and prescribed DoF) and report.json. Returns the report dict."""
+    import json
+    from pathlib import Path
+
+    arm = myoarm_model()
+    src = Path(path)
+    q, base, info = myoarm_motion(src, arm.model, rate_hz, cutoff_hz)
+    res = from_motion_myoarm(arm.model, q, rate_hz, base=base, n=n, rule=rule, restarts=restarts, seed=seed,
+                             cutoff_hz=cutoff_hz, trial=src.stem, progress=progress, **kw)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    syn = res.to_json()
+    syn["model"] = "myoarm"
+    syn["motion"].update(input=str(src), recording=info, model=arm.summary(), prescribed=res.settings["prescribed"])
+    (out / "synergies.json").write_text(json.dumps(syn))
+    (out / "myoarm.json").write_text(json.dumps({"model": "myoarm", "build": dict(MYOARM_BUILD),
+                                                 "kinematic": list(res.settings["prescribed"]),
+                                                 "summary": arm.summary()}, indent=1))
+    t = np.arange(q.shape[0]) / rate_hz
+    _write_csv(out / "activations.csv", t, res.activations, res.muscles)
+    _write_csv(out / "residuals.csv", t, res.residual_torque, [f"{j}_Nm" for j in res.settings["muscle_driven"]])
+    report = {"input": str(src), "model": "myoarm", "n_synergies": int(res.n), "rule": res.rule,
+              "r2_sim": res.r2_sim, "prescribed": res.settings["prescribed"],
+              "muscle_driven": res.settings["muscle_driven"],
+              "static_optimisation_residual_Nm": res.residual, "seconds": res.seconds, "seed": int(seed),
+              "recording": info, "tracking_r2": res.settings["tracking"]["r2"],
+              "feedback_all_muscles_r2": res.settings["feedback_all_muscles"]["r2"],
+              "refinement": res.settings["refinement"],
+              "files": ["synergies.json", "myoarm.json", "activations.csv", "residuals.csv", "report.json"]}
+    (out / "report.json").write_text(json.dumps(report, indent=2))
+    return report

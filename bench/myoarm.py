@@ -12,7 +12,8 @@ seed 0), targets and trunk from its markers (analysis.angles -> sim.myoarm.targe
 3. adaptation (bounded group scalings, 6 iterations) on the clip;
 4. keyframe optimisation of the c_i (2 synergies, keys every 10 frames = 20 per curve, all 7
    DoF) on planted targets (a MyoArm throw from known keys, start perturbed) and on the real
-   clip, beside the thesis arm's ``sim.optimise.optimise_keys`` (3 DoF) on the same clip.
+   clip (all 7 muscle-driven, and the thesis protocol: 4 DoF prescribed from the markers, 3
+   muscle-driven), beside the thesis arm's ``sim.optimise.optimise_keys`` (3 DoF) on the same clip.
 Goal: optimisation <= 10 s on this 2-core machine (the thesis: 8 h).
 Run: ``.venv/bin/python bench/myoarm.py [--repeats 3]``.
 """
@@ -48,6 +49,7 @@ CLIP = slice(100, 300)
 SEED = 0
 FAST = dict(girdle="locked", hand_muscles="none", timestep_s=0.005)
 FULL = dict(girdle="coupled", hand_muscles="wrist", timestep_s=0.002)
+KINEMATIC = ("elv_angle", "shoulder_rot", "pro_sup", "deviation")
 
 
 def med(fn, repeats):
@@ -145,6 +147,19 @@ def main():
                                             q0=q0, base=base, max_iter=15, C_orig=Cc, march=True, lookahead=20), R)
     print(f"keyframes real clip (adapted MyoArm, march + global): {t_r:.2f} s  {orl.iterations} iterations  "
           f"{orl.rollouts:.0f} throw-equivalents\n  r2 before {fmt(orl.r2_before)}\n  r2 after  {fmt(orl.r2_after)}")
+    # the same clip under the thesis protocol (METHOD.md 6: elv_angle, shoulder_rot, pro_sup, deviation follow
+    # the markers; shoulder_elv, elbow_flexion, flexion muscle-driven), published muscles, keys up to 1 / max W
+    karm = load_model("myoarm", kinematic=KINEMATIC, **FAST)
+    kWn, kCc, kbase, kq, kframes = clip_inputs(karm, ch, W, C, ja)
+    kmm = karm.muscle_map(ch)
+    kw = {**{d: 0.0 for d in KINEMATIC}, "elbow_flexion": 2.0, "flexion": 0.1}
+    c_max = np.maximum(1.0, 1.0 / kWn.max(axis=0))
+    t_k, ok_ = med(lambda: MO.optimise_keys(karm.model, kmm, kWn, kf, kCc[:, kf], kframes, kq[kframes], n_frames=T,
+                                            q0=kq[kframes[0]], base=kbase, max_iter=15, C_orig=kCc, march=True,
+                                            lookahead=20, weights=kw, c_max=c_max), R)
+    print(f"keyframes real clip, thesis protocol (3 DoF muscle-driven, 4 prescribed; published MyoArm, march + "
+          f"global): {t_k:.2f} s  {ok_.iterations} iterations  {ok_.rollouts:.0f} throw-equivalents\n"
+          f"  r2 before {fmt(ok_.r2_before)}\n  r2 after  {fmt(ok_.r2_after)}")
     from synergist.sim import optimise as TO
 
     thesis = load_model("thesis")
@@ -157,7 +172,9 @@ def main():
     print(f"keyframes thesis arm, same clip (3 DoF, tangent-linear Jacobian): {t_t:.2f} s  {ot.iterations} iterations"
           f"  r2 before {fmt(ot.r2_before)}  after {fmt(ot.r2_after)}")
     print(f"ratios: MyoArm planted / thesis {t_p / t_t:.1f}x; MyoArm real / thesis {t_r / t_t:.1f}x; "
-          f"goal 10 s: planted {'met' if t_p <= 10 else 'missed'}, real clip {'met' if t_r <= 10 else 'missed'}; "
+          f"goal 10 s: planted {'met' if t_p <= 10 else 'missed'} ({t_p:.1f} s), real clip "
+          f"{'met' if t_r <= 10 else 'missed'} ({t_r:.1f} s), real clip thesis protocol "
+          f"{'met' if t_k <= 10 else 'missed'} ({t_k:.1f} s); "
           f"vs the thesis's 8 h: {8 * 3600 / t_p:.0f}x")
 
 

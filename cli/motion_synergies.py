@@ -5,6 +5,10 @@ recorded motion on the arm, static optimisation of the muscle activations, NMF w
 model-order rules, a tracking pass (``analysis.motion_synergies``). Writes DIR/synergies.json
 (the ``extract`` format, so ``simulate --synergies`` takes it), activations.csv, residuals.csv,
 arm.json (the arm adapted to the motion: ``--desc`` for ``simulate``) and report.json.
+``--model myoarm`` (a C3D: the trunk's pose comes from the markers): MyoArm's fast build with
+elv_angle, shoulder_rot, pro_sup and deviation prescribed from the recording (the thesis's
+protocol), a feedback pass over all muscles, NMF of its activations, tracking and keyframe
+refinement in synergy space (``motion_files_myoarm``); myoarm.json instead of arm.json.
 """
 
 from ..analysis import motion_synergies as MS
@@ -17,7 +21,8 @@ def add_arguments(parser):
     parser.add_argument("input", metavar="INPUT", help="a C3D with markers, or an angles.csv")
     parser.add_argument("--model", default="thesis", choices=["thesis", "myoarm"], help="arm model (default thesis)")
     parser.add_argument("--n", default="auto", help="number of synergies: auto (by --rule) or K (default auto)")
-    parser.add_argument("--rule", default="slope", choices=["slope", "vaf", "mse"], help="model-order rule (default slope)")
+    parser.add_argument("--rule", default=None, choices=["slope", "vaf", "mse"],
+                        help="model-order rule (default slope on the thesis arm, vaf 90%% on MyoArm)")
     parser.add_argument("--restarts", type=int, default=20, help="NMF restarts (default 20)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the NMF restarts (default 0)")
     parser.add_argument("--rate", type=float, default=200.0, help="simulation sample rate in Hz (default 200)")
@@ -37,9 +42,12 @@ def run(args):
                           side=args.side)
     print(f"{args.input}: {rep['n_synergies']} synergies (rule {rep['rule']}), seed {rep['seed']}")
     for dof, v in rep["r2_sim"].items():
-        res = rep["static_optimisation_residual_Nm"][dof]
+        res = rep["static_optimisation_residual_Nm"].get(dof)
+        if res is None:  # MyoArm: a DoF prescribed from the recording (the thesis's protocol)
+            print(f"r2 {dof} {v:.4f}  (prescribed: follows the recording, not a result)")
+            continue
         print(f"r2 {dof} {v:.4f}  static-optimisation residual {res['rms_Nm']:.3g} N m rms "
               f"(inverse dynamics {res['rms_id_Nm']:.3g} N m rms)")
     print(f"seconds {sum(rep['seconds'].values()):.1f}")
-    print(f"wrote {args.out}/synergies.json, arm.json, activations.csv, residuals.csv, report.json")
+    print(f"wrote {args.out}/" + ", ".join(rep.get("files", [])))
     return 0

@@ -27,10 +27,16 @@ def add_arguments(parser):
                         "7 arm DoF, its published muscles, the trunk following the markers)")
     g.add_argument("--myoarm", default="girdle=locked,hand_muscles=none,timestep_s=0.005", metavar="K=V,...",
                    help="MyoArm build options (sim.myoarm.spec.Options): girdle=coupled|locked, "
-                        "hand_muscles=wrist|none, lock_fingers, contacts, timestep_s (default: the fast build)")
+                        "hand_muscles=wrist|none, lock_fingers, contacts, timestep_s (default: the fast build); "
+                        "kinematic=DOF+DOF (those arm DoF follow the markers kinematically, the rest are "
+                        "muscle-driven) or driven=DOF+DOF (the complement); protocol=thesis is "
+                        "driven=shoulder_elv+elbow_flexion+flexion (METHOD.md section 6)")
     g.add_argument("--dof-weights", default=None, metavar="DOF=W,...",
                    help="MyoArm per-DoF weights, e.g. shoulder_elv=1,elbow_flexion=1,deviation=0.1 (default 1 each)")
     g.add_argument("--n", type=int, default=2, help="MyoArm with --emg: number of synergies (default 2)")
+    g.add_argument("--rounds", type=int, default=2,
+                   help="MyoArm optimise: rounds of adaptation then keyframe optimisation (default 2; the round "
+                        "with the lowest objective is reported)")
 
 
 def _pairs(text, what):
@@ -43,8 +49,41 @@ def _pairs(text, what):
     return out
 
 
+THESIS_DRIVEN = ("shoulder_elv", "elbow_flexion", "flexion")
+
+
+def _dof_list(text, what):
+    from ..sim.myoarm.spec import DOFS
+
+    out = tuple(filter(None, (s.strip() for s in text.split("+"))))
+    for d in out:
+        if d not in DOFS:
+            raise SynergistError(f"--myoarm: {what} DoF {d!r} is not one of {', '.join(DOFS)}")
+    return out
+
+
 def _options(text):
-    conv = {"lock_fingers": lambda v: v.lower() in ("1", "true", "yes"), "contacts": lambda v: v.lower() in ("1", "true", "yes"),
+    from ..sim.myoarm.spec import DOFS
+
+    pairs = _pairs(text, "--myoarm")
+    driven = None
+    if "protocol" in pairs:
+        if pairs["protocol"] != "thesis":
+            raise SynergistError(f"--myoarm: protocol={pairs['protocol']!r}: the only protocol is 'thesis'")
+        driven = THESIS_DRIVEN
+        pairs.pop("protocol")
+    if "driven" in pairs:
+        if driven is not None:
+            raise SynergistError("--myoarm: give driven= or protocol=thesis, not both")
+        driven = _dof_list(pairs.pop("driven"), "driven")
+    if driven is not None:
+        if "kinematic" in pairs:
+            raise SynergistError("--myoarm: give kinematic= or driven=/protocol=, not both")
+        if not driven:
+            raise SynergistError("--myoarm: driven= names no DoF")
+        pairs["kinematic"] = "+".join(d for d in DOFS if d not in driven)
+    text = ",".join(f"{k}={v}" for k, v in pairs.items())
+    conv = {"kinematic": lambda v: _dof_list(v, "kinematic"),"lock_fingers": lambda v: v.lower() in ("1", "true", "yes"), "contacts": lambda v: v.lower() in ("1", "true", "yes"),
             "base": lambda v: v.lower() in ("1", "true", "yes"), "timestep_s": float}
     out = {}
     for k, v in _pairs(text, "--myoarm").items():
@@ -63,6 +102,13 @@ def _weights(text):
         except ValueError:
             raise SynergistError(f"--dof-weights: {k}={v!r} is not a number") from None
     return out
+
+
+def _rounds(args):
+    r = getattr(args, "rounds", 2)
+    if not isinstance(r, int) or not 1 <= r <= 10:
+        raise SynergistError(f"--rounds {r!r}: must be an integer from 1 to 10")
+    return r
 
 
 def _drive(args, targets):
@@ -108,12 +154,17 @@ def run(args, verb):
     weights = _weights(args.dof_weights)
     map_file = getattr(args, "muscle_map", None)
     report = {"verb": verb, "targets": str(args.targets), "drive": drive_note, "seed": args.seed}
+    kin = tuple(arm.options.get("kinematic") or ())
+    report["kinematic_dofs"] = list(kin)
+    report["muscle_driven_dofs"] = [d for d in arm.dofs if d not in kin]
+    print(f"muscle-driven: {', '.join(report['muscle_driven_dofs'])}; kinematic (from the markers): "
+          f"{', '.join(kin) or 'none'}")
     if verb == "optimise":
         res = P.run(arm, ch, W, C, tg, weights=weights or None, key_step=getattr(args, "key_step", 10) or 10,
                     opt_iter=getattr(args, "max_iter", 10) or 10, threads=args.threads, seed=args.seed,
-                    map_settings=map_file)
+                    map_settings=map_file, remarch=True, rounds=_rounds(args))
         for r in res["table"]:
-            print(f"r2 {r['dof']} before {r['r2_before']:.4f} adapted {r['r2_after_adaptation']:.4f} "
+            print(f"r2 {r['dof']} ({r['drive']}) before {r['r2_before']:.4f} adapted {r['r2_after_adaptation']:.4f} "
                   f"optimised {r['r2_after_optimisation']:.4f}")
         print(f"seconds {res['seconds']['total']:.1f}")
         for k in ("q", "C", "W", "adapted_model"):

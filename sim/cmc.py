@@ -70,10 +70,10 @@ def _response(act, up, prm, dt, n):
     return 1.0 - gamma
 
 
-def _solve(A, c0, tau, weight, W, upper, alpha, act):
+def _solve(A, c0, tau, weight, W, upper, alpha, act, ref=None, ref_weight=0.0):
     """Excitations (nm,) or coefficients (N,) x for one sample: the torque of the mean
     activation act + alpha (u - act), u = x or W x, matches tau (weighted by ``weight``) with
-    the least sum of squared excitations."""
+    the least sum of squared excitations (plus ``ref_weight`` ||x - ref||^2 when ``ref`` is given)."""
     from scipy.optimize import lsq_linear
 
     base = A @ ((1.0 - alpha) * act) + c0
@@ -84,6 +84,9 @@ def _solve(A, c0, tau, weight, W, upper, alpha, act):
     w = np.broadcast_to(np.asarray(weight, dtype=float), tau.shape)
     lhs = np.vstack([w[:, None] * M, Wm])
     rhs = np.concatenate([w * (tau - base), np.zeros(Wm.shape[0])])
+    if ref is not None and ref_weight > 0:
+        lhs = np.vstack([lhs, np.sqrt(ref_weight) * np.eye(n)])
+        rhs = np.concatenate([rhs, np.sqrt(ref_weight) * np.asarray(ref, dtype=float)])
     return np.clip(lsq_linear(lhs, rhs, bounds=(np.zeros(n), hi), method="bvls", tol=1e-12).x, 0.0, hi)
 
 

@@ -13,7 +13,14 @@ work along it). The muscle torques are projected the same way, G^T R^T (gain a +
 
 :func:`track` is the computed-muscle-control pass (``sim/cmc.py``) on MyoArm: it steps the
 model with the base's controls and starts from ``sim.myoarm.simulate.initial_state``, so
-``sim.myoarm.simulate.simulate`` of its excitations replays it exactly.
+``sim.myoarm.simulate.simulate`` of its excitations replays it exactly. With one physics step
+per sample (the fast build: 5 ms at 200 Hz) it looks one sample ahead (an excitation cannot act
+within its own step); before, every excitation after the first came out 0 there.
+
+Measured on the shared pitches (000870, 200 Hz, 10 Hz low-pass, moving trunk): the published
+model's four OpenSim scaffold bodies carry 1 kg m^2 each (``sim.myoarm.spec.PHANTOM_INERTIA``,
+as measured in myo-sim 0.2.3): elv_angle's torque was 533 N m rms (shoulder_elv 140), 36 (28) without them.
+A prescribed DoF (``Options.kinematic``) is set from the base trajectory's columns 6.. here too.
 """
 
 import time
@@ -46,15 +53,31 @@ def spread(model, data, q, qd, qdd, base=None, k=0):
     data.qvel[:] = 0.0
     data.qacc[:] = 0.0
     data.qpos[inf.qadr], data.qvel[inf.vadr], data.qacc[inf.vadr] = q, qd, qdd
+    if base is not None and inf.has_base:  # the trunk, and the prescribed arm DoF (columns 6..)
+        data.qpos[inf.base_qadr], data.qvel[inf.base_vadr] = base.qpos[k], base.qvel[k]
+        data.qacc[inf.base_vadr] = base.qacc[k]
     for _ in range(3):  # chains of couplings settle in a few passes
         for qa1, va1, qa2, va2, c in inf.couplings:
             p, dp, ddp = _poly(c, data.qpos[qa2])
             data.qpos[qa1] = p
             data.qvel[va1] = dp * data.qvel[va2]
             data.qacc[va1] = ddp * data.qvel[va2] ** 2 + dp * data.qacc[va2]
-    if base is not None and inf.has_base:
-        data.qpos[inf.base_qadr], data.qvel[inf.base_vadr] = base.qpos[k], base.qvel[k]
-        data.qacc[inf.base_vadr] = base.qacc[k]
+
+
+def coordinates(model, qpos):
+    """The seven arm coordinates (... x 7 rad) of full ``qpos`` vectors (... x nq), with the slip
+    of MuJoCo's soft coupling shoulder1_r2 = -elv_angle folded into shoulder_rot: the two joints
+    turn about one axis in a row, so the humerus's orientation is that of the exactly coupled
+    model with shoulder_rot + (shoulder1_r2 + elv_angle). (``sim.myoarm.simulate`` reads the
+    joint itself; the difference is the slip, below a degree with the shoulder1_r2 body's 0.03
+    kg m^2, ``spec.PHANTOM_INERTIA``.)"""
+    inf = MSim.info(model)
+    qpos = np.asarray(qpos, dtype=float)
+    q = qpos[..., inf.qadr].copy()
+    s1 = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "shoulder1_r2_r")
+    if s1 >= 0:
+        q[..., Sp.DOFS.index("shoulder_rot")] += qpos[..., model.jnt_qposadr[s1]] + q[..., Sp.DOFS.index("elv_angle")]
+    return q
 
 
 def coupling_jacobian(model, data):
@@ -128,17 +151,36 @@ def torque_maps(model, inv):
     return A, c, list(inf.muscle_names)
 
 
+def _end_response(act, up, prm, dt):
+    """alpha (nm,): the activation after one Euler step of ``dt`` s from ``act`` with an
+    excitation u is act + alpha (u - act) (time constant frozen at act, rising where ``up``)."""
+    tau = np.where(up, prm[:, 0] * (0.5 + 1.5 * act), prm[:, 1] / (0.5 + 1.5 * act))
+    return np.clip(dt / np.maximum(tau, 1e-10), 0.0, 1.0)
+
+
 def track(model, q_target, rate_hz, W=None, base=None, omega_hz=4.0, weight=SO.TORQUE_WEIGHT, cutoff_hz=None,
-          dof_weights=None, progress=None):
+          dof_weights=None, progress=None, c_ref=None, ref_weight=0.0):
     """Computed muscle control on MyoArm (see ``sim/cmc.py``): excitations (or synergy
     coefficients with ``W``, muscles x N) that make the simulation track ``q_target``
-    (T x 7 rad). Returns a :class:`sim.cmc.CMCResult` (q the simulated seven coordinates)."""
+    (T x 7 rad). Returns a :class:`sim.cmc.CMCResult` (q the simulated seven coordinates).
+
+    With one physics step per sample (e.g. the fast build's 5 ms at 200 Hz) the excitation
+    held over sample k cannot change the forces of that step (MuJoCo's Euler step uses the
+    activation at the step's start), only the activation at k + 1. The pass then looks one
+    sample ahead: the state at k + 1 does not depend on u_k, so it is predicted by stepping a
+    copy, and u_k is chosen so that the activation at k + 1 meets the torques of the desired
+    acceleration there (``sim/cmc.py``'s static optimisation at that state).
+
+    ``c_ref`` (T x N, with ``W``) optional reference coefficients (e.g. the NMF of a full-muscle
+    pass's activations): ``ref_weight`` ||c_k - c_ref_k||^2 joins each sample's problem, which
+    keeps the few synergies from saturating into a pattern they cannot leave."""
     t0 = time.perf_counter()
     inf = MSim.info(model)
     qs, _, _ = I.derivatives(q_target, rate_hz, cutoff_hz)
     T = qs.shape[0]
     h = 1.0 / float(rate_hz)
     n_sub = MSim.steps_per_sample(model, rate_hz)
+    ahead = n_sub == 1
     spline = CubicSpline(np.arange(T) * h, qs, axis=0)
     qd_ref = spline(np.arange(T) * h, 1)
     qdd_mid = spline(np.arange(T) * h + 0.5 * h, 2)
@@ -155,58 +197,99 @@ def track(model, q_target, rate_hz, W=None, base=None, omega_hz=4.0, weight=SO.T
         base_ctrl = base.controls(n_sub, model.opt.timestep)
     sim = mujoco.MjData(model)
     probe = mujoco.MjData(model)
+    pred = mujoco.MjData(model)
+    state = np.empty(mujoco.mj_stateSize(model, _FULL))
     u = np.zeros((T, nm))
     act = np.zeros((T, nm))
     q = np.zeros((T, len(Sp.DOFS)))
     qd = np.zeros((T, len(Sp.DOFS)))
     res = np.zeros((T, len(Sp.DOFS)))
     coef = np.zeros((T, W.shape[1])) if W is not None else None
-    for k in range(T):
-        q[k], qd[k] = sim.qpos[inf.qadr], sim.qvel[inf.vadr]
-        if k:
-            act[k] = sim.act[inf.act_adr]
-            acc = qdd_mid[k] + kv * (qd_ref[k] - qd[k]) + kp * (qs[k] - q[k])
-        else:
-            acc = qdd_mid[0]
-        if k == T - 1:
-            u[k], res[k] = u[k - 1], res[k - 1]
-            if coef is not None:
-                coef[k] = coef[k - 1]
-            break
-        # inverse dynamics at the simulated state (k = 0: the recorded start), desired qacc
-        qk, qdk = (qs[0], qd_ref[0]) if k == 0 else (q[k], qd[k])
+
+    def ref(k):
+        if c_ref is None or W is None:
+            return None
+        return c_ref[min(k + 1, T - 1) if ahead else k]
+
+    def torques(k, src, acc):
+        """tau (7,), A, c0 at sample k for the desired acceleration ``acc``; ``src`` the MjData
+        whose qpos/qvel (coupled joints and base as simulated) to use, None: the recording."""
+        qk, qdk = (qs[k], qd_ref[k]) if src is None else (src.qpos[inf.qadr], src.qvel[inf.vadr])
         spread(model, probe, qk, qdk, acc, base, k)
-        if k:  # the coupled joints and the base as simulated
-            probe.qpos[:], probe.qvel[:] = sim.qpos, sim.qvel
+        if src is not None:
+            probe.qpos[:], probe.qvel[:] = src.qpos, src.qvel
         mujoco.mj_inverse(model, probe)
         G = coupling_jacobian(model, probe)
         tau = G.T @ probe.qfrc_inverse
         A, c0 = _torque_map(model, probe, inf.muscles, G)
-        if k == 0:
-            x = CM._solve(A, c0, tau, wvec, W, upper, np.ones(nm), np.zeros(nm))
-        else:
-            up = u[k - 1] > act[k]
-            for _ in range(2):
-                alpha = CM._response(act[k], up, prm, model.opt.timestep, n_sub)
-                x = CM._solve(A, c0, tau, wvec, W, upper, alpha, act[k])
-                uk = np.clip(W @ x, 0.0, 1.0) if W is not None else x
-                if np.array_equal(uk > act[k], up):
-                    break
-                up = uk > act[k]
-        u[k] = np.clip(W @ x, 0.0, 1.0) if W is not None else x
-        if coef is not None:
-            coef[k] = x
+        return tau, A, c0
+
+    def solve(A, c0, tau, a_now, respond):
+        """x (excitations or coefficients) and u for the activation a_now + alpha (u - a_now)."""
+        if respond is None:
+            return CM._solve(A, c0, tau, wvec, W, upper, np.ones(nm), np.zeros(nm), ref=ref(0), ref_weight=ref_weight)
+        up = u[k - 1] > a_now if k else np.ones(nm, bool)
+        for _ in range(2):  # the activation direction decides the time constant
+            alpha = respond(a_now, up)
+            x = CM._solve(A, c0, tau, wvec, W, upper, alpha, a_now, ref=ref(k), ref_weight=ref_weight)
+            uk = np.clip(W @ x, 0.0, 1.0) if W is not None else x
+            if np.array_equal(uk > a_now, up):
+                break
+            up = uk > a_now
+        return x
+
+    for k in range(T):
+        q[k], qd[k] = sim.qpos[inf.qadr], sim.qvel[inf.vadr]
+        if k:
+            act[k] = sim.act[inf.act_adr]
+        if k == T - 1 or (ahead and k == T - 2):
+            u[k:] = u[k - 1]
+            if coef is not None:
+                coef[k:] = coef[k - 1]
+            if k == T - 1:
+                res[k] = res[k - 1]
+                break
+        elif k == 0:  # the recorded start; activations settled at u_0 (they stay there over sample 0)
+            tau, A, c0 = torques(0, None, qdd_mid[0])
+            x = solve(A, c0, tau, act[0], None)
+        elif not ahead:
+            acc = qdd_mid[k] + kv * (qd_ref[k] - qd[k]) + kp * (qs[k] - q[k])
+            tau, A, c0 = torques(k, sim, acc)
+            x = solve(A, c0, tau, act[k], lambda a, up: CM._response(a, up, prm, model.opt.timestep, n_sub))
+        else:  # u_k sets the activation of sample k + 1, whose state does not depend on it
+            mujoco.mj_getState(model, sim, state, _FULL)
+            mujoco.mj_setState(model, pred, state, _FULL)
+            if base_ctrl is not None:
+                pred.ctrl[inf.base_act] = base_ctrl[k]
+            mujoco.mj_step(model, pred)
+            q1, qd1 = pred.qpos[inf.qadr], pred.qvel[inf.vadr]
+            acc = qdd_mid[k + 1] + kv * (qd_ref[k + 1] - qd1) + kp * (qs[k + 1] - q1)
+            tau, A, c0 = torques(k + 1, pred, acc)
+            x = solve(A, c0, tau, act[k], lambda a, up: _end_response(a, up, prm, model.opt.timestep))
+        if k < T - 1 and not (ahead and k == T - 2):
+            u[k] = np.clip(W @ x, 0.0, 1.0) if W is not None else x
+            if coef is not None:
+                coef[k] = x
         if k == 0:  # the state sim.myoarm.simulate starts from: recorded pose, settled activations
             start = MSim.initial_state(model, qs[0], qd_ref[0], u[0][None], base)[0]
             mujoco.mj_setState(model, sim, start, _FULL)
             q[0], qd[0] = sim.qpos[inf.qadr], sim.qvel[inf.vadr]
             act[0] = u[0]
-        _, mean_act = SO.step_activation(u[k], act[k], prm, model.opt.timestep, n_sub)
-        res[k] = tau - (A @ mean_act + c0)
+        if ahead:
+            if k == 0:
+                res[0] = tau - (A @ act[0] + c0)
+            elif k < T - 2:
+                a_next, _ = SO.step_activation(u[k], act[k], prm, model.opt.timestep, 1)
+                res[k + 1] = tau - (A @ a_next + c0)
+            else:
+                res[k + 1] = res[k]
+        else:
+            _, mean_act = SO.step_activation(u[k], act[k], prm, model.opt.timestep, n_sub)
+            res[k] = tau - (A @ mean_act + c0)
         sim.ctrl[inf.muscles] = u[k]
-        for s in range(n_sub):
+        for s_ in range(n_sub):
             if base_ctrl is not None:
-                sim.ctrl[inf.base_act] = base_ctrl[k * n_sub + s]
+                sim.ctrl[inf.base_act] = base_ctrl[k * n_sub + s_]
             mujoco.mj_step(model, sim)
         if progress is not None and k % 20 == 0:
             progress(k / (T - 1), f"myoarm tracking: sample {k} of {T}")

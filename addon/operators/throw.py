@@ -37,7 +37,7 @@ class SYNERGIST_OT_throw_to_target(jobs.JobOperator, bpy.types.Operator):
     def apply(self, context, inputs, result):
         report = throw.apply(context.scene, inputs, result)
         self.report({"INFO"}, "Thrown in {:.1f} s (previous curves in {}); {}".format(
-            result.direct.seconds, report["backup"], "; ".join(throw.report_lines(report)[:3])))
+            result.seconds, report["backup"], "; ".join(throw.report_lines(report)[:3])))
 
 
 CLASSES = (SYNERGIST_OT_throw_to_target,)

@@ -146,9 +146,14 @@ def gather(context):
     if len(set(muscles)) != len(muscles):
         raise SynergistError(f"From Motion: the muscle map m1..m6 names a muscle twice ({', '.join(muscles)})")
     W_emg = _emg_weights(context, muscles)
+    from . import controls
+
+    existing = controls.find_controls(context)  # the scene's controls object, when there is one
+    character = existing.synergist.character if existing is not None and existing.synergist.character else \
+        (cfg.extract.character or "Character")
     return MotionInputs(path or "", q, float(rate), float(frame_start), desc, bool(s.motion_adapt),
                         bool(s.motion_refine), nmf_settings(cfg.extract, len(muscles)), muscles,
-                        _trial_name(trial), file, cfg.extract.character or "Character",
+                        _trial_name(trial), file, character,
                         float(cfg.extract.key_tolerance), "markers" if path else "action", W_emg)
 
 

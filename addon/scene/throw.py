@@ -8,24 +8,26 @@ The job steps (addon/jobs.py):
   (``throw_goal``: the target Empty's world location, a release speed in m/s, or a change in
   percent of the current one), the release frame (0: the hand-speed peak), the hand bone;
 - :func:`compute` (worker, bpy-free): ``sim.direct.direct`` on the thesis arm
-  (``sim.direct.ThesisArm``), then the ball's path ``sim.direct.ball_path`` (the hand until
-  the release, then the drag-free flight of ``sim/ballistics.py`` down to the landing height:
-  the target's height, else z = 0);
+  (``sim.direct.ThesisArm`` of the scene's model, q0, qd0);
 - :func:`apply` (main thread): the controls' trial Action is stashed as a backup Action
   (``backups.stash``), the new c_i keys are written (``controls.set_coefficient_keys``: the
   PCHIP-shaped keys Blender evaluates as the optimiser's curves), the arm is re-simulated and
   baked (``simulate.simulate_scene``), and the ball is baked: an object "<rig> ball" (a UV
   sphere) holding a Child Of constraint "Hold" on the hand bone whose influence is keyed 1 up to
   the release frame and 0 after (CONSTANT), its location keyed at the bone's tail in the bone's
-  space while held and along the flight in world space after (a new Action "<rig> ball throw"
-  each time; the previous one is stashed first). An Empty "<rig> landing" marks the landing
-  point. The report (goal, achieved, errors, landing) is ``scene.synergist_sim.throw_report``.
+  space while held and, after the release, along the drag-free flight (``sim.ballistics.flight``,
+  g = 9.81 m/s^2) from the rig's evaluated hand at release with the model's release velocity,
+  down to the landing height (the target's height, else z = 0), in world space (a new Action
+  "<rig> ball throw" each time; the previous one is stashed first). An Empty "<rig> landing"
+  marks the landing point. The report (goal, achieved, errors, landing) is
+  ``scene.synergist_sim.throw_report``; the panel draws :func:`report_lines`.
 
 Frames: the arm model is built in world space from the rig (``armature.description_from_rig``),
-so the model's hand site is the hand bone's tail in the world while the arm moves only on its
+so the model's hand site is the hand bone's tail in the world while the rig moves only on its
 hinges; :func:`apply` measures the rig's hand at release against the model's (``hand_offset_m``
-in the report; a rig whose rest pose is not the model's arm hanging down, or a target Action
-with swing off the hinges, shows it there). MyoArm is not supported here yet (one-line error).
+in the report: a rig whose rest pose is not the model's arm hanging down, or a target Action
+whose other channels move the arm, shows it there, and the baked landing differs from the
+model's by about as much). MyoArm is not supported here yet (one-line error).
 """
 
 import json
@@ -48,9 +50,6 @@ ThrowInputs.__doc__ = ("sim: simulate.SimInputs; W (6 x N) constant weights; goa
                        "PERCENT, value); target_m (3,) m world or None; release_sample (sample index or None); "
                        "action_name the controls' trial Action; frame_start and frames_per_sample map samples "
                        "to scene frames; hand_bone name; max_iter, threads of the solver.")
-ThrowResult = namedtuple("ThrowResult", "direct t_s path_m release_index landing_m")
-ThrowResult.__doc__ = ("direct: sim.direct.DirectResult; the ball path (t (n,) s, positions (n x 3) m world, "
-                       "index of the release sample, landing (3,) m) of sim.direct.ball_path.")
 
 
 def gather(scene):
@@ -63,8 +62,8 @@ def gather(scene):
 
     s = settings(scene).sim
     if s.model == "myoarm":
-        raise SynergistError(f"{THROW_OP}: MyoArm is not supported in the scene yet (sim.direct.MyoArm exists, "
-                             "the trunk's world frame is not mapped); set the Arm model to Thesis arm")
+        raise SynergistError(f"{THROW_OP}: MyoArm is not supported in the scene yet (its bake poses the rig by "
+                             "rotations, so the rig's hand is not the model's); set the Arm model to Thesis arm")
     inp = simulate_scene.gather(scene)
     obj = bpy.data.objects[inp.controls_name]
     action = fcurves.active_action(obj)
@@ -121,20 +120,29 @@ def arm_of(inp):
 
 
 def compute(inp, progress=None):
-    """``sim.direct.direct`` and the ball's path (bpy-free). Raises errors.Cancelled when
-    ``progress`` is cancelled."""
+    """``sim.direct.direct`` on the scene's arm (bpy-free); returns its DirectResult. Raises
+    errors.Cancelled when ``progress`` is cancelled."""
     from ...sim import direct
 
     progress = as_progress(progress)
     progress(0.0, "directing the throw")
-    arm = arm_of(inp)
-    res = direct.direct(arm, inp.W, inp.sim.C, goals_of(inp), direct.DirectSettings(max_iter=inp.max_iter,
-                                                                                      threads=inp.threads),
-                        progress=lambda f, m: progress(0.95 * f, m), cancel=progress.cancelled)
-    progress(0.95, "the ball's flight")
-    t, path, rel, land = direct.ball_path(arm, res)
+    res = direct.direct(arm_of(inp), inp.W, inp.sim.C, goals_of(inp),
+                        direct.DirectSettings(max_iter=inp.max_iter, threads=inp.threads),
+                        progress=progress, cancel=progress.cancelled)
     progress(1.0, "done")
-    return ThrowResult(res, t, path, int(rel), np.asarray(land, dtype=float))
+    return res
+
+
+def flight_from(p0_m, v0_m_s, land_z_m, rate_hz):
+    """The ball's drag-free flight (``sim.ballistics.flight``) from ``p0_m`` with ``v0_m_s``
+    down to ``land_z_m``, sampled about every 1 / ``rate_hz`` s: a ``Flight`` (t from the release)."""
+    from ...sim import ballistics
+
+    t_land = ballistics.landing_time(p0_m, v0_m_s, land_z_m)
+    if not np.isfinite(t_land):
+        raise SynergistError(f"{THROW_OP}: the ball released at height {p0_m[2]:.3f} m never comes down "
+                             f"through z = {land_z_m:.3f} m")
+    return ballistics.flight(p0_m, v0_m_s, land_z_m, samples=max(int(np.ceil(t_land * rate_hz)), 1) + 1)
 
 
 def _sample_frames(inp, samples):
@@ -188,10 +196,11 @@ def _landing_empty(scene, rig, landing):
     return ob
 
 
-def bake_ball(scene, rig, inp, out):
-    """Bake the ball of ``out`` (:data:`ThrowResult`): held by the hand bone up to the release
-    (Child Of "Hold", influence 1), free after it (influence 0, keyed world locations).
-    Returns (ball object, its new Action, release scene frame, landing scene frame)."""
+def bake_ball(scene, rig, inp, f_rel, flight):
+    """Bake the ball: held by the hand bone up to the release scene frame ``f_rel`` (Child Of
+    "Hold", influence 1), then free along ``flight`` (a ``sim.ballistics.Flight`` from the hand
+    at release; influence 0, keyed world locations). Returns (ball object, its new Action,
+    landing scene frame)."""
     import bpy
     import mathutils
 
@@ -211,12 +220,12 @@ def bake_ball(scene, rig, inp, out):
     if old is not None and not backups.is_backup(old):
         backups.stash(old, THROW_OP, ball.id_type)
     action = fcurves.fresh_action(name, ball)
-    rel = out.release_index
-    held = _sample_frames(inp, [0, rel])  # first frame and release frame
-    free = _sample_frames(inp, out.t_s[rel + 1:] * inp.sim.rate_hz)  # the flight, down to the landing
+    fps = scene.render.fps / scene.render.fps_base
+    held = np.array([inp.frame_start, f_rel])
+    free = f_rel + np.asarray(flight.t[1:], dtype=float) * fps
     length = float(rig.pose.bones[inp.hand_bone].length)
     # the hand bone's tail in the bone's space while held, then the world path
-    loc = np.vstack([np.tile([0.0, length, 0.0], (2, 1)), out.path_m[rel + 1:]])
+    loc = np.vstack([np.tile([0.0, length, 0.0], (2, 1)), flight.path_m[1:]])
     frames = np.concatenate([held, free])
     interp = ["CONSTANT", "CONSTANT"] + ["LINEAR"] * free.size
     for k in range(3):
@@ -225,7 +234,7 @@ def bake_ball(scene, rig, inp, out):
     fc = fcurves.ensure(action, f'constraints["{HOLD}"].influence', 0, group="Ball", id_data=ball)
     fcurves.write_keys(fc, [held[0], held[-1], free[0]], [1.0, 1.0, 0.0], interpolation="CONSTANT")
     fcurves.assign(ball, action)
-    return ball, action, float(held[-1]), float(free[-1])
+    return ball, action, float(free[-1])
 
 
 def evaluated_world(scene, frame, obj, bone=None):
@@ -245,30 +254,40 @@ def evaluated_world(scene, frame, obj, bone=None):
         scene.frame_set(current[0], subframe=current[1])
 
 
-def apply(scene, inp, out):
+def apply(scene, inp, res):
     """Write the result (main thread): backup, new c_i keys, re-simulation and bake, the ball
-    and the landing Empty, the report. Returns the report dict."""
+    and the landing Empty, the report. Returns the report dict.
+
+    The ball leaves from the re-simulated rig's hand (its evaluated tail at the release frame)
+    with the model's release velocity; ``landing_m`` is where that ball lands (the baked one).
+    On a rig that moves as the model does they are the model's (``achieved``); otherwise the
+    difference is ``hand_offset_m`` (e.g. the target Action's other channels moving the arm)."""
     import bpy
 
     from . import backups, simulate as simulate_scene
 
-    res = out.direct
     obj = bpy.data.objects[inp.sim.controls_name]
     rig = bpy.data.objects[inp.sim.rig_name]
     action = bpy.data.actions[inp.action_name]
     backup = backups.stash(action, THROW_OP, obj.id_type)
     write_curves(obj, action, inp, res)  # user edits from now on (not mark_written), as Optimise
     sim_action, sim_out = simulate_scene.simulate_scene(scene)
-    ball, ball_action, f_rel, f_land = bake_ball(scene, rig, inp, out)
-    landing = _landing_empty(scene, rig, out.landing_m)
+    f_rel = float(_sample_frames(inp, [res.release_frame])[0])
     hand = evaluated_world(scene, f_rel, rig, inp.hand_bone)
+    land_z = float(res.achieved.get("landing_z_m", 0.0))
+    flight = flight_from(hand, np.asarray(res.achieved["release_velocity_m_s"], dtype=float), land_z,
+                         inp.sim.rate_hz)
+    ball, ball_action, f_land = bake_ball(scene, rig, inp, f_rel, flight)
+    landing = _landing_empty(scene, rig, flight.landing_m)
     report = res.report()
     report.update(
-        goal_input=inp.goal, landing_m=[float(x) for x in out.landing_m], release_scene_frame=f_rel,
-        landing_scene_frame=f_land, backup=backup.name, ball=ball.name, ball_action=ball_action.name,
-        landing_object=landing.name, sim_action=sim_action.name,
+        goal_input=inp.goal, landing_m=[float(x) for x in flight.landing_m], flight_time_s=float(flight.time_s),
+        release_scene_frame=f_rel, landing_scene_frame=f_land, backup=backup.name, ball=ball.name,
+        ball_action=ball_action.name, landing_object=landing.name, sim_action=sim_action.name,
         hand_offset_m=float(np.linalg.norm(hand - np.asarray(res.achieved["release_position_m"]))),
-        r2_sim={k: float(v) for k, v in (sim_out.r2 or {}).items()})
+        r2_sim={k: float(v) for k, v in (sim_out.r2 or {}).items()}, scene_frame_end=int(scene.frame_end))
+    if "landing_m" in res.goal:
+        report["landing_scene_error_m"] = float(np.linalg.norm(flight.landing_m - np.asarray(res.goal["landing_m"])))
     settings(scene).sim.throw_report = json.dumps(report)
     return report
 
@@ -297,11 +316,14 @@ def report_lines(report):
         lines.append(f"release height {a.get('release_height_m', float('nan')):.3f} m "
                      f"at frame {report.get('release_scene_frame', float('nan')):g}")
     if "landing_m" in g:
-        lines.append("target {:.2f} {:.2f} {:.2f} m, error {:.3f} m".format(*g["landing_m"], e["landing_m"]))
+        lines.append("target {:.2f} {:.2f} {:.2f} m, error {:.3f} m (model), {:.3f} m (scene)".format(
+            *g["landing_m"], e["landing_m"], report.get("landing_scene_error_m", float("nan"))))
     land = report.get("landing_m")
     if land:
         lines.append("landing {:.3f} {:.3f} {:.3f} m".format(*land))
-    if report.get("hand_offset_m", 0.0) > 0.01:
-        lines.append(f"rig hand {report['hand_offset_m']:.3f} m off the model's at release")
+    if report.get("hand_offset_m", 0.0) > 0.005:
+        lines.append(f"rig hand {report['hand_offset_m']:.3f} m off the model's hand at release")
+    if report.get("landing_scene_frame", 0) > report.get("scene_frame_end", float("inf")):
+        lines.append(f"lands at frame {report['landing_scene_frame']:.0f}, after the scene's end")
     lines.append(f"{report.get('message', '')}, {report.get('seconds', 0.0):.1f} s")
     return lines

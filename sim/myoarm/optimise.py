@@ -90,7 +90,7 @@ class KeyProblem:
 
     def __init__(self, model, mmap, W, key_frames, key_values, target_idx, target_q, rate_hz=100.0,
                  n_frames=None, weights=None, reg_orig=REG_ORIG, reg_effort=REG_EFFORT, C_orig=None,
-                 q0=None, base=None, threads=2, groups=4, cancel=None):
+                 q0=None, base=None, threads=2, groups=4, cancel=None, c_max=None):
         v = np.atleast_2d(np.asarray(key_values, dtype=float))
         N, nk = v.shape
         f = np.broadcast_to(np.asarray(key_frames, dtype=float), (N, nk)).copy() if np.ndim(key_frames) == 1 \
@@ -123,7 +123,11 @@ class KeyProblem:
         self.weights = dict(zip(DOFS, wv.tolist()))
         self.model, self.mmap, self.W = model, mmap, np.asarray(W, dtype=float)
         self.rate_hz, self.T, self.N, self.K = float(rate_hz), T, N, nk
-        self.frames, self.values0 = f, np.clip(v, 0.0, 1.0)
+        cm = np.ones(N) if c_max is None else np.broadcast_to(np.asarray(c_max, dtype=float), (N,)).copy()
+        if not np.all(np.isfinite(cm)) or np.any(cm < 1.0):
+            raise SynergistError(f"myoarm optimise: c_max {cm.tolist()} must be finite and >= 1")
+        self.c_max = cm
+        self.frames, self.values0 = f, np.clip(v, 0.0, cm[:, None])
         self.idx, self.tq = idx.astype(int), tq
         self.t_frames = np.arange(T, dtype=float)
         self.C_orig = self.curves(self.values0) if C_orig is None else np.asarray(C_orig, dtype=float)
@@ -135,7 +139,7 @@ class KeyProblem:
         self.q0 = tq[int(np.flatnonzero(idx == 0)[0])] if q0 is None and 0 in idx else q0
         self.base, self.threads, self.groups, self.cancel = base, int(threads), max(1, int(groups)), cancel
         self.n_sub = MS.steps_per_sample(model, rate_hz)
-        self.lower, self.upper = np.zeros(N * nk), np.ones(N * nk)
+        self.lower, self.upper = np.zeros(N * nk), np.repeat(cm, nk)
         self.rollouts = 0.0
         self._cache = {}
         # first frame each key can change: key k-2's frame (PCHIP slopes reach one key further)
@@ -144,7 +148,7 @@ class KeyProblem:
 
     def curves(self, values):
         return np.clip(np.vstack([K.curve_from_keys(self.frames[i], values[i], self.t_frames)
-                                  for i in range(self.N)]), 0.0, 1.0)
+                                  for i in range(self.N)]), 0.0, self.c_max[:, None])
 
     def x0(self):
         return self.values0.ravel().copy()
@@ -187,7 +191,7 @@ class KeyProblem:
         if self.cancel is not None and self.cancel():
             raise Cancelled()
         n = self.N * self.K
-        hx = np.where(x > 0.5, -h, h)
+        hx = np.where(x > 0.5 * self.upper, -h, h)
         order = np.argsort(self.start, kind="stable")
         inf = MS.info(self.model)
         J = np.empty((ev["r"].size, n))
@@ -313,7 +317,8 @@ def keys_every(step, n_frames):
 def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, rate_hz=100.0, n_frames=None,
                   weights=None, reg_orig=REG_ORIG, reg_effort=REG_EFFORT, C_orig=None, q0=None, base=None,
                   max_iter=15, ftol=1e-3, atol=1e-5, refresh=3, threads=2, groups=4, seed=0,
-                  march=False, window=4, step=2, lookahead=10, progress=None, cancel=None):
+                  march=False, window=4, step=2, lookahead=10, progress=None, cancel=None, c_max=None,
+                  march_iter=6):
     """Optimise the c_i key values so that MyoArm's seven DoF hit the targets.
 
     ``model`` a compiled MyoArm (``spec.build``, possibly adapted); ``mmap`` its
@@ -321,15 +326,17 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
     at ``rate_hz``; ``key_values`` (N x K) in [0, 1]; ``target_idx`` (M,) frames and
     ``target_q`` (M x 7) rad; ``weights`` {dof: w}; ``base`` the trunk trajectory;
     ``refresh``: a fresh difference Jacobian every ``refresh`` iterations, Broyden updates in
-    between (1: always fresh). ``march``: start from :meth:`KeyProblem.march` (``window``
+    between (1: always fresh). ``c_max`` (N,) >= 1: the keys' upper bounds (default 1 each;
+    a = W c saturates at 1 anyway, so 1 / max_j W_ji lets synergy i drive its strongest
+    muscle fully). ``march``: start from :meth:`KeyProblem.march` (``window``
     keys per curve at a time, moving by ``step`` keys, targets up to ``lookahead`` frames
-    past the window) before the global solve: for long open-loop trials whose start is far
+    past the window, ``march_iter`` solver iterations per window) before the global solve: for long open-loop trials whose start is far
     from the targets. ``progress(fraction, msg)``; ``cancel() -> bool`` (raises
     errors.Cancelled). Returns :class:`OptResult`.
     """
     t0 = time.perf_counter()
     prob = KeyProblem(model, mmap, W, key_frames, key_values, target_idx, target_q, rate_hz, n_frames, weights,
-                      reg_orig, reg_effort, C_orig, q0, base, threads, groups, cancel)
+                      reg_orig, reg_effort, C_orig, q0, base, threads, groups, cancel, c_max)
     if not isinstance(max_iter, int) or max_iter < 0:
         raise SynergistError(f"myoarm optimise: max_iter = {max_iter!r} must be an integer >= 0")
     if not isinstance(refresh, int) or refresh < 1:
@@ -339,7 +346,7 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
     r0, q_before = ev0["r"].copy(), ev0["q"].copy()
     x_start = x0
     if march:
-        x_start = prob.march(x0, window, step, lookahead, progress=progress)
+        x_start = prob.march(x0, window, step, lookahead, max_iter=march_iter, progress=progress)
         if prob.objective(x_start) > float(r0 @ r0):
             x_start = x0
     iters = [0]

@@ -6,8 +6,10 @@
 2. r^2 per DoF of the EMG-driven, published model ("before");
 3. ``rounds`` rounds of: the bounded group scalings (``adapt``) for the current c_i, then the
    keyframe optimisation of the c_i keys (``optimise``, marching start on the first round)
-   with the adapted model; the r^2 after the first adaptation and after the last
-   optimisation are reported, every fitted value beside its published one.
+   with the adapted model; the r^2 after the first adaptation and after the optimisation of
+   the best round (lowest objective; each round re-adapts from the published values, so a
+   later round can be worse) are reported, with that round's fitted values beside the
+   published ones.
 
 Synergies are rescaled first so that every c_i peaks at 1 (W columns times the same factor:
 a = W c is unchanged), because the keys are bounded to [0, 1]. A trial without EMG (the
@@ -43,14 +45,16 @@ def synergies_from(path, n=2, seed=0, restarts=20, channels="EMG"):
 
 def run(arm, channels, W, C, targets, *, key_step=10, weights=None, rounds=2, adapt_iter=6, opt_iter=10,
         march=True, lookahead=20, threads=2, seed=0, c_start=0.2, map_settings=None, adapt_first=True,
-        remarch=False, progress=None):
+        remarch=False, progress=None, c_max="saturate", march_iter=6, window=4):
     """Adapt and optimise MyoArm (``arm``: ``sim.models.load_model("myoarm")``) on one trial.
 
     ``channels`` / ``W`` (channels x N) / ``C`` (N x T at targets.rate_hz, or None for
     constant starting keys ``c_start``); ``targets``: :class:`targets.Targets`;
     ``weights`` per DoF; ``adapt_first`` False: the first round optimises the keys on the
     published model before any adaptation (the EMG-driven start can be too far off for the
-    scalings to mean much); ``remarch``: march again on every round's adapted model (else the
+    scalings to mean much); ``c_max``: the keys' upper bounds, "saturate" (default:
+    1 / max_j W'_ji, so each synergy can drive its strongest channel's muscles to full
+    excitation), None (1: the recorded peak) or (N,) values >= 1; ``remarch``: march again on every round's adapted model (else the
     first round only). Returns a JSON-ready report dict."""
     if arm.kind != "myoarm":
         raise SynergistError("myoarm pipeline: the arm must be load_model('myoarm')")
@@ -66,6 +70,9 @@ def run(arm, channels, W, C, targets, *, key_step=10, weights=None, rounds=2, ad
             raise SynergistError(f"myoarm pipeline: C has {C.shape[0]} synergies, W {W.shape[1]}")
         T = min(T, C.shape[1])
         W_n, C_n, scale = normalise(W, C[:, :T])
+    kin = MS.info(arm.model).kinematic
+    if kin:  # prescribed DoF follow the markers: nothing to fit there
+        weights = {**{d: 1.0 for d in DOFS}, **(weights or {}), **{d: 0.0 for d in kin}}
     mmap = arm.muscle_map(channels, map_settings)
     frames = targets.frames[targets.frames < T]
     if frames.size < 2:
@@ -80,10 +87,12 @@ def run(arm, channels, W, C, targets, *, key_step=10, weights=None, rounds=2, ad
     u0 = mmap.excitations(W_n, C_n)
     q_pub = MS.simulate(arm.model, u0, targets.rate_hz, q0, base=base).q
     r2_before = MO.r2_at(q_pub, frames, qt[frames])
+    if isinstance(c_max, str) and c_max == "saturate":
+        c_max = np.maximum(1.0, 1.0 / np.maximum(W_n.max(axis=0), 1e-6))
     kf = MO.keys_every(key_step, T)
     values = C_n[:, kf].copy()
     model = arm.model
-    history, ad_first, opt = [], None, None
+    history, ad_first, opt, best = [], None, None, None
     t_adapt = t_opt = 0.0
     for r in range(int(rounds)):
         C_cur = C_n if opt is None else opt.C
@@ -100,24 +109,32 @@ def run(arm, channels, W, C, targets, *, key_step=10, weights=None, rounds=2, ad
         t0 = time.perf_counter()
         opt = MO.optimise_keys(model, mmap, W_n, kf, values, frames, qt[frames], targets.rate_hz, T, weights,
                                C_orig=C_n, q0=q0, base=base, max_iter=opt_iter, threads=threads, seed=seed,
-                               march=march and (r == 0 or remarch), lookahead=lookahead,
+                               march=march and (r == 0 or remarch), lookahead=lookahead, c_max=c_max,
+                               march_iter=march_iter, window=window,
                                progress=None if progress is None else
                                (lambda f, m, r=r: progress((r + f) / rounds, f"round {r + 1}: {m}")))
         t_opt += time.perf_counter() - t0
         values = opt.key_values
+        if best is None or opt.objective_after < best[0].objective_after:
+            best = (opt, ad, model, r + 1)
         history.append({"round": r + 1, "scalings": ad.scalings, "r2_after_adaptation": ad.r2_after,
-                        "r2_after_optimisation": opt.r2_after, "adapt_s": ad.seconds, "optimise_s": opt.seconds})
+                        "r2_after_optimisation": opt.r2_after, "objective": opt.objective_after, "adapt_s": ad.seconds,
+                        "optimise_s": opt.seconds})
     ad_first = ad_first or ad
+    # the round with the lowest objective (same targets, weights and regularisation in every round)
+    opt, ad, model, best_round = best
     w = opt.weights
-    rows = [{"dof": d, "weight": w[d], "r2_before": r2_before[d], "r2_after_adaptation": ad_first.r2_after[d],
+    rows = [{"dof": d, "drive": "kinematic" if d in kin else "muscles", "weight": w[d], "r2_before": r2_before[d], "r2_after_adaptation": ad_first.r2_after[d],
              "r2_after_optimisation": opt.r2_after[d]} for d in DOFS]
     return {
         "model": arm.summary(), "muscle_map": mmap.report(), "synergy_scale": scale.tolist(),
         "frames": int(T), "target_frames": int(frames.size), "rate_hz": targets.rate_hz,
-        "keys_per_curve": int(len(kf)), "table": rows, "r2_before": r2_before,
+        "keys_per_curve": int(len(kf)), "table": rows, "kinematic_dofs": list(kin),
+        "muscle_driven_dofs": [d for d in DOFS if d not in kin], "r2_before": r2_before,
         "r2_after_adaptation": ad_first.r2_after, "r2_after_optimisation": opt.r2_after,
-        "parameters": ad.report, "rounds": history, "target_notes": list(targets.notes),
+        "parameters": ad.report, "rounds": history, "best_round": best_round, "target_notes": list(targets.notes),
         "seconds": {"adapt": t_adapt, "optimise": t_opt, "total": time.perf_counter() - t_all},
+        "c_max": None if c_max is None else np.asarray(c_max, dtype=float).tolist(),
         "seed": int(seed), "key_frames": kf.tolist(), "key_values": opt.key_values.tolist(),
         "q": opt.q, "C": opt.C, "W": W_n, "adapted_model": model,
     }

@@ -54,9 +54,17 @@ class Info:
                 self.base_qadr.append(model.jnt_qposadr[j])
                 self.base_vadr.append(model.jnt_dofadr[j])
                 self.base_act.append(model.actuator(d).id)
+        self.has_base = len(self.base_act) == len(Sp.BASE_DOFS)
+        # prescribed arm DoF (Options.kinematic): driven like the base, their columns after the base's
+        self.kinematic = Sp.kinematic_dofs(model)
+        for d in self.kinematic:
+            j = model.joint(Sp.JOINT[d]).id
+            self.base_qadr.append(model.jnt_qposadr[j])
+            self.base_vadr.append(model.jnt_dofadr[j])
+            self.base_act.append(model.actuator(Sp.KIN_PREFIX + d).id)
         self.base_qadr, self.base_vadr = np.array(self.base_qadr, int), np.array(self.base_vadr, int)
         self.base_act = np.array(self.base_act, int)
-        self.has_base = len(self.base_act) == len(Sp.BASE_DOFS)
+        self.kin_idx = np.array([Sp.DOFS.index(d) for d in self.kinematic], int)
         # joint couplings q1 = poly(q2) (MoBL-ARMS rhythm, shoulder1_r2 = -elv_angle)
         self.couplings = []
         for e in range(model.neq):
@@ -136,6 +144,9 @@ def initial_state(model, q0=None, qd0=None, act0=None, base=None, nbatch=1):
         if not inf.has_base:
             raise SynergistError("myoarm simulation: a trunk trajectory was given but the model has no base "
                                  "(build it with Options(base=True))")
+        if base.qpos.shape[1] != len(inf.base_act):
+            raise SynergistError(f"myoarm simulation: the trunk trajectory has {base.qpos.shape[1]} columns, the "
+                                 f"model prescribes {len(inf.base_act)} (6 base + kinematic {list(inf.kinematic)})")
         data.qpos[inf.base_qadr] = base.qpos[0]
         data.qvel[inf.base_vadr] = base.qvel[0]
     state = np.empty((nbatch, inf.nstate))
@@ -168,6 +179,12 @@ def run(model, u, rate_hz=100.0, q0=None, qd0=None, base=None, threads=2, models
     act (B x T x muscles), seconds) or, with ``full_state``, the states (B x T x nstate) at
     the samples instead of q."""
     inf = info(model)
+    if base is None and inf.kinematic:
+        raise SynergistError(f"myoarm simulation: the DoF {', '.join(inf.kinematic)} are prescribed: give their "
+                             "trajectory with the trunk's (sim.myoarm.targets.prescribed)")
+    if base is not None and inf.has_base and base.qpos.shape[1] != len(inf.base_act):
+        raise SynergistError(f"myoarm simulation: the trunk trajectory has {base.qpos.shape[1]} columns, the "
+                             f"model prescribes {len(inf.base_act)} (6 base + kinematic {list(inf.kinematic)})")
     u = _check_excitations(inf, u)
     n_sub = steps_per_sample(model, rate_hz)
     B, T = u.shape[:2]

@@ -34,6 +34,14 @@ Edits (all optional, see :class:`Options`):
   acceleration (the M_arm,base qacc_base and velocity-product terms): gravity and the
   trunk's linear and angular accelerations act on the arm. (A mocap body would teleport the
   arm without giving it the base's acceleration: MuJoCo treats mocap bodies as static.)
+- ``kinematic``: arm DoF (names of :data:`DOFS`) that follow the recorded coordinates
+  kinematically instead of being muscle-driven (the thesis's protocol, METHOD.md section 6:
+  everything kinematically driven except the shoulder, elbow and wrist flexion). Each gets
+  the base's construction: armature ``BASE_ARMATURE`` on its joint and a general actuator
+  ``kin_<dof>`` of force A (u - w^2 q - 2 w qdot), so with u = qacc* + w^2 q* + 2 w qdot*
+  (:func:`.targets.prescribed`) it follows the recording whatever the muscles do, while the
+  muscle-driven DoF keep their inertial coupling to it (its acceleration and velocity act on
+  them through the mass matrix) and the muscles crossing it still act on them.
 - ``timestep_s``: physics step (s), 2 ms as published.
 """
 
@@ -54,6 +62,14 @@ GIRDLE_JOINTS = ("sternoclavicular_r2_r", "sternoclavicular_r3_r", "unrotscap_r3
                  "acromioclavicular_r2_r", "acromioclavicular_r3_r", "acromioclavicular_r1_r",
                  "unrothum_r1_r", "unrothum_r3_r", "unrothum_r2_r")
 HAND_BODY = "lunate_r"  # the wrist's distal body: joints of bodies below it are finger joints
+# OpenSim scaffold bodies of the glenohumeral chain (1 g each) ship with a 1 kg m^2 diagonal inertia
+# (measured in myo-sim 0.2.3: body_inertia 1 1 1 at body_mass 0.001), which the shoulder coordinates carry: about 2 kg m^2 extra on elv_angle, 1 on
+# shoulder_elv, 5-8x the arm's own; a pitch's inverse dynamics then asks 500+ N m rms of the shoulder.
+# :func:`edit` sets them to PHANTOM_INERTIA (kg m^2, principal axes). humphant1_r keeps 0.01: it alone
+# tells shoulder1_r2 from shoulder_rot (one axis, two joints in a row), and lighter, MuJoCo's soft
+# coupling shoulder1_r2 = -elv_angle slips by up to 7 deg (below 1 deg with 0.01; cost: 0.01 kg m^2
+# on the shoulder coordinates). (MuJoCo balances a diagonal that breaks the triangle inequality.)
+PHANTOM_INERTIA = {"humphant_r": (1e-4, 1e-4, 1e-4), "humphant1_r": (1e-2, 1e-2, 1e-2)}
 INTRINSIC_PREFIXES = ("OP", "RI", "LU_RB", "UI_UB")
 EXTRINSIC_FINGER_PREFIXES = ("FDS", "FDP", "EDC", "EDM", "EIP", "EPL", "EPB", "FPL", "APL")
 
@@ -74,6 +90,17 @@ class Options:
     girdle: str = "coupled"         # "coupled" (MoBL-ARMS rhythm) | "locked"
     base: bool = True
     timestep_s: float = 0.002
+    kinematic: tuple = ()           # arm DoF prescribed from the recording (see the module doc)
+
+    def __post_init__(self):
+        k = self.kinematic
+        if isinstance(k, str):
+            k = tuple(filter(None, (s.strip() for s in k.replace("+", ",").split(","))))
+        if isinstance(k, (list, set, frozenset)):
+            k = tuple(k)
+        if isinstance(k, tuple):  # canonical: DOFS order, no repeats (also the build cache's key)
+            k = tuple(d for d in DOFS if d in k) + tuple(d for d in dict.fromkeys(k) if d not in DOFS)
+        object.__setattr__(self, "kinematic", k)
 
     def check(self):
         if self.hand_muscles not in ("wrist", "none"):
@@ -82,6 +109,15 @@ class Options:
             raise SynergistError(f"myoarm: girdle = {self.girdle!r} must be 'coupled' or 'locked'")
         if not (isinstance(self.timestep_s, (int, float)) and 1e-4 <= self.timestep_s <= 0.01):
             raise SynergistError(f"myoarm: timestep_s = {self.timestep_s!r} must be in [0.0001, 0.01] s")
+        if not isinstance(self.kinematic, tuple):
+            raise SynergistError(f"myoarm: kinematic = {self.kinematic!r} must be a tuple of DoF names")
+        for d in self.kinematic:
+            if d not in DOFS:
+                raise SynergistError(f"myoarm: kinematic DoF {d!r} is not one of {', '.join(DOFS)}")
+        if len(set(self.kinematic)) == len(DOFS):
+            raise SynergistError("myoarm: kinematic lists all seven DoF; at least one must be muscle-driven")
+        if self.kinematic and not self.base:
+            raise SynergistError("myoarm: kinematic DoF need the moving base (base=True) to be prescribed with it")
         return self
 
 
@@ -140,10 +176,39 @@ def edit(spec, options):
             removed["joints"].append(name)
     if not options.contacts:
         spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    for name, inertia in PHANTOM_INERTIA.items():  # the published 1 kg m^2 is an artefact (see there)
+        spec.body(name).inertia = list(inertia)
     spec.option.timestep = float(options.timestep_s)
     if options.base:
         _add_base(spec)
+    _add_kinematic(spec, options.kinematic)
     return removed
+
+
+def _add_kinematic(spec, dofs):
+    """The prescribed arm DoF (``Options.kinematic``): the base's armature and actuator."""
+    for d in DOFS:  # always in DOFS order (the prescribed trajectory's column order)
+        if d not in dofs:
+            continue
+        spec.joint(JOINT[d]).armature = BASE_ARMATURE
+        act = spec.add_actuator(name=KIN_PREFIX + d, target=JOINT[d], trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+        act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+        gain, bias = np.zeros(10), np.zeros(10)
+        gain[0] = BASE_ARMATURE
+        bias[1] = -BASE_ARMATURE * BASE_OMEGA ** 2
+        bias[2] = -2.0 * BASE_ARMATURE * BASE_OMEGA
+        act.gainprm, act.biasprm = gain, bias
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        act.forcelimited = mujoco.mjtLimited.mjLIMITED_FALSE
+
+
+KIN_PREFIX = "kin_"
+
+
+def kinematic_dofs(model):
+    """The arm DoF of a compiled MyoArm that are prescribed (``kin_<dof>`` actuators), in DOFS order."""
+    return tuple(d for d in DOFS if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, KIN_PREFIX + d) >= 0)
 
 
 def base_point(spec_or_model=None):

@@ -143,4 +143,34 @@ def from_angles(ja, model, rate_hz=100.0, trunk=True, cutoff_hz=10.0):
         from ..base import from_joint_angles  # resampled, mirrored with a left arm (shared: sim/base.py)
 
         base = from_joint_angles(ja, t_out, Sp.base_point(model), Sp.THORAX_AXES0, cutoff_hz=cutoff_hz)
+        if inf.kinematic:
+            base = prescribed(base, q, inf.kinematic, cutoff_hz)
+            notes.append(f"kinematic (prescribed from the markers): {', '.join(inf.kinematic)}; muscle-driven: "
+                         f"{', '.join(d for d in Sp.DOFS if d not in inf.kinematic)}")
     return Targets(t_out, q, base, float(rate_hz), ja.side, notes)
+
+
+def prescribed(base, q, dofs, cutoff_hz=10.0):
+    """The trunk's :class:`base.BaseTrajectory` with the prescribed arm DoF ``dofs`` (names of
+    ``spec.DOFS``, in that order: ``Options.kinematic``) appended as columns 6.. : their
+    target angles ``q`` (T x 7 rad, NaN where undefined: bridged linearly, held at the ends),
+    zero-phase low-passed at ``cutoff_hz`` like the trunk, rates from a cubic spline."""
+    from scipy.interpolate import CubicSpline
+
+    from ..base import BaseTrajectory, _lowpass
+
+    q = np.asarray(q, dtype=float)
+    cols = [Sp.DOFS.index(d) for d in dofs]
+    T = q.shape[0]
+    k = np.arange(T)
+    x = np.empty((T, len(cols)))
+    for j, c in enumerate(cols):
+        ok = np.isfinite(q[:, c])
+        if ok.sum() < 2:
+            raise SynergistError(f"targets: the prescribed DoF {Sp.DOFS[c]} has fewer than 2 defined frames")
+        x[:, j] = np.interp(k, k[ok], q[ok, c])
+    x = _lowpass(x, base.rate_hz, cutoff_hz)
+    s = CubicSpline(k / base.rate_hz, x, axis=0)
+    t = k / base.rate_hz
+    return BaseTrajectory(base.rate_hz, np.concatenate([base.qpos, x], axis=1),
+                          np.concatenate([base.qvel, s(t, 1)], axis=1), np.concatenate([base.qacc, s(t, 2)], axis=1))

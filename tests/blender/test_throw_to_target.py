@@ -44,6 +44,11 @@ def scene_with_target(dx=0.1, z=0.3):
     scene, rig, obj, mocap, q = build_demo_scene(tol=0.01)
     from synergist.addon.scene import simulate as simulate_scene
 
+    # Only the hinges move (the demo scene's extra upper-arm location channel removed): the
+    # rig's hand is the model's hand.
+    fc = fcurves.find(mocap, 'pose.bones["upper_arm.R"].location', 2, id_data=rig)
+    fcurves.remove(mocap, fc, rig)
+
     sim = simulate_scene.gather(scene)
     arm = direct.ThesisArm(simulate_scene.model_for(sim.desc), sim.rate_hz, q0=sim.q0, qd0=sim.qd0)
     first = direct.original_release(arm, sim.W[0], sim.C, land_z_m=z)
@@ -74,7 +79,8 @@ def test_throw_to_target_lands_the_baked_ball_where_the_report_says():
     f_rel = rep["release_scene_frame"]
     hand = throw.evaluated_world(scene, f_rel, rig, "hand.R")
     assert np.linalg.norm(throw.evaluated_world(scene, f_rel, ball) - hand) < 1e-3
-    assert np.linalg.norm(hand - np.array(rep["achieved"]["release_position_m"])) < 1e-3  # the report's release
+    assert np.linalg.norm(hand - np.array(rep["achieved"]["release_position_m"])) < 1e-3  # the model's release
+    assert rep["hand_offset_m"] < 1e-3 and rep["landing_scene_error_m"] < 0.1
     # Held before (the hand moves, the ball with it), free after the release (it leaves the hand).
     early = f_rel - 20
     assert np.linalg.norm(throw.evaluated_world(scene, early, ball) - throw.evaluated_world(scene, early, rig, "hand.R")) < 1e-3
@@ -109,7 +115,15 @@ def test_release_speed_goal_in_percent_and_the_modal_path(monkeypatch):
     ball = bpy.data.objects[rep["ball"]]
     at_land = throw.evaluated_world(scene, rep["landing_scene_frame"], ball)
     assert np.linalg.norm(at_land - np.array(rep["landing_m"])) < 0.05 and abs(at_land[2]) < 1e-6
+    # This scene's target Action also moves the upper arm 1 cm along its bone (a location channel
+    # the simulation keeps): the rig's hand is off the model's by that much, the ball leaves the rig's.
+    hand = throw.evaluated_world(scene, rep["release_scene_frame"], rig, "hand.R")
+    assert rep["hand_offset_m"] == pytest.approx(
+        np.linalg.norm(hand - np.array(rep["achieved"]["release_position_m"])), abs=1e-6)
+    assert 0.005 < rep["hand_offset_m"] < 0.011
+    assert np.linalg.norm(throw.evaluated_world(scene, rep["release_scene_frame"], ball) - hand) < 1e-3
     lines = throw.report_lines(rep)
+    assert any("off the model's hand" in line for line in lines)
     assert lines[0].startswith("speed goal") and any(line.startswith("landing ") for line in lines)
     assert op.reports[-1][0] == "INFO" and "Thrown in" in op.reports[-1][1]
     # A second throw reuses the ball; its previous flight is stashed, not lost.

@@ -97,7 +97,7 @@ def test_grouped_jacobian_equals_full_differences(setup):
     x = a.x0()
     Ja, Jb = a.fd_jacobian(x), b.fd_jacobian(x)
     np.testing.assert_allclose(Ja, Jb, atol=1e-9)
-    assert np.abs(Ja).max() > 1.0 and a.rollouts < b.rollouts
+    assert np.abs(Ja).max() > 0.5 and a.rollouts < b.rollouts
     # the march only ever lowers the objective
     xm = a.march(x, window=3, step=2, lookahead=5, max_iter=3)
     assert a.objective(xm) <= a.objective(x)

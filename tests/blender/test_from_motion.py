@@ -1,0 +1,183 @@
+"""From Motion in real bpy (issue 13 item 1): synergies from joint angles alone (no EMG), written
+into the controls object exactly as Extract writes them, with the report; a cancelled job changes
+nothing; MyoArm is refused with one line."""
+
+import json
+import threading
+from pathlib import Path
+
+import bpy
+import numpy as np
+import pytest
+
+from synergist.addon import jobs
+from synergist.addon.bridge import fcurves
+from synergist.addon.operators import from_motion as from_motion_op
+from synergist.addon.scene import controls as ctl, from_motion
+
+from test_simulate_blender import build_demo_scene
+from test_throw_to_target import assert_same, curves_snapshot
+from ui_driver import StandIn, UIContext, event
+
+PITCH = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real-throws" / \
+    "000870_003252_74_195_002_FF_808.c3d"
+
+
+def quick(scene, n=2, refine=False):
+    """Model order N fixed, few restarts, no keyframe refinement: a test-sized run."""
+    ex = scene.synergist
+    ex.n_mode, ex.n_fixed, ex.restarts = "FIXED", n, 2
+    scene.synergist_sim.motion_refine = refine
+
+
+def weights(obj, action):
+    """W (muscles x N) from the controls' constant weight curves in ``action``."""
+    muscles, n = ctl.muscles_of(obj), ctl.n_of(obj)
+    W = np.empty((len(muscles), n))
+    for j, m in enumerate(muscles):
+        for i in range(n):
+            fc = fcurves.find(action, ctl.path(ctl.weight_prop(m, i + 1)), id_data=obj)
+            assert fc is not None and len(fc.keyframe_points) == 1
+            W[j, i] = fc.keyframe_points[0].co[1]
+    return W
+
+
+def test_from_motion_of_the_target_action_writes_synergy_curves_and_weights():
+    scene, rig, obj, mocap, q = build_demo_scene(tol=0.01)
+    quick(scene)
+    planted = fcurves.active_action(obj)
+    before = curves_snapshot(obj, planted)
+    assert bpy.ops.synergist.from_motion() == {"FINISHED"}
+    summary = ctl.get_result(obj)
+    m = summary["motion"]
+    print("from motion", m["r2_sim"], m["seconds"])
+    assert summary["n"] == 2 and m["source"] == "action" and ctl.n_of(obj) == 2
+    action = fcurves.active_action(obj)
+    assert action.name == "T1 [motion] synergies" and action.name in summary["actions"]
+    assert_same(before, curves_snapshot(obj, planted))  # the user's Action is untouched
+    # The synergy curves: N of them, finite, in 0..1, from the dense C stored on the Action.
+    C, rate, f0 = ctl.get_dense(action)
+    assert C.shape == (2, q.shape[0]) and rate == 100.0 and f0 == 1.0
+    frames = ctl.sample_frames(rate, C.shape[1], scene, f0)
+    curves = [fcurves.find(action, ctl.path(ctl.synergy_prop(i + 1)), id_data=obj) for i in range(2)]
+    assert all(fc is not None and len(fc.keyframe_points) >= 2 for fc in curves)
+    assert fcurves.find(action, ctl.path(ctl.synergy_prop(3)), id_data=obj) is None
+    sampled = np.stack([fcurves.evaluate(fc, frames) for fc in curves])
+    assert np.all(np.isfinite(sampled)) and sampled.min() >= 0.0 and sampled.max() <= 1.0
+    assert np.abs(sampled - C).max() <= scene.synergist.key_tolerance + 1e-3
+    assert C.max(axis=1) == pytest.approx([1.0, 1.0])  # each c_i scaled to peak 1
+    # The weights: muscles x N constant curves; divided by the scale, W's columns have unit norm.
+    W = weights(obj, action)
+    assert W.shape == (6, 2) and np.all(np.isfinite(W)) and W.min() >= 0.0
+    W_unit = W / np.array(summary["scale"])[None, :]
+    assert np.linalg.norm(W_unit, axis=0) == pytest.approx([1.0, 1.0], abs=1e-5)
+    np.testing.assert_allclose(W_unit, summary["W_unit"], atol=1e-5)
+    # The report: r^2 per DoF, static optimisation residuals, in the Text and the panel.
+    assert set(m["r2_sim"]) == {"shoulder", "elbow", "wrist"} and all(np.isfinite(list(m["r2_sim"].values())))
+    assert set(m["static_optimisation_residual_Nm"]) == {"shoulder", "elbow", "wrist"}
+    text = bpy.data.texts[from_motion.REPORT_TEXT].as_string()
+    assert "shoulder" in text and "residual" in text and json.loads(text[text.index("{"):])["n_synergies"] == 2
+    assert from_motion.panel_line(summary).startswith("From motion: r² shoulder")
+    # The scene's own simulation (the adapted arm is the scene's model now) reproduces the report.
+    assert json.loads(scene.synergist_sim.adapted_desc)["muscle_curve"]["vmax"] == 10.0
+    assert bpy.ops.synergist.simulate() == {"FINISHED"}
+    r2 = dict(zip(("shoulder", "elbow", "wrist"), scene.synergist_sim.r2))
+    assert r2["shoulder"] > 0.95 and r2["elbow"] > 0.9
+    for dof in ("shoulder", "elbow"):
+        assert r2[dof] == pytest.approx(m["r2_sim"][dof], abs=0.02)
+
+
+def test_from_motion_compares_w_with_the_emg_extraction(extracted):
+    """On a scene whose controls came from EMG: W from motion against W from EMG, cosine per
+    best-matched synergy, in the report."""
+    from synergist.addon.scene import rig as demo_rig
+    from synergist.demo import data as demo_data
+
+    obj, result = extracted
+    scene = bpy.context.scene
+    W_emg = np.asarray(ctl.get_result(obj)["W"])
+    rig = demo_rig.create_arm_rig("DemoArm", demo_data.segment_lengths())
+    truth = demo_data.planted_W(), demo_data.planted_C("7m", np.random.default_rng(0))
+    from synergist.demo import targets
+
+    mocap = fcurves.new_action("T9 mocap")
+    demo_rig.key_arm_angles(rig, mocap, targets.target_angles(*truth))
+    scene.synergist.armature = rig
+    scene.frame_start, scene.frame_end = 1, truth[1].shape[1]
+    quick(scene)
+    assert bpy.ops.synergist.from_motion() == {"FINISHED"}
+    summary = ctl.get_result(obj)
+    pairs = summary["motion"]["W_vs_emg_cosine"]
+    assert len(pairs) == min(2, W_emg.shape[1])
+    Wm = np.asarray(summary["W_unit"])
+    We = W_emg / np.linalg.norm(W_emg, axis=0)
+    for p in pairs:
+        assert p["cosine"] == pytest.approx(float(Wm[:, p["motion"] - 1] @ We[:, p["emg"] - 1]), abs=1e-9)
+    assert "cosine" in bpy.data.texts[from_motion.REPORT_TEXT].as_string()
+
+
+def test_from_motion_of_imported_c3d_markers(empty_scene):
+    """The markers of a real pitch (no EMG) imported as empties: From Motion reads their C3D
+    through analysis.angles. The shared data must be there (a missing file fails, never skips)."""
+    assert PITCH.is_file(), f"the shared pitch {PITCH} is not there"
+    from synergist.addon.scene import mocap
+
+    coll = mocap.import_c3d_markers(bpy.context, str(PITCH), "RESAMPLE", trial="pitch")
+    quick(empty_scene, n=3)
+    obj, result = from_motion.from_motion_scene(bpy.context)
+    m = ctl.get_result(obj)["motion"]
+    assert m["source"] == "markers" and m["input"] == coll["synergist_file"] and m["recording"]["side"] == "R"
+    action = fcurves.active_action(obj)
+    assert action.name == "pitch [motion] synergies" and ctl.n_of(obj) == 3
+    C, rate, _ = ctl.get_dense(action)
+    assert rate == from_motion.MARKERS_RATE_HZ and C.shape[0] == 3 and np.all(np.isfinite(C))
+    W = weights(obj, action) / np.array(ctl.get_result(obj)["scale"])[None, :]
+    assert np.linalg.norm(W, axis=0) == pytest.approx([1.0] * 3, abs=1e-5)
+
+
+def test_cancelled_from_motion_changes_nothing(monkeypatch):
+    scene, rig, obj, mocap, q = build_demo_scene(tol=0.01)
+    quick(scene)
+    state = lambda: ({a.name for a in bpy.data.actions}, {t.name for t in bpy.data.texts},
+                     scene.synergist_sim.adapted_desc, obj.get(ctl.RESULT_KEY), fcurves.active_action(obj).name)
+    before = state()
+    inp = from_motion.gather(bpy.context)
+    cancelled = jobs.Progress()
+    cancelled.cancel()
+    with pytest.raises(jobs.Cancelled):
+        from_motion.compute(inp, cancelled)
+    monkeypatch.setattr(jobs, "_interactive", lambda context: True)
+    gate = threading.Event()
+
+    def held(inputs, progress):
+        gate.wait(5.0)
+        return from_motion.compute(inputs, progress)
+
+    monkeypatch.setattr(from_motion_op.SYNERGIST_OT_from_motion, "compute", staticmethod(held))
+    ctx = UIContext()
+    op = StandIn(from_motion_op.SYNERGIST_OT_from_motion)
+    assert op.invoke(ctx, event("NONE")) == {"RUNNING_MODAL"}
+    assert op.modal(ctx, event("ESC")) == {"CANCELLED"}
+    gate.set()
+    assert op._job.join(20.0) and isinstance(op._job.error, jobs.Cancelled) and op._job.result is None
+    assert state() == before
+
+
+def test_from_motion_refuses_bad_input(empty_scene):
+    with pytest.raises(RuntimeError, match="no joint-angle targets"):
+        bpy.ops.synergist.from_motion()
+    empty_scene.synergist_sim.motion_source = "MARKERS"
+    with pytest.raises(RuntimeError, match="no C3D markers"):
+        bpy.ops.synergist.from_motion()
+    empty_scene.synergist_sim.model = "myoarm"
+    with pytest.raises(RuntimeError, match="MyoArm is not supported"):
+        bpy.ops.synergist.from_motion()
+
+
+def test_synergies_panel_has_the_from_motion_button():
+    from layout_recorder import draw_panel
+    from synergist.addon.panels.synergies_panel import SYNERGIST_PT_synergies
+
+    scene, rig, obj, mocap, q = build_demo_scene(tol=0.01)
+    rec = draw_panel(SYNERGIST_PT_synergies)
+    assert {"synergist.extract", "synergist.from_motion"} <= set(rec.names("operator"))
