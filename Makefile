@@ -34,6 +34,10 @@ bench: $(STAMP)
 	$(PY) bench/optimise.py
 	$(PY) bench/study.py
 	$(PY) bench/live.py
+	$(PY) bench/live_myoarm.py
+	$(PY) bench/c3d_read.py
+	$(PY) bench/myoarm.py
+	$(PY) bench/direct.py
 
 clean:
 	rm -rf out dist wheels

@@ -9,7 +9,13 @@ file (``sim.myoarm.muscle_map``). The work is ``sim.myoarm.pipeline``:
 
 - simulate: the EMG-driven, published MyoArm; r^2 per DoF, the muscle map;
 - adapt: the bounded group scalings; r^2 before/after, every fitted value beside the published;
-- optimise: adaptation and keyframe c_i optimisation on all 7 DoF (Table 4.2-style rows).
+- optimise: adaptation and keyframe c_i optimisation on all 7 DoF (Table 4.2-style rows),
+  ``--rounds`` rounds (the best reported), marching start on every round (lookahead 40 frames).
+
+``--myoarm ...,protocol=thesis`` (METHOD.md section 6): elv_angle, shoulder_rot, pro_sup and
+deviation follow the markers kinematically, shoulder_elv, elbow_flexion and flexion are
+muscle-driven (``driven=``/``kinematic=`` name other splits, DoF joined by ``+``); the report
+says which (``kinematic_dofs``, ``muscle_driven_dofs``, each table row's ``drive``).
 """
 
 import json
@@ -162,7 +168,7 @@ def run(args, verb):
     if verb == "optimise":
         res = P.run(arm, ch, W, C, tg, weights=weights or None, key_step=getattr(args, "key_step", 10) or 10,
                     opt_iter=getattr(args, "max_iter", 10) or 10, threads=args.threads, seed=args.seed,
-                    map_settings=map_file, remarch=True, rounds=_rounds(args))
+                    map_settings=map_file, remarch=True, rounds=_rounds(args), lookahead=40)
         for r in res["table"]:
             print(f"r2 {r['dof']} ({r['drive']}) before {r['r2_before']:.4f} adapted {r['r2_after_adaptation']:.4f} "
                   f"optimised {r['r2_after_optimisation']:.4f}")

@@ -1,7 +1,7 @@
 """Crafted inputs that lie about their size fail with one line, fast and in little memory.
 
 Each file is built here (in tmp_path) and read in a fresh Python process, which reports the
-seconds each read took and its peak resident memory (resource.getrusage, ru_maxrss), so what
+seconds each read took and its peak resident memory (VmHWM of /proc/self/status), so what
 is measured is the reader's own cost: at most 5 s per file and 500 MB for the whole process.
 """
 
@@ -15,7 +15,7 @@ import warnings
 import numpy as np
 
 CHILD = r"""
-import json, resource, sys, time, warnings
+import json, sys, time, warnings
 warnings.simplefilter("ignore")
 from synergist.analysis import recordings
 from synergist.errors import SynergistError
@@ -30,7 +30,10 @@ for path in sys.argv[1:]:
     except SynergistError as exc:
         msg = str(exc)
     out.append({"path": path, "error": msg, "frames": frames, "seconds": time.perf_counter() - t0})
-print(json.dumps({"reads": out, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+# VmHWM: this process's own peak RSS (ru_maxrss would carry over the forking parent's peak: a
+# pytest process that has imported bpy is 800+ MB before this child reads anything).
+hwm_kb = [int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmHWM:")][0]
+print(json.dumps({"reads": out, "peak_mb": hwm_kb / 1024}))
 """
 
 
