@@ -102,15 +102,20 @@ def activations_from_synergies(W, C):
     return np.clip(a, 0.0, 1.0)
 
 
-def _steps_per_sample(model, rate_hz):
+def steps_per_sample(model, rate_hz, what="simulation"):
+    """Physics steps per sample of ``rate_hz`` (Hz); a rate that is not a whole fraction of the
+    physics rate is a one-line error naming ``what``."""
     if not (isinstance(rate_hz, (int, float)) and np.isfinite(rate_hz) and rate_hz > 0):
-        raise SynergistError(f"simulation: rate_hz = {rate_hz!r} must be a positive number")
+        raise SynergistError(f"{what}: rate_hz = {rate_hz!r} must be a positive number")
     k = 1.0 / (rate_hz * model.opt.timestep)
     n = int(round(k))
     if n < 1 or abs(k - n) > 1e-6:
-        raise SynergistError(f"simulation: rate {rate_hz} Hz is not a whole fraction of the "
+        raise SynergistError(f"{what}: rate {rate_hz} Hz is not a whole fraction of the "
                              f"{1.0 / model.opt.timestep:g} Hz physics rate")
     return n
+
+
+_steps_per_sample = steps_per_sample
 
 
 def _controls(model, info, ctrl, n_sub, kinematic, nbatch, rate_hz, base=None):

@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 
 from ...errors import SynergistError
-from .. import simulate as thesis_sim  # rollout_pool only (model-generic)
+from .. import simulate as thesis_sim  # the model-generic helpers: rollout_pool, steps_per_sample
 from . import spec as Sp
 
 SimResult = namedtuple("SimResult", "t q seconds act")
@@ -97,14 +97,7 @@ def info(model):
 
 
 def steps_per_sample(model, rate_hz):
-    if not (isinstance(rate_hz, (int, float)) and np.isfinite(rate_hz) and rate_hz > 0):
-        raise SynergistError(f"myoarm simulation: rate_hz = {rate_hz!r} must be a positive number")
-    k = 1.0 / (rate_hz * model.opt.timestep)
-    n = int(round(k))
-    if n < 1 or abs(k - n) > 1e-6:
-        raise SynergistError(f"myoarm simulation: rate {rate_hz} Hz is not a whole fraction of the "
-                             f"{1.0 / model.opt.timestep:g} Hz physics rate")
-    return n
+    return thesis_sim.steps_per_sample(model, rate_hz, what="myoarm simulation")
 
 
 def _check_excitations(inf, u):

@@ -13,23 +13,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from synergist.demo import data as demo_data
-from synergist.demo import targets as demo_targets
 from synergist.sim import description, model, optimise, simulate
 
 RATE_HZ = 100.0
 
 
-@pytest.fixture(scope="module")
-def arm():
-    return model.build_model(description.default_description())
-
-
-@pytest.fixture(scope="module")
-def throw():
-    W, trials = demo_data.make_trials(seed=0)
-    trial = [t for t in trials if t["condition"] == "7m"][-1]
-    return W, trial["C"], demo_targets.target_angles(W, trial["C"], RATE_HZ)
+# arm, throw: tests/core/conftest.py
 
 
 def perturbed(C, seed):
