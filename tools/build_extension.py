@@ -55,6 +55,8 @@ def download(wheel_names):
             for plat in _PLATFORM_ARGS[m["plat"]]:
                 cmd += ["--platform", plat]
             cmd += ["--python-version", pyver, "--implementation", "cp"]
+        else:  # the pure wheel, even where the index also serves binary builds (fonttools)
+            cmd += ["--platform", "any", "--python-version", "3.11", "--implementation", "py"]
         print("build: downloading", fname, flush=True)
         subprocess.run(cmd, check=True)
         if not (WHEELS / fname).exists():
