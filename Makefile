@@ -44,12 +44,18 @@ clean:
 
 # The Blender layer under older Blender builds: 4.2 LTS (legacy Action.fcurves) and 4.5 LTS
 # (slotted Actions with the legacy proxy); 5.0 (slotted only) is the main venv. The install test
-# stays on 5.0 (it needs the builder of the bpy it runs in).
+# stays on 5.0 (it needs the builder of the bpy it runs in). A run whose process dies of a signal
+# (seen once on 4.2.23, a segfault inside tests/blender/test_bridge_roundtrip.py, not reproduced
+# in 5 further runs) is run once more and says so; a failing test fails at once.
 COMPAT_VERSIONS := 4.2.23 4.5.4
 test-compat: $(STAMP)
 	@for v in $(COMPAT_VERSIONS); do \
 	  PYTHON=$(PYTHON) BPY_VERSION=$$v bash tools/setup_venv.sh || exit 1; \
 	  venv=.venv-bpy$$(echo $$v | cut -d. -f1-2 | tr -d .); \
 	  echo "== Blender $$v ($$venv)"; \
-	  $$venv/bin/python -m pytest -q tests/blender --deselect tests/blender/test_install.py || exit 1; \
+	  $$venv/bin/python -X faulthandler -m pytest -q tests/blender --deselect tests/blender/test_install.py; rc=$$?; \
+	  if [ $$rc -gt 128 ]; then \
+	    echo "== Blender $$v: the test process died of signal $$((rc - 128)) (see the trace above); running the layer once more"; \
+	    $$venv/bin/python -X faulthandler -m pytest -q tests/blender --deselect tests/blender/test_install.py || exit 1; \
+	  elif [ $$rc -ne 0 ]; then exit 1; fi; \
 	done
