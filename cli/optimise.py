@@ -74,7 +74,7 @@ def add_arguments(parser):
     parser.add_argument("--threads", type=int, default=2, help="rollout threads (default 2)")
     parser.add_argument("--out", default=None, help="write the report JSON here (and its trajectories CSV beside it)")
     target_options.add_arguments(parser)  # --targets: angles.csv / C3D (or a keyed-targets JSON), --emg, ...
-    from . import myoarm  # --model thesis|myoarm (H5)
+    from . import myoarm  # --model thesis|myoarm
 
     myoarm.add_arguments(parser)
 

@@ -37,7 +37,7 @@ def add_common_arguments(parser):
     from . import target_options
 
     target_options.add_arguments(parser)
-    from . import myoarm  # --model thesis|myoarm (H5)
+    from . import myoarm  # --model thesis|myoarm
 
     myoarm.add_arguments(parser)
 
@@ -87,7 +87,7 @@ def load_inputs(args):
 def run_verb(args, verb, real, demo, real_targets=None):
     """The run of the verb ``verb`` (simulate, adapt, optimise): ``--model myoarm`` -> ``cli.myoarm``;
     real targets (``real_targets``, default: ``--targets`` given) -> ``real(args)``; else ``demo(args)``."""
-    if getattr(args, "model", "thesis") == "myoarm":  # H5: MyoArm on a recording
+    if getattr(args, "model", "thesis") == "myoarm":  # MyoArm on a recording
         from . import myoarm
 
         return myoarm.run(args, verb)

@@ -37,7 +37,7 @@ pose relative to the thorax). ``L_b`` is the pose bone's local (basis) rotation,
 posed relative to the rig's chest bone whatever the chest does. The clavicle (optional) takes a
 rotation ``D`` about the thorax axes (MyoArm's coupled shoulder girdle): ``Q = A_t D A_t^-1 M``.
 
-**MoBL-ARMS / MyoArm coordinates -> ISB** (:func:`isb_from_mobl`, H4's relations in
+**MoBL-ARMS / MyoArm coordinates -> ISB** (:func:`isb_from_mobl`, the relations documented in
 ``analysis.angles``): plane = elv_angle, elevation = shoulder_elv, axial rotation = shoulder_rot -
 elv_angle, elbow flexion = elbow_flexion, pronation = pro_sup + 90 deg, wrist flexion = flexion,
 deviation = deviation. The shoulder relations are approximate (the model's axes are a few

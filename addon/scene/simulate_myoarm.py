@@ -53,7 +53,7 @@ MyoOutput = namedtuple("MyoOutput", "q local paths seconds r2 report sim_seconds
 MyoOutput.__doc__ = ("q (T x 7 rad, MoBL coordinates at the scene frames), local {segment: T x 3 x 3}, "
                      "paths {muscle: T x K x 3 armature-space m} or None, seconds (s, all of compute), "
                      "r2 None, report (muscle map), sim_seconds (s, the rollout alone), angles {ISB dof: (T,) rad} "
-                     "baked (shoulder from the model's humerus-thorax rotation, the rest by H4's relations).")
+                     "baked (shoulder from the model's humerus-thorax rotation, the rest by the relations of analysis/angles).")
 
 _ARM = {}
 
