@@ -158,22 +158,9 @@ def from_motion(model, q, rate_hz=100.0, joints=None, muscles=None, n="auto", ru
     so = static_opt.static_optimisation(model, inv, maps=maps)
     secs["static_optimisation"] = time.perf_counter() - t0
     names = so.muscles
-    D = len(names)
-    if n_max is None:
-        n_max = min(D, 10)
-    if n != "auto":
-        try:
-            n = int(n)
-        except (TypeError, ValueError):
-            raise SynergistError(f"motion synergies: n={n!r}: give 'auto' or a number of synergies") from None
-        if not 1 <= n <= D:
-            raise SynergistError(f"motion synergies: n={n}: the number of synergies must be 1..{D} (the muscles)")
-        n_max, rule = max(int(n_max), n), "fixed"
     t0 = time.perf_counter()
     note(0.15, "NMF sweep")
-    A = np.maximum(so.a.T, 0.0)
-    sw = nmf.sweep(A, n_max, rule=rule, restarts=restarts, seed=seed, threshold=threshold,
-                   n=n if rule == "fixed" else None)
+    sw, n_max, rule = _sweep(so.a, n, n_max, rule, restarts, seed, threshold)
     secs["nmf"] = time.perf_counter() - t0
     W0, C0, _ = sw.model(sw.n)
     t0 = time.perf_counter()
@@ -232,7 +219,7 @@ def from_motion(model, q, rate_hz=100.0, joints=None, muscles=None, n="auto", ru
     settings = {"source": "motion", "inverse_dynamics": {"cutoff_hz": cutoff_hz, "rate_hz": float(rate_hz)},
                 "static_optimisation": {"criterion": "sum a^2", "torque_weight_per_Nm": static_opt.TORQUE_WEIGHT},
                 "nmf": {"algorithm": sw.model(sw.n)[2]["method"], "restarts": int(restarts), "seed": int(seed),
-                        "n_max": int(n_max), "rule": rule, "threshold": threshold, "samples": int(A.shape[1])},
+                        "n_max": int(n_max), "rule": rule, "threshold": threshold, "samples": int(so.a.shape[0])},
                 "synergy_refinement": {"effort": effort, "iterations": len(hist),
                                        "objective": [float(h) for h in hist[-1:]]},
                 "tracking": {"omega_hz": float(omega_hz),
@@ -514,20 +501,9 @@ def from_motion_myoarm(model, q, rate_hz, base=None, n="auto", rule="vaf", n_max
     full = MM.track(model, q, rate_hz, base=base, omega_hz=omega_hz, cutoff_hz=cutoff_hz, dof_weights=dof_w)
     secs["tracking_muscles"] = time.perf_counter() - t0
     names = list(inf.muscle_names)
-    n_max = min(len(names), 10) if n_max is None else int(n_max)
-    if n != "auto":
-        try:
-            n = int(n)
-        except (TypeError, ValueError):
-            raise SynergistError(f"motion synergies: n={n!r}: give 'auto' or a number of synergies") from None
-        if not 1 <= n <= len(names):
-            raise SynergistError(f"motion synergies: n={n}: the number of synergies must be 1..{len(names)}")
-        n_max, rule = max(n_max, n), "fixed"
     t0 = time.perf_counter()
     note(0.1, "NMF sweep")
-    A = np.maximum(full.act.T, 0.0)
-    sw = nmf.sweep(A, n_max, rule=rule, restarts=restarts, seed=seed, threshold=threshold,
-                   n=n if rule == "fixed" else None)
+    sw, n_max, rule = _sweep(full.act, n, n_max, rule, restarts, seed, threshold)
     secs["nmf"] = time.perf_counter() - t0
     W0, C0, _ = sw.model(sw.n)
     peak = np.maximum(W0.max(axis=0), 1e-12)
@@ -585,7 +561,7 @@ def from_motion_myoarm(model, q, rate_hz, base=None, n="auto", rule="vaf", n_max
                 "feedback_all_muscles": {"omega_hz": float(omega_hz),
                                          "r2": {k: float(v) for k, v in full.r2.items()}},
                 "nmf": {"input": "activations of the feedback pass", "restarts": int(restarts), "seed": int(seed),
-                        "n_max": int(n_max), "rule": rule, "threshold": threshold, "samples": int(A.shape[1]),
+                        "n_max": int(n_max), "rule": rule, "threshold": threshold, "samples": int(full.act.shape[0]),
                         "W_column_peak": "1 (c in [0, 1])"},
                 "tracking": {"omega_hz": float(omega_hz), "r2": {k: float(v) for k, v in track.r2.items()}},
                 "refinement": refined}
@@ -685,3 +661,21 @@ def motion_files_myoarm(path, out_dir, n="auto", rule="vaf", restarts=20, seed=0
               "files": ["synergies.json", "myoarm.json", "activations.csv", "residuals.csv", "report.json"]}
     (out / "report.json").write_text(json.dumps(report, indent=2))
     return report
+
+
+def _sweep(act, n, n_max, rule, restarts, seed, threshold):
+    """NMF sweep of activations ``act`` (T x muscles, in [0, 1]) with the model-order rule, or a
+    fixed ``n``: (SweepResult, n_max, rule). n_max defaults to min(muscles, 10)."""
+    D = act.shape[1]
+    n_max = min(D, 10) if n_max is None else int(n_max)
+    if n != "auto":
+        try:
+            n = int(n)
+        except (TypeError, ValueError):
+            raise SynergistError(f"motion synergies: n={n!r}: give 'auto' or a number of synergies") from None
+        if not 1 <= n <= D:
+            raise SynergistError(f"motion synergies: n={n}: the number of synergies must be 1..{D} (the muscles)")
+        n_max, rule = max(n_max, n), "fixed"
+    sw = nmf.sweep(np.maximum(act.T, 0.0), n_max, rule=rule, restarts=restarts, seed=seed, threshold=threshold,
+                   n=n if rule == "fixed" else None)
+    return sw, n_max, rule

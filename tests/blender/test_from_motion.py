@@ -3,7 +3,6 @@ into the controls object exactly as Extract writes them, with the report; a canc
 nothing; MyoArm is refused with one line."""
 
 import json
-import threading
 from pathlib import Path
 
 import bpy
@@ -17,7 +16,7 @@ from synergist.addon.scene import controls as ctl, from_motion
 
 from test_simulate_blender import build_demo_scene
 from test_throw_to_target import assert_same, curves_snapshot
-from ui_driver import StandIn, UIContext, event
+from ui_driver import cancel_while_running
 
 PITCH = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real-throws" / \
     "000870_003252_74_195_002_FF_808.c3d"
@@ -146,20 +145,7 @@ def test_cancelled_from_motion_changes_nothing(monkeypatch):
     cancelled.cancel()
     with pytest.raises(jobs.Cancelled):
         from_motion.compute(inp, cancelled)
-    monkeypatch.setattr(jobs, "_interactive", lambda context: True)
-    gate = threading.Event()
-
-    def held(inputs, progress):
-        gate.wait(5.0)
-        return from_motion.compute(inputs, progress)
-
-    monkeypatch.setattr(from_motion_op.SYNERGIST_OT_from_motion, "compute", staticmethod(held))
-    ctx = UIContext()
-    op = StandIn(from_motion_op.SYNERGIST_OT_from_motion)
-    assert op.invoke(ctx, event("NONE")) == {"RUNNING_MODAL"}
-    assert op.modal(ctx, event("ESC")) == {"CANCELLED"}
-    gate.set()
-    assert op._job.join(20.0) and isinstance(op._job.error, jobs.Cancelled) and op._job.result is None
+    cancel_while_running(monkeypatch, from_motion_op.SYNERGIST_OT_from_motion, from_motion.compute, join_s=20.0)
     assert state() == before
 
 

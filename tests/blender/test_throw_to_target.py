@@ -3,7 +3,6 @@ speed, the arm re-simulated and baked, the ball held by the hand until release a
 to where the report says it lands; old curves in a backup; a cancelled job changes nothing."""
 
 import json
-import threading
 
 import bpy
 import numpy as np
@@ -16,7 +15,7 @@ from synergist.addon.scene import backups, throw
 from synergist.sim import direct
 
 from test_simulate_blender import build_demo_scene
-from ui_driver import StandIn, UIContext, event, run_modal
+from ui_driver import StandIn, UIContext, cancel_while_running, event, run_modal
 
 
 def curves_snapshot(obj, action):
@@ -146,20 +145,7 @@ def test_cancelled_throw_changes_nothing(monkeypatch):
     with pytest.raises(jobs.Cancelled):
         throw.compute(inp, cancelled)
     # Esc while the worker runs: the job ends Cancelled and nothing is applied.
-    monkeypatch.setattr(jobs, "_interactive", lambda context: True)
-    gate = threading.Event()
-
-    def held(inputs, progress):
-        gate.wait(5.0)
-        return throw.compute(inputs, progress)
-
-    monkeypatch.setattr(throw_op.SYNERGIST_OT_throw_to_target, "compute", staticmethod(held))
-    ctx = UIContext()
-    op = StandIn(throw_op.SYNERGIST_OT_throw_to_target)
-    assert op.invoke(ctx, event("NONE")) == {"RUNNING_MODAL"}
-    assert op.modal(ctx, event("ESC")) == {"CANCELLED"}
-    gate.set()
-    assert op._job.join(10.0) and isinstance(op._job.error, jobs.Cancelled) and op._job.result is None
+    cancel_while_running(monkeypatch, throw_op.SYNERGIST_OT_throw_to_target, throw.compute, join_s=10.0)
     assert {o.name for o in bpy.data.objects} == objects and {a.name for a in bpy.data.actions} == actions
     assert_same(before, curves_snapshot(obj, act))
     assert scene.synergist_sim.throw_report == "" and not backups.backups()

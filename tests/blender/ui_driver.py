@@ -124,3 +124,28 @@ def run_modal(op, context, timeout_s=30.0, step_s=0.02):
             return ret
         time.sleep(step_s)
     raise AssertionError(f"{op._cls.__name__}: still running after {timeout_s} s")
+
+
+def cancel_while_running(monkeypatch, op_cls, compute, join_s=20.0):
+    """Start ``op_cls`` as the UI does, with its worker held inside ``compute`` (the stage's
+    bpy-free compute), press Esc, then let the worker go: returns the finished job, which must
+    end Cancelled with no result."""
+    import threading
+
+    from synergist.addon import jobs
+
+    monkeypatch.setattr(jobs, "_interactive", lambda context: True)
+    gate = threading.Event()
+
+    def held(inputs, progress):
+        gate.wait(5.0)
+        return compute(inputs, progress)
+
+    monkeypatch.setattr(op_cls, "compute", staticmethod(held))
+    ctx = UIContext()
+    op = StandIn(op_cls)
+    assert op.invoke(ctx, event("NONE")) == {"RUNNING_MODAL"}
+    assert op.modal(ctx, event("ESC")) == {"CANCELLED"}
+    gate.set()
+    assert op._job.join(join_s) and isinstance(op._job.error, jobs.Cancelled) and op._job.result is None
+    return op._job
