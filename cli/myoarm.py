@@ -10,7 +10,10 @@ file (``sim.myoarm.muscle_map``). The work is ``sim.myoarm.pipeline``:
 - simulate: the EMG-driven, published MyoArm; r^2 per DoF, the muscle map;
 - adapt: the bounded group scalings; r^2 before/after, every fitted value beside the published;
 - optimise: adaptation and keyframe c_i optimisation on all 7 DoF (Table 4.2-style rows),
-  ``--rounds`` rounds (the best reported), marching start on every round (lookahead 40 frames).
+  ``--rounds`` rounds (the best reported), marching start on every round (lookahead 40 frames,
+  24 screened candidate levels per window, two passes: ``sim.myoarm.pipeline.run``'s defaults);
+  a DoF that no synergy-driven muscle crosses is passive (weight 0.1 unless ``--dof-weights``
+  names it; a printed note says so).
 
 ``--myoarm ...,protocol=thesis`` (METHOD.md section 6): elv_angle, shoulder_rot, pro_sup and
 deviation follow the markers kinematically, shoulder_elv, elbow_flexion and flexion are
@@ -26,14 +29,22 @@ import numpy as np
 from ..errors import SynergistError
 
 
+# The CLI's MyoArm build; --myoarm K=V replaces single keys. The girdle is coupled (MoBL-ARMS's
+# scapulohumeral rhythm): marker targets are thoracohumeral angles, and with a locked girdle the
+# glenohumeral joint alone must reach them (at 110 deg of elevation the deltoid is then too short
+# to hold the arm). Hand muscles out and a 5 ms step for speed.
+DEFAULT_BUILD = "girdle=coupled,hand_muscles=none,timestep_s=0.005"
+
+
 def add_arguments(parser):
     g = parser.add_argument_group("arm model")
     g.add_argument("--model", choices=("thesis", "myoarm"), default="thesis",
                    help="arm model: thesis (three hinges, six muscles; default) or myoarm (MyoArm from myo-sim: "
                         "7 arm DoF, its published muscles, the trunk following the markers)")
-    g.add_argument("--myoarm", default="girdle=locked,hand_muscles=none,timestep_s=0.005", metavar="K=V,...",
-                   help="MyoArm build options (sim.myoarm.spec.Options): girdle=coupled|locked, "
-                        "hand_muscles=wrist|none, lock_fingers, contacts, timestep_s (default: the fast build); "
+    g.add_argument("--myoarm", default="", metavar="K=V,...",
+                   help="MyoArm build options (sim.myoarm.spec.Options), each over the CLI's build "
+                        f"{DEFAULT_BUILD}: girdle=coupled|locked, "
+                        "hand_muscles=wrist|none, lock_fingers, contacts, timestep_s; "
                         "kinematic=DOF+DOF (those arm DoF follow the markers kinematically, the rest are "
                         "muscle-driven) or driven=DOF+DOF (the complement); protocol=thesis is "
                         "driven=shoulder_elv+elbow_flexion+flexion (METHOD.md section 6)")
@@ -69,9 +80,10 @@ def _dof_list(text, what):
 
 
 def _options(text):
+    """Build options for ``load_model("myoarm")``: ``text`` (K=V,...) over :data:`DEFAULT_BUILD`."""
     from ..sim.myoarm.spec import DOFS
 
-    pairs = _pairs(text, "--myoarm")
+    pairs = {**_pairs(DEFAULT_BUILD, "--myoarm"), **_pairs(text, "--myoarm")}
     driven = None
     if "protocol" in pairs:
         if pairs["protocol"] != "thesis":
@@ -172,6 +184,10 @@ def run(args, verb):
         for r in res["table"]:
             print(f"r2 {r['dof']} ({r['drive']}) before {r['r2_before']:.4f} adapted {r['r2_after_adaptation']:.4f} "
                   f"optimised {r['r2_after_optimisation']:.4f}")
+        for d in res["passive_dofs"]:
+            print(f"note: {d} is crossed by no muscle a synergy drives (only baselines): passive, weight "
+                  f"{res['table'][list(arm.dofs).index(d)]['weight']:g} (give --dof-weights, or prescribe it with "
+                  f"--myoarm kinematic=...)")
         print(f"seconds {res['seconds']['total']:.1f}")
         for k in ("q", "C", "W", "adapted_model"):
             res.pop(k)

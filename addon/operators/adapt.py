@@ -28,8 +28,9 @@ class SYNERGIST_OT_adapt(jobs.JobOperator, bpy.types.Operator):
 
     def apply(self, context, inputs, result):
         adapt.apply(context.scene, inputs, result)
+        dofs = DOFS if DOFS[0] in result.r2_after else tuple(result.r2_after)  # the thesis arm's 3 or MyoArm's 7
         self.report({"INFO"}, "Adapted in {:.1f} s; r² {}".format(
-            result.seconds, ", ".join(f"{d} {result.r2_before[d]:.3f} -> {result.r2_after[d]:.3f}" for d in DOFS)))
+            result.seconds, ", ".join(f"{d} {result.r2_before[d]:.3f} -> {result.r2_after[d]:.3f}" for d in dofs)))
 
 
 class SYNERGIST_OT_adapt_reset(jobs.Operator, bpy.types.Operator):
@@ -41,7 +42,8 @@ class SYNERGIST_OT_adapt_reset(jobs.Operator, bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        return (context.scene is not None and bool(settings(context).sim.adapted_desc)) or \
+        s = settings(context).sim if context.scene is not None else None
+        return (s is not None and bool(s.adapted_desc or s.myoarm_scalings)) or \
             common.refuse(cls, "The muscles are not adapted")
 
     def run(self, context):

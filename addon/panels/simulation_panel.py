@@ -76,14 +76,16 @@ class SYNERGIST_PT_simulation(common.SynergistPanel, bpy.types.Panel):
             layout.label(text=f"r² {_r2_text(s.r2)}")
             layout.label(text=f"simulated in {s.sim_seconds * 1000:.0f} ms")
         box = layout.box()
-        box.label(text="Muscle adaptation (Eq 4.8)")
+        myo = s.model == "myoarm"
+        box.label(text="Muscle groups: F0 x 0.5-2, l_o x 0.8-1.2" if myo else "Muscle adaptation (Eq 4.8)")
         row = box.row(align=True)
-        row.prop(s, "adapt_starts")
+        if not myo:  # MyoArm's fit is one bounded least-squares solve (sim/myoarm/adapt.py)
+            row.prop(s, "adapt_starts")
         row.prop(s, "adapt_seed")
         row = box.row(align=True)
         row.operator("synergist.adapt", icon="MODIFIER")
         row.operator("synergist.adapt_reset", text="", icon="LOOP_BACK")
-        if s.adapted_desc:
+        if (s.myoarm_scalings if myo else s.adapted_desc):
             box.label(text=f"before {_r2_text(s.adapt_r2_before)}")
             box.label(text=f"after  {_r2_text(s.adapt_r2_after)}")
         layout.operator("synergist.export_mjcf", icon="EXPORT")

@@ -94,6 +94,9 @@ class SYNERGIST_PG_sim(bpy.types.PropertyGroup):
     # Adaptation (thesis Eq 4.8)
     adapted_desc: StringProperty(update=_invalidate, name="Adapted model", default="",
                                  description="JSON of the adapted arm description (empty: the default from the rig)")
+    myoarm_scalings: StringProperty(update=_invalidate, name="Adapted MyoArm", default="",
+                                    description="JSON {group: [F0 x, l_o x]} of the muscle-group scalings Adapt "
+                                                "fitted with MyoArm (sim/myoarm/adapt.py; empty: the published muscles)")
     adapt_starts: bpy.props.IntProperty(name="Starts", default=defaults.ADAPT["starts"], min=1, max=64,
                                         description="Multiple starts of the local optimiser")
     adapt_seed: bpy.props.IntProperty(name="Seed", default=0, min=0)

@@ -24,6 +24,10 @@ AdaptInputs = namedtuple("AdaptInputs", "sim q_target starts seed dofs threads")
 
 def gather(scene, dofs=None):
     s = settings(scene).sim
+    if s.model == "myoarm":  # MyoArm: addon/scene/adapt_myoarm.py
+        from . import adapt_myoarm
+
+        return adapt_myoarm.gather(scene)
     inp = simulate_scene.gather(scene)
     if inp.q_target is None:
         raise SynergistError(f"scene {scene.name}: no target Action to adapt the muscles to")
@@ -32,12 +36,18 @@ def gather(scene, dofs=None):
                        preferences.worker_threads())
 
 
-def compute(inp, progress=None, max_iter=40):
-    """Adapt per DoF (bpy-free); raises errors.Cancelled when ``progress`` is cancelled
+def compute(inp, progress=None, max_iter=None):
+    """Adapt per DoF (bpy-free; ``max_iter`` default 40 on the thesis arm, MyoArm's
+    ``adapt_myoarm.MAX_ITER``); raises errors.Cancelled when ``progress`` is cancelled
     (checked between DoFs)."""
+    if getattr(inp, "kind", "thesis") == "myoarm":
+        from . import adapt_myoarm
+
+        return adapt_myoarm.compute(inp, progress, max_iter)
     from ...sim import adapt as sim_adapt
 
     progress = as_progress(progress)
+    max_iter = 40 if max_iter is None else max_iter
     desc, results = inp.sim.desc, []
     for k, dof in enumerate(inp.dofs):
         progress(k / len(inp.dofs), f"adapting the {dof}")
@@ -54,6 +64,10 @@ def compute(inp, progress=None, max_iter=40):
 
 def apply(scene, inp, res):
     """Store the adapted model and re-simulate; returns the sim Action."""
+    if getattr(inp, "kind", "thesis") == "myoarm":
+        from . import adapt_myoarm
+
+        return adapt_myoarm.apply(scene, inp, res)
     s = settings(scene).sim
     s.adapted_desc = json.dumps(res.desc)
     s.adapt_r2_before = [res.r2_before[d] for d in sim_desc.DOFS]
@@ -64,7 +78,7 @@ def apply(scene, inp, res):
     return action
 
 
-def adapt_scene(scene, dofs=None, max_iter=40):
+def adapt_scene(scene, dofs=None, max_iter=None):
     """Gather, adapt and apply synchronously (headless). Returns (sim Action, AdaptResult)."""
     inp = gather(scene, dofs)
     res = compute(inp, max_iter=max_iter)
@@ -72,5 +86,6 @@ def adapt_scene(scene, dofs=None, max_iter=40):
 
 
 def reset(scene):
-    """Forget the adapted model (back to the one built from the rig)."""
+    """Forget the adapted model (back to the one built from the rig; MyoArm: the published muscles)."""
     settings(scene).sim.adapted_desc = ""
+    settings(scene).sim.myoarm_scalings = ""

@@ -40,6 +40,7 @@ from ...sim import keys as simkeys
 from ..props import settings
 
 PICTURE = "Synergist c_i optimised"
+REPORT_KEY = "synergist_optimise_report"  # JSON of the last MyoArm optimisation, on the controls' Action
 
 OptInputs = namedtuple("OptInputs", "sim method key_frames key_values target_idx target_q weights dofs "
                                     "action_name frame_start frames_per_sample key_tol max_iter threads "
@@ -81,10 +82,45 @@ def gather(scene, method=None, *, key_step=None, max_iter=None, reg_orig=None, r
     if not isinstance(key_step, int) or isinstance(key_step, bool) or key_step < 0:
         raise SynergistError(f"optimise: key step {key_step!r} must be a whole number of frames >= 0 "
                              f"(0: the curves' own keys)")
+    if s.model == "myoarm":  # MyoArm: addon/scene/optimise_myoarm.py
+        from . import optimise_myoarm
+
+        return optimise_myoarm.gather(scene, key_step=key_step, max_iter=max_iter, reg_orig=reg_orig,
+                                      reg_effort=reg_effort, threads=threads, seed=seed)
     inp = simulate_scene.gather(scene)
+    rig = bpy.data.objects[inp.rig_name]
+    action, key_frames, values, fs, per_sample = coefficient_keys(scene, inp, key_step)
+    bmap = armature.bone_map(rig, inp.bones, bone_axes(s))
+    target = bpy.data.actions[inp.target_name]
+    kf = armature.keyed_frames(bmap, target)
+    kf = kf[(kf >= inp.frames[0]) & (kf <= inp.frames[-1])]
+    if kf.size < 2:
+        raise SynergistError(f"Action {target.name}: fewer than 2 keyed rotation frames of the arm bones "
+                             f"{', '.join(inp.bones)} in frames {inp.frames[0]:g}-{inp.frames[-1]:g}")
+    idx = np.rint((kf - fs) / per_sample).astype(int)
+    idx, first = np.unique(idx, return_index=True)
+    target_q = armature.target_angles(bmap, target, kf[first])
+    dofs = tuple(d for d, on in zip(sim_desc.DOFS, s.opt_dofs) if on)
+    if not dofs:
+        raise SynergistError("optimise: no DoF selected to match (tick shoulder, elbow or wrist)")
+    # The given keys as they are (no clipping: the optimiser's bounds reach above them)
+    return OptInputs(inp, method or s.opt_method, np.array(key_frames), np.array(values, dtype=float), idx,
+                     target_q, tuple(_typed(w) for w in s.opt_weights), dofs, action.name, fs, per_sample,
+                     float(settings(scene).extract.key_tolerance),
+                     int(s.opt_max_iter) if max_iter is None else max_iter,
+                     preferences.worker_threads() if threads is None else threads,
+                     _typed(s.opt_reg_orig) if reg_orig is None else reg_orig,
+                     _typed(s.opt_reg_effort) if reg_effort is None else reg_effort,
+                     key_step, defaults.OPTIMISE["seed"] if seed is None else seed, target.name)
+
+
+def coefficient_keys(scene, inp, key_step):
+    """(controls' Action, key frames (N x K or K,) in samples, values (N x K), first scene
+    frame, scene frames per sample) of the c_i curves of ``inp`` (a simulation gather: the
+    thesis arm's or MyoArm's); ``key_step`` > 0 re-keys every ``key_step`` samples from the
+    dense C. Refuses a scene without a target Action."""
     if not inp.target_name:
         raise SynergistError(f"scene {scene.name}: no target Action to match (pick one in the Simulation panel)")
-    rig = bpy.data.objects[inp.rig_name]
     obj = bpy.data.objects[inp.controls_name]
     action = fcurves.active_action(obj)
     if action is None:
@@ -110,29 +146,7 @@ def gather(scene, method=None, *, key_step=None, max_iter=None, reg_orig=None, r
         kf_s = every_n(inp.C.shape[1], key_step)
         values = inp.C[:, kf_s]
         key_frames = np.broadcast_to(kf_s.astype(float), values.shape).copy()
-    # Targets: keyed frames of the mapped bones inside the simulated range
-    bmap = armature.bone_map(rig, inp.bones, bone_axes(s))
-    target = bpy.data.actions[inp.target_name]
-    kf = armature.keyed_frames(bmap, target)
-    kf = kf[(kf >= inp.frames[0]) & (kf <= inp.frames[-1])]
-    if kf.size < 2:
-        raise SynergistError(f"Action {target.name}: fewer than 2 keyed rotation frames of the arm bones "
-                             f"{', '.join(inp.bones)} in frames {inp.frames[0]:g}-{inp.frames[-1]:g}")
-    idx = np.rint((kf - fs) / per_sample).astype(int)
-    idx, first = np.unique(idx, return_index=True)
-    target_q = armature.target_angles(bmap, target, kf[first])
-    dofs = tuple(d for d, on in zip(sim_desc.DOFS, s.opt_dofs) if on)
-    if not dofs:
-        raise SynergistError("optimise: no DoF selected to match (tick shoulder, elbow or wrist)")
-    # The given keys as they are (no clipping: the optimiser's bounds reach above them)
-    return OptInputs(inp, method or s.opt_method, np.array(key_frames), np.array(values, dtype=float), idx,
-                     target_q, tuple(_typed(w) for w in s.opt_weights), dofs, action.name, fs, per_sample,
-                     float(settings(scene).extract.key_tolerance),
-                     int(s.opt_max_iter) if max_iter is None else max_iter,
-                     preferences.worker_threads() if threads is None else threads,
-                     _typed(s.opt_reg_orig) if reg_orig is None else reg_orig,
-                     _typed(s.opt_reg_effort) if reg_effort is None else reg_effort,
-                     key_step, defaults.OPTIMISE["seed"] if seed is None else seed, target.name)
+    return action, key_frames, values, fs, per_sample
 
 
 def gather_blend(path, trial=None, method=None, **overrides):
@@ -174,6 +188,10 @@ def compute(inp, progress=None, max_iter=None):
     ``progress`` (a jobs.Progress) is cancelled."""
     from ...sim import reoptimise
 
+    if getattr(inp, "kind", "thesis") == "myoarm":
+        from . import optimise_myoarm
+
+        return optimise_myoarm.compute(inp, progress, max_iter)
     progress = as_progress(progress)
     if inp.method not in ("KEYFRAMES", "STEPWISE"):
         raise SynergistError(f"optimise: unknown method {inp.method!r} (KEYFRAMES or STEPWISE)")
@@ -258,8 +276,16 @@ def apply(scene, inp, res, undo=True):
         ctl.set_coefficient_keys(obj, action, i + 1, frames[i], values[i])
     # Not ctl.mark_written: the optimised curves count as user edits, so a re-extraction keeps them.
     s = settings(scene).sim
-    s.opt_r2_before = [res.r2_before.get(d, float("nan")) for d in sim_desc.DOFS]
-    s.opt_r2_after = [res.r2_after.get(d, float("nan")) for d in sim_desc.DOFS]
+    shown = sim_desc.DOFS
+    if getattr(inp, "kind", "thesis") == "myoarm":  # the panel's shoulder / elbow / wrist rows; all 7 on the Action
+        from . import optimise_myoarm
+
+        shown = optimise_myoarm.SHOWN
+        action[REPORT_KEY] = optimise_myoarm.report(res)
+    elif REPORT_KEY in action.keys():
+        del action[REPORT_KEY]
+    s.opt_r2_before = [res.r2_before.get(d, float("nan")) for d in shown]
+    s.opt_r2_after = [res.r2_after.get(d, float("nan")) for d in shown]
     s.opt_has_result, s.opt_seconds = True, float(res.seconds)
     _, _, C_new = ctl.sample_synergies(obj, inp.sim.sim_frames)
     try:

@@ -43,12 +43,13 @@ from ...errors import SynergistError
 from ...sim import rig_pose as RP
 
 MyoInputs = namedtuple("MyoInputs", "kind rig_name bones rest frames sim_frames rate_hz muscles W C "
-                                    "target_name controls_name paths chest_world chest_arm")
+                                    "target_name controls_name paths chest_world chest_arm scalings",
+                       defaults=("",))
 MyoInputs.__doc__ = ("Plain inputs of a MyoArm bake: the rig's bones (arm_pose.ArmBones) and rest pose "
                      "(rig_pose.RestArm), scene frames (T,), simulation frames (S,) at rate_hz, the controls' "
                      "muscle names, W (S x muscles x N), C (N x S), the chest bone's world matrices at the "
                      "simulation frames (S x 4 x 4; the rig object's without a chest bone) and its armature-space "
-                     "matrices at the scene frames (T x 4 x 4, or None).")
+                     "matrices at the scene frames (T x 4 x 4, or None); scalings: the Adapt result's JSON ('' published).")
 MyoOutput = namedtuple("MyoOutput", "q local paths seconds r2 report sim_seconds angles")
 MyoOutput.__doc__ = ("q (T x 7 rad, MoBL coordinates at the scene frames), local {segment: T x 3 x 3}, "
                      "paths {muscle: T x K x 3 armature-space m} or None, seconds (s, all of compute), "
@@ -58,13 +59,44 @@ MyoOutput.__doc__ = ("q (T x 7 rad, MoBL coordinates at the scene frames), local
 _ARM = {}
 
 
-def arm():
-    """The MyoArm model (built once: fingers locked, contacts off, girdle coupled)."""
+def arm(scalings=""):
+    """The MyoArm model (built once: fingers locked, contacts off, girdle coupled), with the
+    muscle-group scalings of ``scalings`` (Adapt's JSON, :func:`scalings_of`) when given."""
     if "arm" not in _ARM:
         from ...sim.models import load_model
 
         _ARM["arm"] = load_model("myoarm")
-    return _ARM["arm"]
+    if not scalings:
+        return _ARM["arm"]
+    hit = _ARM.get("adapted")
+    if hit is None or hit[0] != scalings:
+        import copy
+        import dataclasses
+
+        from ...sim.myoarm import adapt as MA
+
+        base = _ARM["arm"]
+        model = MA.apply(copy.copy(base.model), scalings_of(scalings), MA.published(base.model))
+        _ARM["adapted"] = hit = (scalings, dataclasses.replace(base, model=model))
+    return hit[1]
+
+
+def scalings_of(text):
+    """{group: (F0 x, l_o x)} from the scene's ``myoarm_scalings`` JSON, checked."""
+    import json
+
+    try:
+        data = json.loads(text)
+        out = {str(g): (float(v[0]), float(v[1])) for g, v in data.items()}
+    except (ValueError, TypeError, KeyError, IndexError, AttributeError):
+        raise SynergistError(f"MyoArm: the adapted scalings {text[:60]!r} are not JSON {{group: [F0 x, l_o x]}}") from None
+    from ...sim.myoarm import adapt as MA
+
+    for g, (f, l) in out.items():
+        if not (MA.F0_BOUNDS[0] <= f <= MA.F0_BOUNDS[1] and MA.LO_BOUNDS[0] <= l <= MA.LO_BOUNDS[1]):
+            raise SynergistError(f"MyoArm: adapted scaling {g} = ({f:g}, {l:g}) outside F0 x {MA.F0_BOUNDS} / "
+                                 f"l_o x {MA.LO_BOUNDS}")
+    return out
 
 
 def sim_action_name(rig):
@@ -106,7 +138,7 @@ def gather(scene, rig, controls, frames, target):
         chest_arm = np.repeat(arm1, frames.size, axis=0) if ab.chest else None
     return MyoInputs("myoarm", rig.name, ab, rest, frames, sim_frames, rate, list(muscles), W, C,
                      target.name if target is not None else "", controls.name, bool(s.muscle_paths),
-                     world, chest_arm)
+                     world, chest_arm, s.myoarm_scalings)
 
 
 def _rest_qpos(model, rest):
@@ -213,7 +245,7 @@ def compute(inp, progress=None, model=None):
     t0 = time.perf_counter()
     progress = as_progress(progress)
     progress(0.0, "MyoArm: building the model" if "arm" not in _ARM else "MyoArm: simulating")
-    a = arm()
+    a = arm(getattr(inp, "scalings", ""))
     mm = a.muscle_map(inp.muscles)
     u = mm.excitations(inp.W, inp.C)
     progress(0.2, "MyoArm: simulating")

@@ -29,8 +29,9 @@ import mujoco
 import mujoco.minimize
 import numpy as np
 
-from ...errors import SynergistError
+from ...errors import Cancelled, SynergistError
 from . import simulate as MS
+from .optimise import MIN_SPREAD_RAD
 from .spec import DOFS
 
 F0_BOUNDS = (0.5, 2.0)
@@ -134,13 +135,14 @@ def _report(model, ref, scal):
 
 
 def adapt(model, u, q_target, rate_hz=100.0, q0=None, base=None, weights=None, groups=None, reg=1e-3,
-          max_iter=10, threads=2, seed=0, frames=None):
+          max_iter=10, threads=2, seed=0, frames=None, progress=None, cancel=None):
     """Fit the group scalings so that excitations ``u`` (T x muscles, e.g. from the muscle
     map) reproduce ``q_target`` (T x 7 rad) on ``model`` (a compiled MyoArm, not changed).
     ``weights``: per DoF (dict; default 1 each, 0 for a constant target); ``groups``: the
     groups to fit (default all present); ``frames``: the frames that count (default those
-    where all targets are finite); ``q0``: initial pose (default the first such frame's); ``base``: the trunk trajectory.
-    Returns :class:`AdaptResult`."""
+    where all targets are finite); ``q0``: initial pose (default the first such frame's); ``base``: the trunk trajectory;
+    ``progress(fraction, message)`` after each solver iteration; ``cancel() -> bool`` checked
+    before every batch of rollouts (raises errors.Cancelled). Returns :class:`AdaptResult`."""
     t0 = time.perf_counter()
     u = np.asarray(u, dtype=float)
     q_target = np.asarray(q_target, dtype=float)
@@ -157,7 +159,7 @@ def adapt(model, u, q_target, rate_hz=100.0, q0=None, base=None, weights=None, g
     w = np.array([(weights or {}).get(d, 1.0) for d in DOFS], dtype=float)
     spread = q_target[idx].std(axis=0)
     w[spread < 1e-6] = 0.0
-    row = np.sqrt(w / len(idx)) / np.maximum(spread, 1e-3)
+    row = np.sqrt(w / len(idx)) / np.maximum(spread, MIN_SPREAD_RAD)  # as the key optimisation
     q0 = q_target[idx[0]] if q0 is None else q0
     ng = len(groups)
     lo = np.r_[[F0_BOUNDS[0]] * ng, [LO_BOUNDS[0]] * ng]
@@ -173,6 +175,8 @@ def adapt(model, u, q_target, rate_hz=100.0, q0=None, base=None, weights=None, g
         return pool[:X.shape[1]]
 
     def residual(X):
+        if cancel is not None and cancel():
+            raise Cancelled()
         X = np.asarray(X, dtype=float).reshape(2 * ng, -1)
         ms = models_for(X)
         q = MS.run(model, np.broadcast_to(u, (X.shape[1],) + u.shape), rate_hz, q0, None, base,
@@ -186,8 +190,13 @@ def adapt(model, u, q_target, rate_hz=100.0, q0=None, base=None, weights=None, g
 
     x0 = np.ones(2 * ng)
     r_0 = residual(x0[:, None])[:, 0]
+    def on_iter(trace):
+        if progress is not None:
+            progress(min(1.0, (len(trace) - 1) / max(max_iter, 1)),
+                     f"iteration {len(trace) - 1}: objective {float(trace[-1].objective):.4g}")
+
     x, trace = mujoco.minimize.least_squares(x0, residual, bounds=[lo, hi], max_iter=max_iter, verbose=0,
-                                             output=io.StringIO(), eps=1e-4)
+                                             output=io.StringIO(), eps=1e-4, iter_callback=on_iter)
     r_x = residual(x[:, None])[:, 0]
     if r_x @ r_x > r_0 @ r_0:
         x, r_x = x0, r_0

@@ -42,7 +42,10 @@ from .spec import DOFS
 
 REG_ORIG = 1e-2
 REG_EFFORT = 1e-4
-MIN_SPREAD_RAD = 1e-3
+# A DoF's residuals are divided by its target's standard deviation, but by no less than this
+# (2 deg): a DoF that barely moves (an arm hanging still) is then judged by its error in
+# degrees rather than by an r^2 whose denominator is near zero and would outweigh the rest.
+MIN_SPREAD_RAD = float(np.radians(2.0))
 FD_STEP = 1e-3
 
 
@@ -232,12 +235,20 @@ class KeyProblem:
         return q
 
 
-    def march(self, x, window=4, step=2, lookahead=10, max_iter=6, progress=None):
+    def march(self, x, window=4, step=2, lookahead=10, max_iter=6, progress=None, screen=0, seed=0):
         """Time-marching start: optimise ``window`` consecutive keys of every curve at a time
         against the targets up to ``lookahead`` frames past them, each window rolled out only
         over its own span from the current state (so the long open-loop throw never has to
-        be fitted at once), then move on by ``step`` keys. Returns the new x."""
+        be fitted at once), then move on by ``step`` keys. Returns the new x.
+
+        ``screen`` > 0: before each window's local solve, ``screen`` candidate starts (every
+        curve held at one level over the window, the levels a scrambled Halton set in
+        [0, c_max]^N seeded with ``seed``, plus all curves at 0) are rolled out in one batch
+        beside the current keys, and the solve starts from the best. A local solve alone
+        stalls where a joint sits on its limit (a small change of the keys moves nothing, so
+        the difference Jacobian is zero there) and the greedy march cannot recover later."""
         x = np.asarray(x, dtype=float).copy()
+        levels = self._screen_levels(screen, seed)
         f = self.frames[0]
         if not np.all(self.frames == f):
             return x  # per-curve key frames: no common windows; the global solve does it all
@@ -281,7 +292,12 @@ class KeyProblem:
                                                self.s_eff * a[s0:end + 1].ravel()]))
                 return np.stack(out, axis=1)
 
-            xs, _ = mjmin.least_squares(x[sel], residual, bounds=[self.lower[sel], self.upper[sel]],
+            xs = x[sel]
+            if levels is not None:
+                cands = np.concatenate([xs[:, None], np.repeat(levels, keys.size, axis=1).T], axis=1)
+                r = residual(cands)
+                xs = cands[:, int(np.argmin(np.sum(r * r, axis=0)))]
+            xs, _ = mjmin.least_squares(xs, residual, bounds=[self.lower[sel], self.upper[sel]],
                                         max_iter=max_iter, verbose=mjmin.Verbosity.SILENT, eps=FD_STEP)
             x[sel] = xs
             _, st = sim(xs[:, None])
@@ -289,6 +305,17 @@ class KeyProblem:
             if progress is not None:
                 progress(w_i / n_win, f"marching window {w_i + 1}/{n_win}")
         return x
+
+    def _screen_levels(self, n, seed):
+        """(n + 1) x N levels in [0, c_max]: all zero, then a scrambled Halton set (None if n = 0)."""
+        if not n:
+            return None
+        if not isinstance(n, int) or n < 0:
+            raise SynergistError(f"myoarm optimise: screen = {n!r} must be an integer >= 0")
+        from scipy.stats import qmc
+
+        pts = qmc.Halton(d=self.N, scramble=True, seed=int(seed)).random(int(n))
+        return np.vstack([np.zeros(self.N), pts * self.c_max[None]])
 
     def _states_from(self, state, u, s0, inf):
         """Full states (B x len(u) x nstate) rolled out from ``state`` (B x nstate) at frame s0."""
@@ -318,7 +345,7 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
                   weights=None, reg_orig=REG_ORIG, reg_effort=REG_EFFORT, C_orig=None, q0=None, base=None,
                   max_iter=15, ftol=1e-3, atol=1e-5, refresh=3, threads=2, groups=4, seed=0,
                   march=False, window=4, step=2, lookahead=10, progress=None, cancel=None, c_max=None,
-                  march_iter=6):
+                  march_iter=6, screen=0, march_passes=1):
     """Optimise the c_i key values so that MyoArm's seven DoF hit the targets.
 
     ``model`` a compiled MyoArm (``spec.build``, possibly adapted); ``mmap`` its
@@ -331,7 +358,8 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
     muscle fully). ``march``: start from :meth:`KeyProblem.march` (``window``
     keys per curve at a time, moving by ``step`` keys, targets up to ``lookahead`` frames
     past the window, ``march_iter`` solver iterations per window) before the global solve: for long open-loop trials whose start is far
-    from the targets. ``progress(fraction, msg)``; ``cancel() -> bool`` (raises
+    from the targets; ``screen`` candidate starting levels per window (seeded with ``seed``, see
+    :meth:`KeyProblem.march`). ``progress(fraction, msg)``; ``cancel() -> bool`` (raises
     errors.Cancelled). Returns :class:`OptResult`.
     """
     t0 = time.perf_counter()
@@ -344,11 +372,18 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
     x0 = prob.x0()
     ev0 = prob.evaluate(x0)
     r0, q_before = ev0["r"].copy(), ev0["q"].copy()
-    x_start = x0
+    x_start, marched = x0, []
     if march:
-        x_start = prob.march(x0, window, step, lookahead, max_iter=march_iter, progress=progress)
-        if prob.objective(x_start) > float(r0 @ r0):
-            x_start = x0
+        best = float(r0 @ r0)
+        for p in range(int(march_passes)):
+            xm = prob.march(x_start, window, step, lookahead, max_iter=march_iter, screen=screen, seed=seed + p,
+                            progress=None if progress is None else
+                            (lambda f, m, p=p: progress(f, f"pass {p + 1}/{march_passes}: {m}")))
+            obj = prob.objective(xm)
+            marched.append(obj)
+            if obj >= best:
+                break
+            x_start, best = xm, obj
     iters = [0]
     jac = {"J": None, "x": None, "r": None, "age": 0}
 
@@ -385,6 +420,9 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
         x, message = done.x, f"converged after {iters[0]} iterations"
     if prob.objective(x) > prob.objective(x_start):
         x = x_start
+    if marched:
+        message += (f"; marching start ({len(marched)} pass(es), {screen} screened levels per window): objective "
+                    + " -> ".join(f"{v:.4g}" for v in [float(r0 @ r0)] + marched))
     ev = prob.evaluate(x)
     if progress is not None:
         progress(1.0, "done")

@@ -6,7 +6,9 @@
 2. r^2 per DoF of the EMG-driven, published model ("before");
 3. ``rounds`` rounds of: the bounded group scalings (``adapt``) for the current c_i, then the
    keyframe optimisation of the c_i keys (``optimise``, marching start on the first round)
-   with the adapted model; the r^2 after the first adaptation and after the optimisation of
+   with the adapted model (the march screened and repeated, see ``optimise.KeyProblem.march``:
+   on the shared upper-limb trial a single unscreened march left the elbow on its extension
+   limit in some settings, r^2 0.03); the r^2 after the first adaptation and after the optimisation of
    the best round (lowest objective; each round re-adapts from the published values, so a
    later round can be worse) are reported, with that round's fitted values beside the
    published ones.
@@ -22,9 +24,12 @@ import numpy as np
 
 from ...errors import SynergistError
 from . import adapt as MA
+from . import moment_arms
 from . import optimise as MO
 from . import simulate as MS
 from .spec import DOFS
+
+PASSIVE_WEIGHT = 0.1  # default weight of a DoF that no synergy-driven muscle crosses (moment_arms)
 
 
 def normalise(W, C):
@@ -45,7 +50,7 @@ def synergies_from(path, n=2, seed=0, restarts=20, channels="EMG"):
 
 def run(arm, channels, W, C, targets, *, key_step=10, weights=None, rounds=2, adapt_iter=6, opt_iter=10,
         march=True, lookahead=20, threads=2, seed=0, c_start=0.2, map_settings=None, adapt_first=True,
-        remarch=False, progress=None, c_max="saturate", march_iter=6, window=4):
+        remarch=False, progress=None, c_max="saturate", march_iter=6, window=4, screen=24, march_passes=2):
     """Adapt and optimise MyoArm (``arm``: ``sim.models.load_model("myoarm")``) on one trial.
 
     ``channels`` / ``W`` (channels x N) / ``C`` (N x T at targets.rate_hz, or None for
@@ -55,7 +60,11 @@ def run(arm, channels, W, C, targets, *, key_step=10, weights=None, rounds=2, ad
     scalings to mean much); ``c_max``: the keys' upper bounds, "saturate" (default:
     1 / max_j W'_ji, so each synergy can drive its strongest channel's muscles to full
     excitation), None (1: the recorded peak) or (N,) values >= 1; ``remarch``: march again on every round's adapted model (else the
-    first round only). Returns a JSON-ready report dict."""
+    first round only); ``screen`` candidate starting levels per marching window and
+    ``march_passes`` passes of the march (``optimise.optimise_keys``). ``weights`` default 1
+    per DoF, ``PASSIVE_WEIGHT`` for a DoF no synergy-driven muscle crosses
+    (``moment_arms.passive_dofs``: the report's ``passive_dofs``), 0 for a prescribed one.
+    Returns a JSON-ready report dict."""
     if arm.kind != "myoarm":
         raise SynergistError("myoarm pipeline: the arm must be load_model('myoarm')")
     t_all = time.perf_counter()
@@ -71,9 +80,13 @@ def run(arm, channels, W, C, targets, *, key_step=10, weights=None, rounds=2, ad
         T = min(T, C.shape[1])
         W_n, C_n, scale = normalise(W, C[:, :T])
     kin = MS.info(arm.model).kinematic
-    if kin:  # prescribed DoF follow the markers: nothing to fit there
-        weights = {**{d: 1.0 for d in DOFS}, **(weights or {}), **{d: 0.0 for d in kin}}
     mmap = arm.muscle_map(channels, map_settings)
+    # prescribed DoF follow the markers: nothing to fit there; passive ones (no synergy-driven
+    # muscle crosses them) get PASSIVE_WEIGHT unless the caller weighs them
+    passive = moment_arms.passive_dofs(arm.model, mmap, W_n, kin)
+    given = dict(weights or {})
+    weights = {**{d: 1.0 for d in DOFS}, **{d: PASSIVE_WEIGHT for d in passive if d not in given}, **given,
+               **{d: 0.0 for d in kin}}
     frames = targets.frames[targets.frames < T]
     if frames.size < 2:
         raise SynergistError("myoarm pipeline: fewer than 2 frames with all seven target angles")
@@ -110,7 +123,7 @@ def run(arm, channels, W, C, targets, *, key_step=10, weights=None, rounds=2, ad
         opt = MO.optimise_keys(model, mmap, W_n, kf, values, frames, qt[frames], targets.rate_hz, T, weights,
                                C_orig=C_n, q0=q0, base=base, max_iter=opt_iter, threads=threads, seed=seed,
                                march=march and (r == 0 or remarch), lookahead=lookahead, c_max=c_max,
-                               march_iter=march_iter, window=window,
+                               march_iter=march_iter, window=window, screen=screen, march_passes=march_passes,
                                progress=None if progress is None else
                                (lambda f, m, r=r: progress((r + f) / rounds, f"round {r + 1}: {m}")))
         t_opt += time.perf_counter() - t0
@@ -124,13 +137,14 @@ def run(arm, channels, W, C, targets, *, key_step=10, weights=None, rounds=2, ad
     # the round with the lowest objective (same targets, weights and regularisation in every round)
     opt, ad, model, best_round = best
     w = opt.weights
-    rows = [{"dof": d, "drive": "kinematic" if d in kin else "muscles", "weight": w[d], "r2_before": r2_before[d], "r2_after_adaptation": ad_first.r2_after[d],
+    rows = [{"dof": d, "drive": "kinematic" if d in kin else "passive" if d in passive else "muscles", "weight": w[d], "r2_before": r2_before[d], "r2_after_adaptation": ad_first.r2_after[d],
              "r2_after_optimisation": opt.r2_after[d]} for d in DOFS]
     return {
         "model": arm.summary(), "muscle_map": mmap.report(), "synergy_scale": scale.tolist(),
         "frames": int(T), "target_frames": int(frames.size), "rate_hz": targets.rate_hz,
         "keys_per_curve": int(len(kf)), "table": rows, "kinematic_dofs": list(kin),
-        "muscle_driven_dofs": [d for d in DOFS if d not in kin], "r2_before": r2_before,
+        "muscle_driven_dofs": [d for d in DOFS if d not in kin], "passive_dofs": list(passive),
+        "r2_before": r2_before,
         "r2_after_adaptation": ad_first.r2_after, "r2_after_optimisation": opt.r2_after,
         "parameters": ad.report, "rounds": history, "best_round": best_round, "target_notes": list(targets.notes),
         "seconds": {"adapt": t_adapt, "optimise": t_opt, "total": time.perf_counter() - t_all},

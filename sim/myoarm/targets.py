@@ -122,8 +122,26 @@ def from_angles(ja, model, rate_hz=100.0, trunk=True, cutoff_hz=10.0):
     n_out = int(np.floor(t_in[-1] * rate_hz + 1e-9)) + 1
     t_out = np.arange(n_out) / float(rate_hz)
     A = {k: _resample(np.asarray(v, dtype=float), t_in, t_out) for k, v in ja.angles.items()}
+    q, notes = coordinates(model, A)
+    base = None
+    if trunk:
+        from ..base import from_joint_angles  # resampled, mirrored with a left arm (shared: sim/base.py)
+
+        base = from_joint_angles(ja, t_out, Sp.base_point(model), Sp.THORAX_AXES0, cutoff_hz=cutoff_hz)
+        if inf.kinematic:
+            base = prescribed(base, q, inf.kinematic, cutoff_hz)
+            notes.append(f"kinematic (prescribed from the markers): {', '.join(inf.kinematic)}; muscle-driven: "
+                         f"{', '.join(d for d in Sp.DOFS if d not in inf.kinematic)}")
+    return Targets(t_out, q, base, float(rate_hz), ja.side, notes)
+
+
+def coordinates(model, A):
+    """(T x 7 MoBL-ARMS coordinates in rad, notes) of ISB angles ``A`` {dof: (T,) rad}: the
+    shoulder solved by :func:`shoulder_coordinates`, the rest by the relations above; values
+    outside the joint ranges clipped (a note says how many), NaN kept."""
+    inf = MS.info(model)
     notes = []
-    q = np.full((n_out, len(Sp.DOFS)), np.nan)
+    q = np.full((len(A["elbow_flexion"]), len(Sp.DOFS)), np.nan)
     q[:, :3] = shoulder_coordinates(model, A["shoulder_plane"], A["shoulder_elevation"], A["shoulder_rotation"])
     q[:, 3] = A["elbow_flexion"]
     q[:, 4] = A["forearm_pronation"] - PRO_SUP_OFFSET_RAD
@@ -138,16 +156,7 @@ def from_angles(ja, model, rate_hz=100.0, trunk=True, cutoff_hz=10.0):
                          f"[{np.degrees(inf.range[j, 0]):.0f}, {np.degrees(inf.range[j, 1]):.0f}] deg, clipped "
                          f"(target span {np.degrees(np.nanmin(col)):.0f}..{np.degrees(np.nanmax(col)):.0f} deg)")
         col[m] = np.clip(col[m], inf.range[j, 0], inf.range[j, 1])
-    base = None
-    if trunk:
-        from ..base import from_joint_angles  # resampled, mirrored with a left arm (shared: sim/base.py)
-
-        base = from_joint_angles(ja, t_out, Sp.base_point(model), Sp.THORAX_AXES0, cutoff_hz=cutoff_hz)
-        if inf.kinematic:
-            base = prescribed(base, q, inf.kinematic, cutoff_hz)
-            notes.append(f"kinematic (prescribed from the markers): {', '.join(inf.kinematic)}; muscle-driven: "
-                         f"{', '.join(d for d in Sp.DOFS if d not in inf.kinematic)}")
-    return Targets(t_out, q, base, float(rate_hz), ja.side, notes)
+    return q, notes
 
 
 def prescribed(base, q, dofs, cutoff_hz=10.0):

@@ -197,3 +197,107 @@ def test_myoarm_through_the_operator_and_live_mode(empty_scene):
         live.disable()
     after = fcurves.read_keys(fcurves.find(scene.synergist_sim.sim_action, path, 1, id_data=rig))[1]
     assert np.max(np.abs(after - before)) > 0.05
+
+
+def test_optimise_with_myoarm_recovers_the_keyed_arm(empty_scene):
+    """Optimise with the MyoArm model: the target is MyoArm's own bake of the planted curves
+    (keyed every 5 frames), the controls start from halved c_1 keys; the optimiser brings the
+    simulated shoulder elevation and elbow flexion back to the keyed ones, through the
+    operator, with a backup of the previous curves, undoable, and the 7-DoF report on the
+    controls' Action."""
+    import json
+
+    from synergist.addon.scene import backups, controls as ctl, optimise
+
+    scene = empty_scene
+    rig, controls, act = _myoarm_scene(scene)
+    target_sim, _ = simulate_scene.simulate_scene(scene)
+    target = fcurves.new_action("arm keys")  # the animator's keys: the baked poses every 5 frames
+    ab = arm_pose.detect(rig)
+    for fc in fcurves.all_fcurves(target_sim, rig):
+        f, v = fcurves.read_keys(fc)
+        keep = (np.arange(f.size) % 5 == 0) | (np.arange(f.size) == f.size - 1)
+        fcurves.write_keys(fcurves.ensure(target, fc.data_path, fc.array_index, id_data=rig), f[keep], v[keep])
+    sim = scene.synergist_sim
+    sim.target_action = target
+    sim.opt_max_iter = 6
+    c1 = fcurves.find(act, ctl.path(ctl.synergy_prop(1)), id_data=controls)
+    for kp in c1.keyframe_points:
+        kp.co.y *= 0.5
+    c1.update()
+    frames = np.arange(1, T + 1, dtype=float)
+    c1_start = fcurves.evaluate(c1, frames)
+    start = fcurves.keys_fingerprint(fcurves.all_fcurves(act, controls))
+    inp = optimise.gather(scene)
+    assert inp.kind == "myoarm" and len(inp.target_angles) == 7 and inp.target_idx.size == 17
+    from synergist.sim.myoarm import targets as Tg
+
+    q_t, _ = Tg.coordinates(simulate_myoarm.arm().model, inp.target_angles)
+    assert bpy.ops.synergist.optimise() == {"FINISHED"}
+    rep = json.loads(act[optimise.REPORT_KEY])
+    rows = {r["dof"]: r for r in rep["table"]}
+    print({d: (round(r["r2_before"], 3), round(r["r2_after"], 3)) for d, r in rows.items()}, rep["seconds"])
+    assert set(rows) == {"elv_angle", "shoulder_elv", "shoulder_rot", "elbow_flexion", "pro_sup", "flexion",
+                         "deviation"}
+    # the planted curves swing the elbow through 130 deg and turn the forearm 90 deg while the upper arm
+    # hangs (elevation spans 0.2 deg: its r^2 says nothing); halving c_1 lost the elbow (r^2 < 0)
+    assert np.degrees(np.ptp(q_t[:, 3])) > 90 and rows["elbow_flexion"]["r2_before"] < 0
+    assert rows["elbow_flexion"]["r2_after"] > 0.9
+    assert rows["pro_sup"]["r2_after"] > rows["pro_sup"]["r2_before"] + 0.3
+    assert rep["seed"] == 0 and rep["passive_dofs"] == []  # the demo channels include wrist flexors/extensors
+    assert sim.opt_has_result and sim.opt_r2_after[1] == pytest.approx(rows["elbow_flexion"]["r2_after"])
+    assert np.max(np.abs(fcurves.evaluate(c1, frames) - c1_start)) > 0.05  # the keys moved
+    found = backups.backups(act.name)
+    assert found and fcurves.keys_fingerprint(fcurves.all_fcurves(found[0], controls)) == start
+    assert fcurves.active_action(rig) in (sim.sim_action, target)  # re-simulated and baked
+    assert scene.synergist_sim.sim_action.name == f"{rig.name} Synergist sim"
+
+
+def test_adapt_with_myoarm_fits_the_muscle_groups_and_simulate_uses_them(empty_scene):
+    """Adapt with MyoArm: the target is the bake of an arm whose elbow flexors are 1.6 x the
+    published F0; from the published muscles Adapt brings the elbow back (bounded scalings,
+    stored as JSON), Simulate then uses the adapted arm, Reset returns to the published."""
+    import json
+
+    from synergist.addon.scene import adapt, adapt_myoarm
+
+    scene = empty_scene
+    rig, controls, act = _myoarm_scene(scene)
+    sim = scene.synergist_sim
+    published, _ = simulate_scene.simulate_scene(scene)
+    q_pub = simulate_scene.simulate_scene(scene)[1].q
+    sim.myoarm_scalings = json.dumps({"elbow_flexors": [1.6, 1.0]})
+    strong_action, strong = simulate_scene.simulate_scene(scene)
+    assert np.degrees(np.max(np.abs(strong.q[:, 3] - q_pub[:, 3]))) > 5  # the stronger flexors show
+    target = fcurves.new_action("strong arm keys")
+    for fc in fcurves.all_fcurves(strong_action, rig):
+        f, v = fcurves.read_keys(fc)
+        keep = (np.arange(f.size) % 4 == 0) | (np.arange(f.size) == f.size - 1)
+        fcurves.write_keys(fcurves.ensure(target, fc.data_path, fc.array_index, id_data=rig), f[keep], v[keep])
+    assert bpy.ops.synergist.adapt_reset() == {"FINISHED"} and sim.myoarm_scalings == ""
+    sim.target_action = target
+    inp = adapt.gather(scene)
+    assert inp.kind == "myoarm" and inp.target_idx.size == 21
+    assert bpy.ops.synergist.adapt() == {"FINISHED"}
+    fitted = json.loads(sim.myoarm_scalings)
+    rep = json.loads(sim.sim_action[adapt_myoarm.REPORT_KEY])
+    print({g: [round(x, 3) for x in v] for g, v in fitted.items()}, {d: (round(rep["r2_before"][d], 3),
+          round(rep["r2_after"][d], 3)) for d in rep["r2_after"]})
+    # 15 groups x 2 scalings against one moving elbow are not identifiable (weaker triceps flex it
+    # as well as stronger flexors): the fit, not the truth, is what can be asserted
+    assert rep["cost_after"] < rep["cost_before"]  # measured 1.83 -> 1.37
+    assert rep["r2_after"]["elbow_flexion"] > rep["r2_before"]["elbow_flexion"] + 0.3  # measured 0.28 -> 0.82
+    assert all(0.5 <= f <= 2.0 and 0.8 <= lo <= 1.2 for f, lo in fitted.values())
+    assert max(abs(f - 1) for f, _ in fitted.values()) > 0.1
+    groups = {g["group"]: g for g in rep["parameters"]["groups"]}
+    m = groups["elbow_flexors"]["muscles"][0]
+    assert m["F0_N_fitted"] == pytest.approx(fitted["elbow_flexors"][0] * m["F0_N_published"])
+    assert sim.adapt_r2_after[1] == pytest.approx(rep["r2_after"]["elbow_flexion"])
+    # Simulate uses the adapted arm; Reset goes back to the published one
+    q_ad = simulate_scene.simulate_scene(scene)[1].q
+    assert np.max(np.abs(q_ad[:, 3] - q_pub[:, 3])) > np.radians(2)
+    assert bpy.ops.synergist.adapt_reset() == {"FINISHED"} and sim.myoarm_scalings == ""
+    np.testing.assert_allclose(simulate_scene.simulate_scene(scene)[1].q, q_pub, atol=1e-9)
+    sim.myoarm_scalings = json.dumps({"elbow_flexors": [5.0, 1.0]})
+    with pytest.raises(Exception, match="outside F0 x"):
+        simulate_scene.simulate_scene(scene)

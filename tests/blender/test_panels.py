@@ -78,3 +78,20 @@ def test_misspelt_names_fail(extracted):
 
     with pytest.raises(AssertionError, match="key_tolerence"):
         draw_panel(Misspelt)
+
+
+def test_all_panels_draw_with_myoarm_adapted(empty_scene):
+    """MyoArm selected and adapted: the Simulation panel shows the group-scaling fit (no starts) and its r^2."""
+    from synergist.addon.panels import simulation_panel
+    from rigs import make_mixamo
+
+    empty_scene.synergist.armature = make_mixamo()
+    sim = empty_scene.synergist_sim
+    sim.model, sim.myoarm_scalings = "myoarm", '{"elbow_flexors": [1.5, 1.0]}'
+    rec = {cls: draw_panel(cls) for cls in synergist_panels()}
+    panel = rec[simulation_panel.SYNERGIST_PT_simulation]
+    labels = [c[2].get("text", "") for c in panel.calls if c[0] == "label"]
+    assert any("F0 x 0.5-2" in str(t) for t in labels) and "adapt_starts" not in panel.names("prop")
+    assert any(str(t).startswith("after") for t in labels)
+    sim.model = "thesis"
+    assert "adapt_starts" in draw_panel(simulation_panel.SYNERGIST_PT_simulation).names("prop")

@@ -15,7 +15,7 @@ def test_simulate_myoarm_on_the_real_trial(tmp_path, capsys):
     rep = json.loads(out.read_text())
     assert set(rep["r2"]) == {"elv_angle", "shoulder_elv", "shoulder_rot", "elbow_flexion", "pro_sup", "flexion",
                               "deviation"}
-    assert rep["model"]["model"] == "myoarm" and rep["model"]["options"]["girdle"] == "locked"
+    assert rep["model"]["model"] == "myoarm" and rep["model"]["options"]["girdle"] == "coupled"  # cli/myoarm.py DEFAULT_BUILD
     mm = rep["muscle_map"]
     assert {r["channel"] for r in mm["not_mapped"]} == {"TrapU", "TrapL", "Gd_dent"}
     driven = {r["muscle"]: r["driven_by"] for r in mm["muscles"]}

@@ -127,3 +127,49 @@ def test_shoulder_coordinates_invert_the_model(setup):
     approx = np.c_[plane, elev, rot + plane]
     approx[:, [0, 2]] -= 2 * np.pi * np.round((approx[:, [0, 2]] - qs[:, [0, 2]]) / (2 * np.pi))
     assert np.abs(approx - qs).max() < np.radians(8)
+
+
+def test_screened_march_leaves_a_joint_limit_the_local_solve_cannot():
+    """Triceps full on, biceps off: the elbow sits on its extension limit, where a small change
+    of the keys moves nothing (zero difference Jacobian). The unscreened march stays there;
+    the screened one (KeyProblem.march(screen=...)) finds the flexed target."""
+    model = Sp.build(FAST)[0]
+    mm = MM.build(["TrpLg", "Bic"], MS.info(model).muscle_names)
+    W, T = np.eye(2), 81
+    kf = MO.keys_every(10, T)
+    t = np.arange(T) / 100.0
+    true = np.vstack([0.1 + 0.05 * np.sin(2 * np.pi * t[kf]), 0.3 + 0.1 * np.cos(2 * np.pi * t[kf])])
+    C = np.vstack([K.curve_from_keys(kf, true[i], np.arange(T)) for i in range(2)])
+    q = MS.simulate(model, mm.excitations(W, C), 100.0, Q0).q
+    assert np.degrees(q[20:, 3]).min() > 100  # the target flexes the elbow beyond 100 deg
+    start = np.vstack([np.ones(kf.size), np.zeros(kf.size)])
+    r2 = {}
+    for screen in (0, 8):
+        p = MO.KeyProblem(model, mm, W, kf, start, np.arange(T), q, q0=Q0, n_frames=T, reg_orig=0.0)
+        assert np.degrees(p.evaluate(p.x0())["q"][20:, 3]).max() < 1  # pinned at full extension
+        xm = p.march(p.x0(), window=4, step=2, lookahead=20, max_iter=6, screen=screen, seed=0)
+        r2[screen] = MO.r2_at(p.evaluate(xm)["q"], p.idx, p.tq)["elbow_flexion"]
+    assert r2[0] < 0 and r2[8] > 0.9, r2  # measured -12.0 and 0.936
+    levels = p._screen_levels(8, seed=3)
+    assert levels.shape == (9, 2) and np.all(levels[0] == 0) and np.all((levels >= 0) & (levels <= p.c_max))
+    np.testing.assert_array_equal(levels, p._screen_levels(8, seed=3))  # seeded: the same candidates
+    assert not np.array_equal(levels, p._screen_levels(8, seed=4))
+    with pytest.raises(SynergistError, match="screen = -1"):
+        p._screen_levels(-1, seed=0)
+
+
+def test_moment_arms_and_passive_dofs(setup):
+    from synergist.sim.myoarm import moment_arms
+
+    model, mm, W = setup
+    cross = moment_arms.crossings(model)
+    assert cross["BRA"] == ("elbow_flexion",) and cross["TRIlat"] == ("elbow_flexion",)
+    assert "shoulder_elv" in cross["DELT2"] and "elbow_flexion" not in cross["DELT2"]
+    assert {"shoulder_elv", "elbow_flexion"} <= set(cross["BIClong"]) and "flexion" in cross["FCR"]
+    # the shoulder/arm channels of CHANNELS reach no wrist muscle: the wrist is passive
+    assert moment_arms.passive_dofs(model, mm, W) == ("flexion", "deviation")
+    assert moment_arms.passive_dofs(model, mm, W, kinematic=("deviation",)) == ("flexion",)
+    wrist = MM.build(CHANNELS + ["WrstF"], MS.info(model).muscle_names)
+    assert moment_arms.passive_dofs(model, wrist, np.vstack([W, [[0.0, 0.5]]])) == ()
+    # a channel whose weights are all zero steers nothing
+    assert moment_arms.passive_dofs(model, wrist, np.vstack([W, [[0.0, 0.0]]])) == ("flexion", "deviation")

@@ -21,7 +21,6 @@ from synergist.sim.myoarm import targets as Tg
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "real" / "markers_analogs.c3d"
 KIN = ("elv_angle", "shoulder_rot", "pro_sup", "deviation")
-FAST = "girdle=locked,hand_muscles=none,timestep_s=0.005"
 
 
 @pytest.fixture(scope="module")
@@ -68,29 +67,32 @@ def test_prescribed_dofs_follow_their_trajectory_and_the_rest_move_freely(kin_mo
 
 
 def test_optimise_cli_thesis_protocol_on_the_real_trial(tmp_path, capsys):
+    """Issue 12's line: after adaptation and c_i optimisation, r^2 >= 0.9 on shoulder elevation
+    and elbow flexion. The CLI's own build (coupled girdle) and weights (1 each; the wrist,
+    which no channel of this trial reaches, is found passive and weighs 0.1); one round."""
     out = tmp_path / "r.json"
     rc = main(["optimise", "--model", "myoarm", "--targets", str(DATA), "--emg", str(DATA), "--n", "2",
-               "--myoarm", FAST + ",protocol=thesis", "--dof-weights", "elbow_flexion=2,flexion=0.1", "--max-iter", "12",
-               "--out", str(out)])
+               "--myoarm", "protocol=thesis", "--rounds", "1", "--out", str(out)])
     assert rc == 0
     rep = json.loads(out.read_text())
+    assert rep["model"]["options"]["girdle"] == "coupled"
     assert rep["kinematic_dofs"] == list(KIN)
     assert rep["muscle_driven_dofs"] == ["shoulder_elv", "elbow_flexion", "flexion"]
+    assert rep["passive_dofs"] == ["flexion"]  # no forearm channel on this trial: only baselines cross the wrist
     rows = {r["dof"]: r for r in rep["table"]}
     assert set(rows) == set(Sp.DOFS)
     for d in KIN:
         assert rows[d]["drive"] == "kinematic" and rows[d]["weight"] == 0.0
         assert rows[d]["r2_after_optimisation"] > 0.99  # prescribed from the markers
+    assert rows["flexion"]["drive"] == "passive" and rows["flexion"]["weight"] == 0.1
     for d in ("shoulder_elv", "elbow_flexion"):
-        assert rows[d]["drive"] == "muscles"
+        assert rows[d]["drive"] == "muscles" and rows[d]["weight"] == 1.0
         assert rows[d]["r2_after_optimisation"] > rows[d]["r2_before"] + 0.5
-    # measured 0.88 / 0.99 (the issue asks >= 0.9 on both; shoulder_elv misses by 0.02 here, and the open-loop
-    # 5.6 s fit is chaotic: other runs of the same method reach 0.98 / 0.99 or 0.80 / 0.36, see the report)
-    assert rows["shoulder_elv"]["r2_after_optimisation"] >= 0.85
-    assert rows["elbow_flexion"]["r2_after_optimisation"] >= 0.95
-    assert rep["best_round"] in (1, 2) and len(rep["rounds"]) == 2
+        assert rows[d]["r2_after_optimisation"] >= 0.9  # measured 0.959 / 0.971
+    assert rep["best_round"] == 1 and len(rep["rounds"]) == 1
     groups = rep["parameters"]["groups"]
     assert groups and all("F0_N_published" in m and "F0_N_fitted" in m for g in groups for m in g["muscles"])
     assert {r["channel"] for r in rep["muscle_map"]["not_mapped"]} == {"TrapU", "TrapL", "Gd_dent"}
     text = capsys.readouterr().out
     assert "muscle-driven: shoulder_elv, elbow_flexion, flexion" in text and "(kinematic)" in text
+    assert "note: flexion is crossed by no muscle a synergy drives" in text

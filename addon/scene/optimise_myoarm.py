@@ -1,0 +1,168 @@
+"""Optimise the c_i F-curves with MyoArm (``settings.model = "myoarm"``): the simulated arm's
+seven coordinates should hit the arm poses keyed in the target Action.
+
+Like addon/scene/optimise.py (which dispatches here), in three job steps:
+
+- :func:`gather` (main thread): MyoArm's simulation inputs (``simulate_myoarm.gather``: rig
+  bones and rest pose, W(t), C, the chest's motion), the c_i keys (``optimise.coefficient_keys``)
+  and the targets: the frames at which the target Action keys a rotation of a driven arm bone
+  (clavicle, upper arm, forearm, hand), the rig evaluated there with the target Action
+  (``arm_pose.measured_angles``: ISB angles relative to the chest bone and the rig's rest pose),
+  turned into MyoArm coordinates in :func:`compute` (``sim.myoarm.targets.coordinates``: the
+  shoulder's three solved so the model's humerus-thorax rotation is the rig's, as for markers). The Optimisation panel's
+  three DoF rows weigh the shoulder (elv_angle, shoulder_elv, shoulder_rot), the elbow
+  (elbow_flexion, pro_sup) and the wrist (flexion, deviation); an unticked row weighs 0.
+- :func:`compute` (bpy-free): ``sim.myoarm.optimise.optimise_keys`` on the model Simulate
+  bakes (``simulate_myoarm.arm``), from the same start (MyoArm's reference pose) on the same
+  trunk, with the marching start and its screening; a DoF that no synergy-driven muscle
+  crosses (``sim.myoarm.moment_arms``, e.g. the wrist without forearm channels) weighs
+  ``pipeline.PASSIVE_WEIGHT`` times its row's weight.
+- ``optimise.apply`` (shared): backup Action, new keys, undo steps, re-simulation.
+"""
+
+import json
+from collections import namedtuple
+
+import numpy as np
+
+import bpy
+
+from . import arm_pose, optimise, simulate as simulate_scene, simulate_myoarm
+from ..bridge import fcurves
+from ..props import preferences, settings
+from ...errors import SynergistError
+from ...sim import rig_pose as RP
+
+SCREEN = 24      # candidate starting levels per marching window (sim.myoarm.optimise.KeyProblem.march)
+LOOKAHEAD = 40   # samples of targets past each window
+GROUPS = (("elv_angle", "shoulder_elv", "shoulder_rot"), ("elbow_flexion", "pro_sup"), ("flexion", "deviation"))
+SHOWN = ("shoulder_elv", "elbow_flexion", "flexion")  # the panel's shoulder / elbow / wrist rows
+
+MyoOptInputs = namedtuple("MyoOptInputs", "kind sim key_frames key_values target_idx target_angles weights "
+                                          "action_name frame_start frames_per_sample max_iter threads reg_orig "
+                                          "reg_effort key_step seed target_name method key_tol")
+MyoOptInputs.__doc__ = ("sim: simulate_myoarm.MyoInputs; key_frames (N x K samples) / key_values (N x K); "
+                        "target_idx (M,) samples, target_angles {ISB dof: (M,) rad} (the model's coordinates in "
+                        "compute); weights {dof: w}; "
+                        "the rest as optimise.OptInputs.")
+
+
+def _keyed_frames(rig, names, action):
+    """Sorted scene frames at which ``action`` keys a rotation channel of the pose bones ``names``."""
+    frames = set()
+    for fc in fcurves.all_fcurves(action, rig):
+        p = fc.data_path
+        if p.startswith("pose.bones") and p.split('"')[1] in names and "rotation" in p:
+            frames.update(fcurves.read_keys(fc)[0].tolist())
+    return np.array(sorted(frames), dtype=float)
+
+
+def target_angles(context, rig, inp, target, frames):
+    """ISB angles {dof: (T,) rad} of the rig posed by ``target`` at scene ``frames``; the
+    rig's own Action is put back afterwards."""
+    saved = fcurves.active_action(rig)
+    try:
+        fcurves.assign(rig, target)
+        ang = arm_pose.measured_angles(context, rig, inp.bones, inp.rest, frames)
+    finally:
+        fcurves.assign(rig, saved)
+    return {d: np.asarray(ang[d], dtype=float) for d in RP.ISB_DOFS}
+
+
+def targets(scene, inp):
+    """(sample indices (M,), ISB angles {dof: (M,) rad}) of the target Action of ``inp`` (a
+    ``simulate_myoarm.gather``) at its keyed arm-bone frames inside the simulated range where
+    every angle is defined (main thread)."""
+    if not inp.target_name:
+        raise SynergistError(f"scene {scene.name}: no target Action to match (pick one in the Simulation panel)")
+    rig = bpy.data.objects[inp.rig_name]
+    target = bpy.data.actions[inp.target_name]
+    names = list(arm_pose.driven(inp.bones).values())
+    kf = _keyed_frames(rig, names, target)
+    kf = kf[(kf >= inp.frames[0]) & (kf <= inp.frames[-1])]
+    if kf.size < 2:
+        raise SynergistError(f"Action {target.name}: fewer than 2 keyed rotation frames of the arm bones "
+                             f"{', '.join(names)} in frames {inp.frames[0]:g}-{inp.frames[-1]:g}")
+    fps = scene.render.fps / scene.render.fps_base
+    idx = np.rint((kf - float(scene.frame_start)) / (fps / inp.rate_hz)).astype(int)
+    idx, first = np.unique(idx, return_index=True)
+    ang = target_angles(bpy.context, rig, inp, target, kf[first])
+    ok = np.all(np.isfinite(np.column_stack(list(ang.values()))), axis=1)
+    if ok.sum() < 2:
+        raise SynergistError(f"Action {target.name}: the arm's angles are undefined at all but "
+                             f"{int(ok.sum())} of its {ok.size} keyed frames")
+    return idx[ok], {d: v[ok] for d, v in ang.items()}
+
+
+def dof_weights(s):
+    """{MyoArm DoF: weight} from the Optimisation panel's shoulder / elbow / wrist rows."""
+    weights = {}
+    for group, on, w in zip(GROUPS, s.opt_dofs, s.opt_weights):
+        for d in group:
+            weights[d] = optimise._typed(w) if on else 0.0
+    if not any(weights.values()):
+        raise SynergistError("optimise: no DoF selected to match (tick shoulder, elbow or wrist)")
+    return weights
+
+
+def model_inputs(inp, weights):
+    """(arm, muscle map, trunk, weights with the passive DoF scaled) for ``inp`` (bpy-free)."""
+    from ...sim.myoarm import moment_arms
+    from ...sim.myoarm.pipeline import PASSIVE_WEIGHT
+
+    a = simulate_myoarm.arm(inp.scalings)
+    mm = a.muscle_map(inp.muscles)
+    base = simulate_myoarm.trunk(a.model, inp.rest, inp.chest_world, inp.rate_hz)
+    passive = moment_arms.passive_dofs(a.model, mm, inp.W)
+    return a, mm, base, {d: w * (PASSIVE_WEIGHT if d in passive else 1.0) for d, w in weights.items()}, passive
+
+
+def gather(scene, *, key_step=None, max_iter=None, reg_orig=None, reg_effort=None, threads=None, seed=None):
+    """Read MyoArm's optimisation inputs from the scene (main thread); keywords as optimise.gather."""
+    from ... import defaults
+
+    s = settings(scene).sim
+    inp = simulate_scene.gather(scene)
+    action, key_frames, values, fs, per_sample = optimise.coefficient_keys(scene, inp, key_step)
+    target = bpy.data.actions[inp.target_name]
+    idx, ang = targets(scene, inp)
+    weights = dof_weights(s)
+    kfr = np.broadcast_to(np.asarray(key_frames, dtype=float), np.shape(values)).copy()
+    return MyoOptInputs("myoarm", inp, kfr, np.array(values, dtype=float), idx, ang, weights, action.name,
+                        fs, per_sample, int(s.opt_max_iter) if max_iter is None else max_iter,
+                        preferences.worker_threads() if threads is None else threads,
+                        optimise._typed(s.opt_reg_orig) if reg_orig is None else reg_orig,
+                        optimise._typed(s.opt_reg_effort) if reg_effort is None else reg_effort,
+                        key_step, defaults.OPTIMISE["seed"] if seed is None else seed, target.name,
+                        "KEYFRAMES", 0.0)
+
+
+def compute(inp, progress=None, max_iter=None):
+    """Optimise the c_i keys on MyoArm (bpy-free); raises errors.Cancelled when cancelled.
+    Returns ``sim.myoarm.optimise.OptResult`` (its ``passive`` attribute: the passive DoF)."""
+    from ..jobs import as_progress
+    from ...sim.myoarm import optimise as MO, targets as Tg
+
+    progress = as_progress(progress)
+    progress(0.0, "MyoArm: building the model")
+    a, mm, base, weights, passive = model_inputs(inp.sim, inp.weights)
+    Wm = np.asarray(mm.weights(inp.sim.W))
+    Wm = Wm.max(axis=0) if Wm.ndim == 3 else Wm
+    c_max = np.maximum(1.0, 1.0 / np.maximum(Wm.max(axis=0), 1e-6))  # synergy i can saturate its strongest muscle
+    T = inp.sim.C.shape[1]
+    q, _ = Tg.coordinates(a.model, inp.target_angles)  # the model's own shoulder coordinates
+    res = MO.optimise_keys(a.model, mm, inp.sim.W, inp.key_frames, inp.key_values, inp.target_idx, q,
+                           inp.sim.rate_hz, T, weights, inp.reg_orig, inp.reg_effort,
+                           C_orig=np.clip(inp.sim.C, 0.0, c_max[:, None]), q0=np.zeros(7), base=base,
+                           max_iter=inp.max_iter if max_iter is None else int(max_iter), threads=inp.threads,
+                           seed=inp.seed, march=True, lookahead=LOOKAHEAD, screen=SCREEN, c_max=c_max,
+                           progress=progress, cancel=progress.cancelled)
+    res.passive = passive
+    return res
+
+
+def report(res):
+    """JSON text of a MyoArm optimisation: every DoF's weight and r^2 before/after, the seed."""
+    return json.dumps({"model": "myoarm", "table": res.table(), "passive_dofs": list(getattr(res, "passive", ())),
+                       "iterations": res.iterations, "seconds": res.seconds, "seed": res.seed,
+                       "message": res.message}, indent=1)
