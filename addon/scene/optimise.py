@@ -29,7 +29,7 @@ import numpy as np
 
 import bpy
 
-from . import armature, backups, controls as ctl, simulate as simulate_scene
+from . import armature, backups, coefficient_keys, controls as ctl, simulate as simulate_scene
 from ..bridge import fcurves
 from ..props.sim import bone_axes
 from ...errors import SynergistError
@@ -53,23 +53,6 @@ OptInputs.__doc__ = ("sim: simulate_scene.SimInputs; key_frames / key_values (N 
                      "regularisation weights; key_step (0: the curves' own keys); seed (recorded).")
 
 
-def _synergy_curves(obj, action):
-    n = ctl.n_of(obj)
-    out = []
-    for i in range(1, n + 1):
-        fc = fcurves.find(action, ctl.path(ctl.synergy_prop(i)), id_data=obj)
-        if fc is None or len(fc.keyframe_points) == 0:
-            raise SynergistError(f"Action {action.name}: synergy_{i} has no keys to optimise")
-        out.append(fc)
-    return out
-
-
-def _typed(value):
-    """A float property's value as the number typed (Blender stores float32: 0.01 -> 0.0099999998),
-    so the scene's defaults equal ``defaults.OPTIMISE`` exactly, as on the command line."""
-    return float(str(np.float32(value)))
-
-
 def gather(scene, method=None, *, key_step=None, max_iter=None, reg_orig=None, reg_effort=None,
            threads=None, seed=None):
     """Read the optimisation inputs from the scene (main thread). Each keyword left None takes
@@ -89,7 +72,7 @@ def gather(scene, method=None, *, key_step=None, max_iter=None, reg_orig=None, r
                                       reg_effort=reg_effort, threads=threads, seed=seed)
     inp = simulate_scene.gather(scene)
     rig = bpy.data.objects[inp.rig_name]
-    action, key_frames, values, fs, per_sample = coefficient_keys(scene, inp, key_step)
+    action, key_frames, values, fs, per_sample = coefficient_keys.read(scene, inp, key_step)
     bmap = armature.bone_map(rig, inp.bones, bone_axes(s))
     target = bpy.data.actions[inp.target_name]
     kf = armature.keyed_frames(bmap, target)
@@ -105,48 +88,13 @@ def gather(scene, method=None, *, key_step=None, max_iter=None, reg_orig=None, r
         raise SynergistError("optimise: no DoF selected to match (tick shoulder, elbow or wrist)")
     # The given keys as they are (no clipping: the optimiser's bounds reach above them)
     return OptInputs(inp, method or s.opt_method, np.array(key_frames), np.array(values, dtype=float), idx,
-                     target_q, tuple(_typed(w) for w in s.opt_weights), dofs, action.name, fs, per_sample,
+                     target_q, tuple(coefficient_keys.typed(w) for w in s.opt_weights), dofs, action.name, fs, per_sample,
                      float(settings(scene).extract.key_tolerance),
                      int(s.opt_max_iter) if max_iter is None else max_iter,
                      preferences.worker_threads() if threads is None else threads,
-                     _typed(s.opt_reg_orig) if reg_orig is None else reg_orig,
-                     _typed(s.opt_reg_effort) if reg_effort is None else reg_effort,
+                     coefficient_keys.typed(s.opt_reg_orig) if reg_orig is None else reg_orig,
+                     coefficient_keys.typed(s.opt_reg_effort) if reg_effort is None else reg_effort,
                      key_step, defaults.OPTIMISE["seed"] if seed is None else seed, target.name)
-
-
-def coefficient_keys(scene, inp, key_step):
-    """(controls' Action, key frames (N x K or K,) in samples, values (N x K), first scene
-    frame, scene frames per sample) of the c_i curves of ``inp`` (a simulation gather: the
-    thesis arm's or MyoArm's); ``key_step`` > 0 re-keys every ``key_step`` samples from the
-    dense C. Refuses a scene without a target Action."""
-    if not inp.target_name:
-        raise SynergistError(f"scene {scene.name}: no target Action to match (pick one in the Simulation panel)")
-    obj = bpy.data.objects[inp.controls_name]
-    action = fcurves.active_action(obj)
-    if action is None:
-        raise SynergistError(f"{obj.name}: has no active Action with synergy curves")
-    fps = scene.render.fps / scene.render.fps_base
-    fs = float(scene.frame_start)
-    per_sample = fps / inp.rate_hz  # scene frames per simulation sample
-    # Keys of the c_i (scene frames -> samples)
-    keys = [fcurves.read_keys(fc) for fc in _synergy_curves(obj, action)]
-    if len({len(f) for f, _ in keys}) == 1 and all(np.array_equal(f, keys[0][0]) for f, _ in keys):
-        frames = keys[0][0]
-        values = np.stack([v for _, v in keys])
-    elif len({len(f) for f, _ in keys}) == 1:
-        frames = np.stack([f for f, _ in keys])
-        values = np.stack([v for _, v in keys])
-    else:
-        frames = np.unique(np.concatenate([f for f, _ in keys]))
-        values = np.stack([fcurves.evaluate(fc, frames) for fc in _synergy_curves(obj, action)])
-    key_frames = (np.broadcast_to(frames, values.shape) - fs) / per_sample
-    if key_step > 0:  # keys every key_step samples (as the CLI's --key-step), from the dense C
-        from ...sim.experiment import key_frames as every_n
-
-        kf_s = every_n(inp.C.shape[1], key_step)
-        values = inp.C[:, kf_s]
-        key_frames = np.broadcast_to(kf_s.astype(float), values.shape).copy()
-    return action, key_frames, values, fs, per_sample
 
 
 def gather_blend(path, trial=None, method=None, **overrides):

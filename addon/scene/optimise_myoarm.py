@@ -4,7 +4,7 @@ seven coordinates should hit the arm poses keyed in the target Action.
 Like addon/scene/optimise.py (which dispatches here), in three job steps:
 
 - :func:`gather` (main thread): MyoArm's simulation inputs (``simulate_myoarm.gather``: rig
-  bones and rest pose, W(t), C, the chest's motion), the c_i keys (``optimise.coefficient_keys``)
+  bones and rest pose, W(t), C, the chest's motion), the c_i keys (``coefficient_keys.read``)
   and the targets: the frames at which the target Action keys a rotation of a driven arm bone
   (clavicle, upper arm, forearm, hand), the rig evaluated there with the target Action
   (``arm_pose.measured_angles``: ISB angles relative to the chest bone and the rig's rest pose),
@@ -27,7 +27,7 @@ import numpy as np
 
 import bpy
 
-from . import arm_pose, optimise, simulate as simulate_scene, simulate_myoarm
+from . import arm_pose, coefficient_keys, simulate as simulate_scene, simulate_myoarm
 from ..bridge import fcurves
 from ..props import preferences, settings
 from ...errors import SynergistError
@@ -99,7 +99,7 @@ def dof_weights(s):
     weights = {}
     for group, on, w in zip(GROUPS, s.opt_dofs, s.opt_weights):
         for d in group:
-            weights[d] = optimise._typed(w) if on else 0.0
+            weights[d] = coefficient_keys.typed(w) if on else 0.0
     if not any(weights.values()):
         raise SynergistError("optimise: no DoF selected to match (tick shoulder, elbow or wrist)")
     return weights
@@ -123,7 +123,7 @@ def gather(scene, *, key_step=None, max_iter=None, reg_orig=None, reg_effort=Non
 
     s = settings(scene).sim
     inp = simulate_scene.gather(scene)
-    action, key_frames, values, fs, per_sample = optimise.coefficient_keys(scene, inp, key_step)
+    action, key_frames, values, fs, per_sample = coefficient_keys.read(scene, inp, key_step)
     target = bpy.data.actions[inp.target_name]
     idx, ang = targets(scene, inp)
     weights = dof_weights(s)
@@ -131,8 +131,8 @@ def gather(scene, *, key_step=None, max_iter=None, reg_orig=None, reg_effort=Non
     return MyoOptInputs("myoarm", inp, kfr, np.array(values, dtype=float), idx, ang, weights, action.name,
                         fs, per_sample, int(s.opt_max_iter) if max_iter is None else max_iter,
                         preferences.worker_threads() if threads is None else threads,
-                        optimise._typed(s.opt_reg_orig) if reg_orig is None else reg_orig,
-                        optimise._typed(s.opt_reg_effort) if reg_effort is None else reg_effort,
+                        coefficient_keys.typed(s.opt_reg_orig) if reg_orig is None else reg_orig,
+                        coefficient_keys.typed(s.opt_reg_effort) if reg_effort is None else reg_effort,
                         key_step, defaults.OPTIMISE["seed"] if seed is None else seed, target.name,
                         "KEYFRAMES", 0.0)
 
