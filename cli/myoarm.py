@@ -142,10 +142,18 @@ def _drive(args, targets):
     try:
         syn = json.loads(Path(args.synergies).read_text())
         ch, W = list(syn["muscles"]), np.asarray(syn["W"], dtype=float)
-        C = np.asarray(syn["trials"][0]["C"], dtype=float) if syn.get("trials") else None
-    except (OSError, ValueError, KeyError, IndexError, TypeError) as exc:
+        trial = syn["trials"][0] if syn.get("trials") else None
+        C = np.asarray(trial["C"], dtype=float) if trial else None
+        rate = float(trial.get("rate", targets.rate_hz)) if trial else targets.rate_hz
+        t0 = float(trial.get("t0_s", 0.0)) if trial else 0.0
+    except (OSError, ValueError, KeyError, IndexError, TypeError, AttributeError) as exc:
         raise SynergistError(f"{args.synergies}: not a synergies JSON with muscles, W, trials[C] "
                              f"({' '.join(str(exc).split())})") from None
+    if C is not None and rate > 0 and abs(rate - targets.rate_hz) > 1e-9:  # e.g. motion-synergies at 200 Hz
+        t_src = t0 + np.arange(C.shape[1]) / rate
+        t_dst = np.asarray(targets.t, dtype=float)
+        if t_src[0] <= t_dst[0] + 1e-9 and t_src[-1] >= t_dst[-1] - 2.0 / targets.rate_hz:
+            C = np.vstack([np.interp(t_dst, t_src, c) for c in C])
     if C is not None and abs(C.shape[1] - targets.q.shape[0]) > 2:
         return ch, W, None, (f"{args.synergies}: its trial has {C.shape[1]} frames, the targets "
                              f"{targets.q.shape[0]}: constant starting keys")

@@ -8,7 +8,9 @@ names), then through ``analysis.channels.muscle_for`` for the thesis's names (``
 ``Bic``, ``TrpLg``, ``WrstF``, ...). ``Triceps`` drives all three heads, and so does the
 thesis's ``TrpLg`` (the channel naming folds a plain ``Triceps`` label into it); when two
 channels claim one muscle, the more specific one (fewer muscles) wins, so a recorded
-``TrpLt`` (lateral head) takes TRIlat from ``TrpLg``.
+``TrpLt`` (lateral head) takes TRIlat from ``TrpLg``. A row named exactly like a model muscle
+(``DELT1``, ``BIClong``: the synergies ``motion-synergies --model myoarm`` writes) drives that
+muscle alone.
 
 Channels of muscles that act on the scapula or trunk only (trapezius, serratus anterior,
 rhomboids, levator scapulae, erector spinae) are *not mapped*: MyoArm has no muscle there
@@ -230,7 +232,9 @@ def build(channels, muscles, settings=None):
         raise SynergistError("muscle map: two synergy rows share one channel name")
     source, not_mapped, unused, claims = {}, {}, [], {}
     for ch in channels:
-        hit = table.get(clean(ch)) if clean(ch) in extra else _lookup(ch, table)
+        # the map's own table first; a row already named after a model muscle (MyoArm's own synergies,
+        # e.g. ``motion-synergies --model myoarm``) drives that muscle; else the dictionary
+        hit = table.get(clean(ch)) if clean(ch) in extra else (ch,) if ch in muscles else _lookup(ch, table)
         if hit is None:
             reason = _lookup(ch, NOT_MAPPED)
             not_mapped[ch] = (f"acts on the {reason.split('(')[1][:-1]} only: {reason.split(' (')[0]} has no "

@@ -96,3 +96,15 @@ def test_dictionary_names_real_muscles():
         assert set(ms) <= known, key
     assert set(MM.NEIGHBOURS.values()) <= known
     assert Sp.DOFS[1] == "shoulder_elv"
+
+
+def test_rows_named_after_model_muscles_drive_those_muscles():
+    """MyoArm's own synergies (motion-synergies --model myoarm) name their rows DELT1, BIClong, ...:
+    each drives its muscle alone (before, none matched the dictionary and nothing was driven)."""
+    mm = MM.build(["DELT1", "BIClong", "TRIlat", "Bic"], MUSCLES)
+    assert mm.source["DELT1"] == ("channel", "DELT1") and mm.source["TRIlat"] == ("channel", "TRIlat")
+    assert mm.source["BIClong"] == ("channel", "BIClong")  # the exact row beats the generic biceps channel
+    assert mm.source["BICshort"] == ("channel", "Bic") and not mm.not_mapped
+    W = np.array([[1.0], [0.5], [0.0], [0.2]])
+    a = mm.excitations(W, np.ones((1, 3)))
+    assert a[0, MUSCLES.index("DELT1")] == pytest.approx(1.0) and a[0, MUSCLES.index("BIClong")] == pytest.approx(0.5)

@@ -62,6 +62,16 @@ def test_cli_motion_synergies_then_direct_on_myoarm(tmp_path, capsys):
         assert "r2 shoulder_elv" in out and "(prescribed: follows the recording, not a result)" in out
         rep = json.loads((tmp_path / "report.json").read_text())
         assert min(rep["r2_sim"]["shoulder_elv"], rep["r2_sim"]["elbow_flexion"]) >= 0.9, rep["r2_sim"]
+        # its synergies (rows named after MyoArm's muscles, C at 200 Hz) drive ``simulate --model myoarm``
+        # on the same build: every muscle driven, the same reproduction
+        sim = tmp_path / "sim.json"
+        assert main(["simulate", "--model", "myoarm", "--targets", src, "--synergies", str(tmp_path / "synergies.json"),
+                     "--myoarm", "protocol=thesis,girdle=locked", "--out", str(sim)]) == 0
+        srep = json.loads(sim.read_text())
+        assert srep["muscle_map"]["driven"] == srep["muscle_map"]["total"] and not srep["muscle_map"]["not_mapped"]
+        assert srep["drive"] == f"synergies {tmp_path / 'synergies.json'}"  # its own C, resampled to the targets
+        for d in ("shoulder_elv", "elbow_flexion"):
+            assert srep["r2"][d] >= 0.9 and abs(srep["r2"][d] - rep["r2_sim"][d]) < 0.02, (d, srep["r2"], rep["r2_sim"])
         assert main(["direct", src, "--model", "myoarm", "--synergies", str(tmp_path / "synergies.json"),
                      "--release-speed", "+10%", "--out", str(tmp_path / "r.json")]) == 0
     r = json.loads((tmp_path / "r.json").read_text())
