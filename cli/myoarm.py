@@ -129,6 +129,25 @@ def _rounds(args):
     return r
 
 
+def _build_of(path):
+    """The ``--myoarm`` text of the MyoArm build a synergies JSON was made on (``motion-synergies
+    --model myoarm`` records it under motion.model.options), or '' (EMG synergies, unreadable)."""
+    if not path:
+        return ""
+    try:
+        opts = json.loads(Path(path).read_text())["motion"]["model"]
+        if opts.get("model") != "myoarm":
+            return ""
+        opts = opts["options"]
+        keys = ("girdle", "hand_muscles", "timestep_s", "lock_fingers", "contacts")
+        text = [f"{k}={opts[k]}" for k in keys if k in opts]
+        if opts.get("kinematic"):
+            text.append("kinematic=" + "+".join(opts["kinematic"]))
+        return ",".join(text)
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return ""  # _drive reports what is wrong with the file
+
+
 def _drive(args, targets):
     from ..sim.myoarm import pipeline as P
 
@@ -172,7 +191,12 @@ def run(args, verb):
 
     if not getattr(args, "targets", None) or Path(args.targets).suffix.lower() != ".c3d":
         raise SynergistError(f"{verb} --model myoarm: give the markers' C3D with --targets FILE.c3d")
-    arm = load_model("myoarm", **_options(args.myoarm))
+    build = args.myoarm or ""
+    made_with = _build_of(getattr(args, "synergies", None)) if not build else ""
+    if made_with:  # MyoArm's own synergies: run them on the build they were made on
+        print(f"note: --myoarm {made_with} (the build {args.synergies} was made with; give --myoarm to override)")
+        build = made_with
+    arm = load_model("myoarm", **_options(build))
     ja = angles.from_c3d(args.targets, side=getattr(args, "side", "auto") or "auto",
                          markers=getattr(args, "markers", None))
     tg = Tg.from_angles(ja, arm.model)

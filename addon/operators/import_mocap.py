@@ -31,14 +31,21 @@ class SYNERGIST_OT_import_mocap(common.ImportOperator, jobs.JobOperator, bpy.typ
         s = settings(context).extract
         self.rate_mode, self.drive_arm = s.rate_mode, s.drive_arm
 
-    @staticmethod
-    def compute(paths, progress):
-        return mocap.load_markers(paths, progress)
+    def gather(self, context):
+        rig = settings(context).extract.armature
+        if self.drive_arm and rig is not None:
+            arm_pose.detect(rig)  # a rig without a right arm fails here, before any file is read
+        return mocap.MocapInputs(self.paths(), bool(self.drive_arm))
 
-    def apply(self, context, paths, loaded):
+    @staticmethod
+    def compute(inputs, progress):
+        return mocap.load_mocap(inputs, progress)
+
+    def apply(self, context, inputs, loaded):
+        paths = inputs.paths
         made = mocap.import_files(context, paths, self.rate_mode, self.drive_arm,
                                   settings(context).extract.armature,
-                                  ("Y", "Z") if self.bvh_z_up else ("-Z", "Y"), loaded)
+                                  ("Y", "Z") if self.bvh_z_up else ("-Z", "Y"), loaded.markers, loaded.angles)
         self.report({"INFO"}, f"Imported {len(paths)} file(s): " + "; ".join(m for _, m in made)[:200])
 
 

@@ -20,6 +20,7 @@ constrained pose to rotation keys (``fcurves.write_keys``) and the constraints a
 
 import os
 import re
+from collections import namedtuple
 
 import bpy
 import numpy as np
@@ -259,11 +260,14 @@ def _exclude_others(context, keep):
     return out
 
 
-def drive_arm_from_markers(context, coll, rig=None, action_name=None):
+def drive_arm_from_markers(context, coll, rig=None, action_name=None, out=None):
     """Bake the ISB joint angles of the markers in ``coll`` onto ``rig`` (made if None) into a
-    new Action "<trial> arm" (addon/scene/arm_pose.py). Returns (rig, action)."""
+    new Action "<trial> arm" (addon/scene/arm_pose.py); ``out``: the angles already computed
+    (``arm_pose.drive_compute``, e.g. in Import Mocap's worker), else computed here. Returns (rig, action)."""
     inp = arm_pose.drive_gather(context, coll, None, rig)
-    return drive_apply(context, inp, arm_pose.drive_compute(inp), action_name)
+    if out is None:
+        out = arm_pose.drive_compute(inp)
+    return drive_apply(context, inp, out, action_name)
 
 
 def drive_apply(context, inp, out, action_name=None):
@@ -387,12 +391,33 @@ def load_markers(paths, progress):
     return out
 
 
+MocapInputs = namedtuple("MocapInputs", "paths drive_arm")
+MocapLoaded = namedtuple("MocapLoaded", "markers angles")
+MocapLoaded.__doc__ = ("markers {path: read_markers(path)} and, with Drive arm, angles {path: "
+                       "arm_pose.DriveOutput} of the C3D files: the Import Mocap job's worker results.")
+
+
+def load_mocap(inputs, progress):
+    """The compute step of the Import Mocap job (no bpy): the markers of the C3D files among
+    ``inputs.paths`` and, when ``inputs.drive_arm``, their ISB angles (``arm_pose.drive_compute``),
+    so the apply step only builds objects and bakes. ``progress`` raises errors.Cancelled."""
+    n = 2 if inputs.drive_arm else 1
+    markers = load_markers(inputs.paths, lambda f, m: progress(f / n, m))
+    angles = {}
+    if inputs.drive_arm:
+        for k, path in enumerate(markers):
+            sub = lambda f, m, k=k: progress(0.5 + 0.5 * (k + f) / max(1, len(markers)), f"{os.path.basename(path)}: {m}")  # noqa: E731
+            angles[path] = arm_pose.drive_compute(arm_pose.DriveInputs(path, "", "", "", 0.0, 1.0, "auto"), sub)
+    return MocapLoaded(markers, angles)
+
+
 def import_files(context, paths, rate_mode="ADAPT", drive_arm=False, armature=None,
-                 bvh_axes=("-Z", "Y"), loaded=None):
+                 bvh_axes=("-Z", "Y"), loaded=None, angles=None):
     """Import each file by its extension; returns a list of (path, what was made).
 
     ``bvh_axes``: (forward, up) of BVH files (("-Z", "Y") for the usual Y-up BVH; ("Y", "Z")
-    for files from Blender's own exporter). ``loaded``: :func:`load_markers` of the paths.
+    for files from Blender's own exporter). ``loaded``: :func:`load_markers` of the paths;
+    ``angles``: their Drive Arm results (:func:`load_mocap`; computed here when missing).
     """
     made = []
     loaded = loaded or {}
@@ -414,7 +439,7 @@ def import_files(context, paths, rate_mode="ADAPT", drive_arm=False, armature=No
                 if os.path.abspath(rec.filepath) == os.path.abspath(path):
                     rec.markers = coll.name
             if drive_arm:
-                rig, action = drive_arm_from_markers(context, coll, armature)
+                rig, action = drive_arm_from_markers(context, coll, armature, out=(angles or {}).get(path))
                 made.append((path, f"{rig.name} / {action.name}"))
         else:
             raise SynergistError(f"{path}: unknown mocap type {ext!r} (expected .bvh, .fbx or .c3d)")

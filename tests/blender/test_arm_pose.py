@@ -189,3 +189,21 @@ def test_left_handed_pitch_drives_the_left_arm(empty_scene, tmp_path):
     d_long = np.max(np.abs(np.degrees(got["elbow_long_axis"])[ok] - ref["elbow_flexion"][::10][ok]))
     print(f"left: max |baked - angles| elbow flexion (long axes) {d_long:.3f} deg")
     assert d_long < 2.0
+
+
+def test_import_mocap_with_drive_arm_computes_the_angles_in_the_worker(empty_scene, monkeypatch):
+    """Import Mocap with "Drive arm" ticked: the ISB angles come from the job's compute step
+    (mocap.load_mocap, no bpy); the apply step on the main thread only builds and bakes."""
+    rig = make_mixamo()
+    empty_scene.synergist.armature = rig
+    progress = []
+    loaded = mocap.load_mocap(mocap.MocapInputs([str(REAL)], True), lambda f, m: progress.append(f))
+    out = loaded.angles[str(REAL)]
+    assert out.angles is not None and out.side == "R" and out.angles["elbow_flexion"].size > 100
+    assert str(REAL) in loaded.markers and progress == sorted(progress) and progress[-1] > 0.5
+    monkeypatch.setattr(arm_pose, "drive_compute", lambda *a, **k: pytest.fail("angles computed on the main thread"))
+    made = mocap.import_files(bpy.context, [str(REAL)], "ADAPT", True, rig, loaded=loaded.markers,
+                              angles=loaded.angles)
+    action = fcurves.active_action(rig)
+    assert any(m.endswith(action.name) for _, m in made) and action.name.endswith(" arm")
+    assert "T-pose" in action["synergist_rest_pose"]

@@ -65,9 +65,12 @@ def test_cli_motion_synergies_then_direct_on_myoarm(tmp_path, capsys):
         # its synergies (rows named after MyoArm's muscles, C at 200 Hz) drive ``simulate --model myoarm``
         # on the same build: every muscle driven, the same reproduction
         sim = tmp_path / "sim.json"
+        capsys.readouterr()
         assert main(["simulate", "--model", "myoarm", "--targets", src, "--synergies", str(tmp_path / "synergies.json"),
-                     "--myoarm", "protocol=thesis,girdle=locked", "--out", str(sim)]) == 0
+                     "--out", str(sim)]) == 0  # no --myoarm: the build the synergies were made with
+        assert "note: --myoarm girdle=locked,hand_muscles=none,timestep_s=0.005" in capsys.readouterr().out
         srep = json.loads(sim.read_text())
+        assert srep["kinematic_dofs"] == ["elv_angle", "shoulder_rot", "pro_sup", "deviation"]
         assert srep["muscle_map"]["driven"] == srep["muscle_map"]["total"] and not srep["muscle_map"]["not_mapped"]
         assert srep["drive"] == f"synergies {tmp_path / 'synergies.json'}"  # its own C, resampled to the targets
         for d in ("shoulder_elv", "elbow_flexion"):
