@@ -242,8 +242,8 @@ def test_optimise_with_myoarm_recovers_the_keyed_arm(empty_scene):
     # the planted curves swing the elbow through 130 deg and turn the forearm 90 deg while the upper arm
     # hangs (elevation spans 0.2 deg: its r^2 says nothing); halving c_1 lost the elbow (r^2 < 0)
     assert np.degrees(np.ptp(q_t[:, 3])) > 90 and rows["elbow_flexion"]["r2_before"] < 0
-    assert rows["elbow_flexion"]["r2_after"] > 0.9
-    assert rows["pro_sup"]["r2_after"] > rows["pro_sup"]["r2_before"] + 0.3
+    assert rows["elbow_flexion"]["r2_after"] > 0.98  # measured 1.000
+    assert rows["pro_sup"]["r2_after"] > 0.9 > rows["pro_sup"]["r2_before"]  # measured -0.02 -> 0.999
     assert rep["seed"] == 0 and rep["passive_dofs"] == []  # the demo channels include wrist flexors/extensors
     assert sim.opt_has_result and sim.opt_r2_after[1] == pytest.approx(rows["elbow_flexion"]["r2_after"])
     assert np.max(np.abs(fcurves.evaluate(c1, frames) - c1_start)) > 0.05  # the keys moved
