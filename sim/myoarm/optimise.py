@@ -359,7 +359,8 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
     keys per curve at a time, moving by ``step`` keys, targets up to ``lookahead`` frames
     past the window, ``march_iter`` solver iterations per window) before the global solve: for long open-loop trials whose start is far
     from the targets; ``screen`` candidate starting levels per window (seeded with ``seed``, see
-    :meth:`KeyProblem.march`). ``progress(fraction, msg)``; ``cancel() -> bool`` (raises
+    :meth:`KeyProblem.march`); ``march_passes`` marches, each from the last one's keys, kept
+    while the whole-trial objective falls. ``progress(fraction, msg)``; ``cancel() -> bool`` (raises
     errors.Cancelled). Returns :class:`OptResult`.
     """
     t0 = time.perf_counter()
