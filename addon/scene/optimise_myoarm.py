@@ -124,7 +124,6 @@ def gather(scene, *, key_step=None, max_iter=None, reg_orig=None, reg_effort=Non
     s = settings(scene).sim
     inp = simulate_scene.gather(scene)
     action, key_frames, values, fs, per_sample = coefficient_keys.read(scene, inp, key_step)
-    target = bpy.data.actions[inp.target_name]
     idx, ang = targets(scene, inp)
     weights = dof_weights(s)
     kfr = np.broadcast_to(np.asarray(key_frames, dtype=float), np.shape(values)).copy()
@@ -133,7 +132,7 @@ def gather(scene, *, key_step=None, max_iter=None, reg_orig=None, reg_effort=Non
                         preferences.worker_threads() if threads is None else threads,
                         coefficient_keys.typed(s.opt_reg_orig) if reg_orig is None else reg_orig,
                         coefficient_keys.typed(s.opt_reg_effort) if reg_effort is None else reg_effort,
-                        key_step, defaults.OPTIMISE["seed"] if seed is None else seed, target.name,
+                        key_step, defaults.OPTIMISE["seed"] if seed is None else seed, inp.target_name,
                         "KEYFRAMES", 0.0)
 
 

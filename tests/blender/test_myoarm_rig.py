@@ -299,5 +299,7 @@ def test_adapt_with_myoarm_fits_the_muscle_groups_and_simulate_uses_them(empty_s
     assert bpy.ops.synergist.adapt_reset() == {"FINISHED"} and sim.myoarm_scalings == ""
     np.testing.assert_allclose(simulate_scene.simulate_scene(scene)[1].q, q_pub, atol=1e-9)
     sim.myoarm_scalings = json.dumps({"elbow_flexors": [5.0, 1.0]})
-    with pytest.raises(Exception, match="outside F0 x"):
+    from synergist.errors import SynergistError
+
+    with pytest.raises(SynergistError, match="outside F0 x"):
         simulate_scene.simulate_scene(scene)
