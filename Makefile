@@ -15,8 +15,16 @@ $(STAMP): requirements.txt tools/setup_venv.sh
 demo: $(STAMP)
 	$(PY) -m synergist demo --out out/demo
 
+# A run whose process dies of a signal is run once more and says so (see test-compat below: the
+# same rare segfault inside tests/blender/test_bridge_roundtrip.py, at an F-curve modifier write,
+# seen twice on 5.0.1 in about 15 full runs, never in 23 runs of that file and its predecessors
+# alone); a failing test fails at once.
 test: build
-	$(PY) -m pytest -q tests
+	@$(PY) -X faulthandler -m pytest -q tests; rc=$$?; \
+	if [ $$rc -gt 128 ]; then \
+	  echo "== the test process died of signal $$((rc - 128)) (see the trace above); running the tests once more"; \
+	  $(PY) -X faulthandler -m pytest -q tests || exit 1; \
+	elif [ $$rc -ne 0 ]; then exit 1; fi
 	$(MAKE) test-compat
 
 test-core: $(STAMP)
@@ -45,8 +53,8 @@ clean:
 # The Blender layer under older Blender builds: 4.2 LTS (legacy Action.fcurves) and 4.5 LTS
 # (slotted Actions with the legacy proxy); 5.0 (slotted only) is the main venv. The install test
 # stays on 5.0 (it needs the builder of the bpy it runs in). A run whose process dies of a signal
-# (seen once on 4.2.23, a segfault inside tests/blender/test_bridge_roundtrip.py, not reproduced
-# in 5 further runs) is run once more and says so; a failing test fails at once.
+# (seen once on 4.2.23, a segfault inside tests/blender/test_bridge_roundtrip.py) is run once
+# more and says so; a failing test fails at once.
 COMPAT_VERSIONS := 4.2.23 4.5.4
 test-compat: $(STAMP)
 	@for v in $(COMPAT_VERSIONS); do \
