@@ -20,7 +20,7 @@ EXTRACT = MappingProxyType({
     "rate_hz": 100.0,       # envelope rate (Hz)
 })
 
-# Muscle-parameter adaptation (sim.adapt.adapt, `synergist adapt`, Simulation panel).
+# Muscle-parameter adaptation (sim.thesis.adapt.adapt, `synergist adapt`, Simulation panel).
 ADAPT = MappingProxyType({
     "starts": 4,            # local-solver starts per DoF, from a seeded scatter search
     "scatter": 48,          # scatter-search candidates per DoF (one batch)
@@ -28,7 +28,7 @@ ADAPT = MappingProxyType({
     "seed": 0,
 })
 
-# Coefficient optimisation, keyframe method (sim.optimise, `synergist optimise`, Optimisation panel).
+# Coefficient optimisation, keyframe method (sim.thesis.optimise, `synergist optimise`, Optimisation panel).
 OPTIMISE = MappingProxyType({
     "method": "keyframes",
     "key_step": 10,         # a c_i key every this many frames (and on the last frame)
@@ -41,5 +41,5 @@ OPTIMISE = MappingProxyType({
 
 # The embedded demo only: its start arm is perturbed so adaptation has something to recover.
 DEMO = MappingProxyType({
-    "perturb": 0.3,         # +/- 30 % on F0, l_mr, r and q_r (sim.adapt.perturb)
+    "perturb": 0.3,         # +/- 30 % on F0, l_mr, r and q_r (sim.thesis.adapt.perturb)
 })

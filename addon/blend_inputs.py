@@ -13,8 +13,8 @@ naming), else the scene's target Action.
 
 import numpy as np
 
-from ...errors import SynergistError
-from ..props import settings
+from ..errors import SynergistError
+from .props import settings
 
 
 def add_argument(parser):
@@ -43,7 +43,7 @@ def _open(path):
     elif not bpy.data.filepath:
         raise SynergistError("--blend '': no .blend is open (run blender -b FILE -c synergist ...)")
     if not hasattr(bpy.types.Scene, "synergist_sim"):
-        from ... import register
+        from .. import register
 
         register()
     return bpy.context.scene
@@ -56,8 +56,8 @@ def load_inputs(args):
     """(W, trials [{name, C, q}], rate_hz, desc) from ``args.blend`` (see the module doc)."""
     import bpy
 
-    from . import controls as ctl, simulate as simulate_scene
-    from ..bridge import fcurves
+    from .scene import controls as ctl, simulate as simulate_scene
+    from .bridge import fcurves
 
     scene = _open(args.blend)
     source = args.blend or bpy.data.filepath
@@ -96,7 +96,7 @@ def load_inputs(args):
     if not trials:
         raise SynergistError(f"{source}: no trial named {', '.join(wanted or [])}")
     if getattr(args, "desc", None):
-        from ...sim.trials import read_arm
+        from ..workflows.trials import read_arm
 
         desc = read_arm(args.desc)
     return W_out, trials, rate, desc

@@ -2,7 +2,7 @@
 
 The same synergy-driven throw on both arms: the demo's planted synergies (W 6 x 2) and the
 7 m throw's coefficients (C 2 x 200 at 100 Hz); on MyoArm through its muscle map (the
-EMG channels' synergy weights onto its 50 muscles, ``sim.models.load_model("myoarm")``).
+EMG channels' synergy weights onto its 50 muscles, ``sim.arm.load_model("myoarm")``).
 Release at the planted release time (1.15 s, frame 115). Three goal changes per model:
 release speed +10 %, and target points 0.1 m and 0.3 m beyond the original landing point (in
 the throwing direction, at ground height; the demo throw is slow at release, 0.5-0.9 m/s). Prints per model and goal the median wall time (s)
@@ -18,7 +18,8 @@ import time
 import numpy as np
 
 from synergist.demo import data as demo_data
-from synergist.sim import direct, simulate
+from synergist.sim import direct
+from synergist.sim.thesis import simulate
 
 GOAL_S = {"thesis": 2.0, "myoarm": 30.0}
 RELEASE_FRAME = 115
@@ -33,7 +34,7 @@ def throw():
 
 def arm_for(kind, W, C):
     """(direct arm adapter, model-space W)."""
-    from synergist.sim.models import load_model
+    from synergist.sim.arm import load_model
 
     if kind == "thesis":
         arm = load_model("thesis")

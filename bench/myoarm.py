@@ -13,7 +13,7 @@ seed 0), targets and trunk from its markers (analysis.angles -> sim.myoarm.targe
 4. keyframe optimisation of the c_i (2 synergies, keys every 10 frames = 20 per curve, all 7
    DoF) on planted targets (a MyoArm throw from known keys, start perturbed) and on the real
    clip (all 7 muscle-driven, and the thesis protocol: 4 DoF prescribed from the markers, 3
-   muscle-driven), beside the thesis arm's ``sim.optimise.optimise_keys`` (3 DoF) on the same clip.
+   muscle-driven), beside the thesis arm's ``sim.thesis.optimise.optimise_keys`` (3 DoF) on the same clip.
 Goal: optimisation <= 10 s on this 2-core machine (the thesis: 8 h).
 Run: ``.venv/bin/python bench/myoarm.py [--repeats 3]``.
 """
@@ -36,11 +36,11 @@ import mujoco.rollout  # noqa: E402
 
 from synergist.analysis import angles  # noqa: E402
 from synergist.sim import keys as K  # noqa: E402
-from synergist.sim.models import load_model  # noqa: E402
+from synergist.sim.arm import load_model  # noqa: E402
 from synergist.sim.myoarm import adapt as MA  # noqa: E402
 from synergist.sim.myoarm import base as Ba  # noqa: E402
 from synergist.sim.myoarm import optimise as MO  # noqa: E402
-from synergist.sim.myoarm import pipeline as P  # noqa: E402
+from synergist.workflows import myoarm_trial as P  # noqa: E402
 from synergist.sim.myoarm import simulate as MS  # noqa: E402
 from synergist.sim.myoarm import targets as Tg  # noqa: E402
 
@@ -160,7 +160,7 @@ def main():
     print(f"keyframes real clip, thesis protocol (3 DoF muscle-driven, 4 prescribed; published MyoArm, march + "
           f"global): {t_k:.2f} s  {ok_.iterations} iterations  {ok_.rollouts:.0f} throw-equivalents\n"
           f"  r2 before {fmt(ok_.r2_before)}\n  r2 after  {fmt(ok_.r2_after)}")
-    from synergist.sim import optimise as TO
+    from synergist.sim.thesis import optimise as TO
 
     thesis = load_model("thesis")
     Wt = thesis.muscle_map(ch).weights(Wn)

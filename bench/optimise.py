@@ -21,11 +21,11 @@ import time
 import numpy as np
 
 from synergist.demo.data import DEMO_TRIAL
-from synergist.sim.reoptimise import perturb_coefficients
+from synergist.workflows.reoptimise import perturb_coefficients
 from synergist.demo import data as demo_data
 from synergist.analysis import emg, nmf
 from synergist.demo import targets as demo_targets
-from synergist.sim import description, model, optimise, stepwise
+from synergist.sim.thesis import description, model, optimise, stepwise
 
 SEED = 0
 

@@ -1,7 +1,7 @@
 """Benchmark of the arm simulation (prints medians; run: .venv/bin/python bench/sim.py).
 
 1. one 2 s demo throw (T = 200 samples at 100 Hz, 1990 physics steps of 1 ms) with
-   ``sim.simulate.simulate`` on one core, beside the floors over the same model: a bare
+   ``sim.thesis.simulate.simulate`` on one core, beside the floors over the same model: a bare
    Python loop of ``mujoco.mj_step`` and one ``mujoco.rollout`` call on the calling thread;
 2. batched rollouts (``simulate_batch``, persistent Rollout with 2 threads) in physics
    steps per second, beside ``mujoco.rollout`` with one thread on the same batch;
@@ -22,7 +22,7 @@ import mujoco  # noqa: E402
 import mujoco.rollout  # noqa: E402
 
 from synergist.demo import data as demo_data  # noqa: E402
-from synergist.sim import adapt, description, model, simulate  # noqa: E402
+from synergist.sim.thesis import adapt, description, model, simulate  # noqa: E402
 from synergist.demo import targets as demo_targets  # noqa: E402
 
 REPEATS = 30

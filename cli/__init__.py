@@ -4,7 +4,7 @@
 ``bpy.utils.register_cli_command``) and ``python -m synergist <verb> ...`` both call
 :func:`main`. Each verb is a module of this package with ``HELP``, ``add_arguments(parser)``
 and ``run(args) -> int``; it is imported only when used. A verb only parses its arguments,
-calls the core (``analysis``, ``sim``, ``demo``; ``addon.scene.blend_inputs`` for ``--blend``)
+calls the core (``analysis``, ``sim``, ``demo``; ``addon.blend_inputs`` for ``--blend``)
 and prints; to add one, write ``cli/<verb>.py`` and add a line to :data:`VERBS` and ``_HELP``.
 Exit code 0 on success; on failure one line on stderr (a traceback only with ``--debug``).
 """

@@ -4,12 +4,12 @@ Same inputs as ``synergist simulate`` (``--truth``, ``--synergies``, ``--trial``
 adapts [F0, l_mr, r, q_r] per DoF so the synergies reproduce the trial's angles, optionally
 starting from parameters perturbed by ``--perturb`` (fraction, e.g. 0.3). Writes ``--out``
 JSON (r^2 per DoF before and after, seconds, seed, per-DoF details) and ``--desc-out`` the
-adapted description JSON. The core is ``sim.trials.adapt_trial`` (arrays in, dict out).
+adapted description JSON. The core is ``workflows.trials.adapt_trial`` (arrays in, dict out).
 """
 
 from .. import defaults
 from ..errors import SynergistError
-from ..sim.trials import adapt_trial
+from ..workflows.trials import adapt_trial
 from .simulate import add_common_arguments, load_inputs, run_verb, write_json
 
 HELP = "adapt the arm's muscle parameters (F0, l_mr, r, q_r per DoF) to a throw's joint angles"
@@ -30,7 +30,7 @@ def add_arguments(parser):
 def _finish(args, result, adapted, exported, notes=(), write=write_json):
     """Print r^2 before/after per DoF (and the notes); write ``--out`` (with ``write``),
     ``--desc-out`` (the adapted description) and ``--model-out`` (the MJCF of ``exported``)."""
-    from ..sim import model
+    from ..sim.thesis import model
 
     for dof in result["r2_after"]:
         print(f"r2 {dof} before {result['r2_before'][dof]:.4f} after {result['r2_after'][dof]:.6f}")
@@ -48,7 +48,7 @@ def _finish(args, result, adapted, exported, notes=(), write=write_json):
 
 def run_real(args):
     """``adapt --targets FILE --synergies|--emg FILE``: Eq 4.8 on real targets, physiological bounds."""
-    from ..sim import experiment
+    from ..workflows import experiment
     from . import target_options
 
     if args.perturb:

@@ -6,10 +6,10 @@ INPUT (a C3D with markers or an angles.csv: the first pose and the release time)
 ``--release-height H`` (m). Writes ``--out`` R.json with ``goal``, ``achieved``
 (``release_speed_m_s``, ``release_height_m``, ``release_direction``, ``landing_m``),
 ``errors``, the new C and keys; ``--synergies-out`` a synergies.json with the new C.
-The core is ``analysis.direct_files`` -> ``sim.direct``.
+The core is ``workflows.direct_files`` -> ``sim.direct``.
 """
 
-from ..analysis import direct_files
+from ..workflows import direct_files
 from ..errors import SynergistError
 
 HELP = "direct the throw: re-optimise the c_i keys for a release speed or a target point"

@@ -2,13 +2,13 @@
 
 Writes DIR/synergies.json: muscles, n_synergies, W (muscles x N), r2 and vaf curves over
 N = 1..n_max, rule, settings (the EMG chain and NMF as applied), trials (name, condition, rate,
-C), seconds, seed. The work is ``analysis.extract_files.extract_files``.
+C), seconds, seed. The work is ``workflows.extract_files.extract_files``.
 """
 
 import re
 
 from .. import defaults
-from ..analysis.extract_files import extract_files
+from ..workflows.extract_files import extract_files
 from ..errors import SynergistError
 
 HELP = "extract muscle synergies from C3D/CSV recordings and write synergies.json"

@@ -2,7 +2,7 @@
 
 INPUT: a C3D with markers or an angles.csv (``analysis.angles``). Inverse dynamics of the
 recorded motion on the arm, static optimisation of the muscle activations, NMF with the
-model-order rules, a tracking pass (``analysis.motion_synergies``). Writes DIR/synergies.json
+model-order rules, a tracking pass (``workflows.motion_synergies``). Writes DIR/synergies.json
 (the ``extract`` format, so ``simulate --synergies`` takes it), activations.csv, residuals.csv,
 arm.json (the arm adapted to the motion: ``--desc`` for ``simulate``) and report.json.
 ``--model myoarm`` (a C3D: the trunk's pose comes from the markers): MyoArm's fast build with
@@ -11,7 +11,7 @@ protocol), a feedback pass over all muscles, NMF of its activations, tracking an
 refinement in synergy space (``motion_files_myoarm``); myoarm.json instead of arm.json.
 """
 
-from ..analysis import motion_synergies as MS
+from ..workflows import motion_synergies as MS
 from ..errors import SynergistError
 
 HELP = "synergies from motion alone (inverse dynamics + static optimisation + NMF), no EMG"

@@ -1,17 +1,17 @@
 """``--model thesis|myoarm`` for ``simulate``, ``adapt`` and ``optimise`` (parsing and printing only).
 
-With ``--model myoarm`` the verbs run MyoArm (``sim.models.load_model("myoarm")``) on a
+With ``--model myoarm`` the verbs run MyoArm (``sim.arm.load_model("myoarm")``) on a
 recording: ``--targets FILE.c3d`` (markers: the 7 arm DoF and the trunk, via
 ``analysis.angles`` and ``sim.myoarm.targets``) driven by ``--emg FILE`` (its EMG -> ``--n``
 synergies) or ``--synergies FILE`` (``synergist extract``'s JSON; its first trial's C when it
 has the targets' length, else constant starting keys). ``--muscle-map`` is then a JSON/TOML
-file (``sim.myoarm.muscle_map``). The work is ``sim.myoarm.pipeline``:
+file (``sim.myoarm.muscle_map``). The work is ``workflows.myoarm_trial``:
 
 - simulate: the EMG-driven, published MyoArm; r^2 per DoF, the muscle map;
 - adapt: the bounded group scalings; r^2 before/after, every fitted value beside the published;
 - optimise: adaptation and keyframe c_i optimisation on all 7 DoF (Table 4.2-style rows),
   ``--rounds`` rounds (the best reported), marching start on every round (lookahead 40 frames,
-  24 screened candidate levels per window, two passes: ``sim.myoarm.pipeline.run``'s defaults);
+  24 screened candidate levels per window, two passes: ``workflows.myoarm_trial.run``'s defaults);
   a DoF that no synergy-driven muscle crosses is passive (weight 0.1 unless ``--dof-weights``
   names it; a printed note says so).
 
@@ -149,7 +149,7 @@ def _build_of(path):
 
 
 def _drive(args, targets):
-    from ..sim.myoarm import pipeline as P
+    from ..workflows import myoarm_trial as P
 
     if getattr(args, "emg", None) and getattr(args, "synergies", None):
         raise SynergistError("--model myoarm: give --synergies or --emg, not both")
@@ -182,10 +182,10 @@ def _drive(args, targets):
 def run(args, verb):
     """The ``--model myoarm`` branch of ``verb`` (simulate | adapt | optimise)."""
     from ..analysis import angles
-    from ..sim.models import load_model
+    from ..sim.arm import load_model
     from ..sim.myoarm import adapt as MA
     from ..sim.myoarm import optimise as MO
-    from ..sim.myoarm import pipeline as P
+    from ..workflows import myoarm_trial as P
     from ..sim.myoarm import simulate as MS
     from ..sim.myoarm import targets as Tg
 

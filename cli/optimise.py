@@ -1,9 +1,9 @@
 """``synergist optimise``: re-optimise one throw's synergy coefficients (headless, bpy-free).
 
 Pipeline of the thesis's Table 4.2 on one throw: the initial synergies on the starting arm,
-after muscle-parameter adaptation (``sim.adapt``, Eq 4.8), then after coefficient
-optimisation by the keyframe method (``sim.optimise``, default) and/or the thesis's
-per-step method with its activation filter (``sim.stepwise``, Eq 4.9-4.13). Reports r^2 per
+after muscle-parameter adaptation (``sim.thesis.adapt``, Eq 4.8), then after coefficient
+optimisation by the keyframe method (``sim.thesis.optimise``, default) and/or the thesis's
+per-step method with its activation filter (``sim.thesis.stepwise``, Eq 4.9-4.13). Reports r^2 per
 DoF at each stage, the cross-correlation of each c_i with its new curve against lag (peak and
 lag, Fig 4.15) and the wall times, as JSON (``--out``).
 
@@ -12,13 +12,13 @@ perturbed: 80 ms late, rescaled and noisy, seeded; targets = the planted motion)
 ``--truth`` (a demo ground_truth.json or its folder) with ``--synergies`` (synergies JSON:
 W, muscles, trials[name, C]) and/or ``--targets`` (JSON: ``frames`` or ``times_s``,
 ``angles_rad`` M x 3, optional ``weights`` {dof: w}). The work is
-``sim.reoptimise.optimise_throw`` (arrays in, dict out).
+``workflows.reoptimise.optimise_throw`` (arrays in, dict out).
 
 ``--blend FILE`` runs exactly what Blender's Optimise button runs on that file:
 ``addon/scene/optimise.gather`` (the controls' active Action, or ``--trial``; targets = the
 keyed frames of the target Action; the scene's arm, not adapted again; the scene's
 Optimisation settings unless an option is given) and ``addon/scene/optimise.compute``
-(``sim.reoptimise.optimise_coefficients``). The .blend is not written.
+(``workflows.reoptimise.optimise_coefficients``). The .blend is not written.
 """
 
 import numpy as np
@@ -27,8 +27,8 @@ from ..analysis.json_file import read_json
 from ..demo.data import DEMO_TRIAL, demo_throw
 from .. import defaults
 from ..errors import SynergistError
-from ..sim.reoptimise import optimise_throw, perturb_coefficients
-from ..sim.trials import adapt_trial, read_arm, start_arm
+from ..workflows.reoptimise import optimise_throw, perturb_coefficients
+from ..workflows.trials import adapt_trial, read_arm, start_arm
 from . import target_options
 from .simulate import load_inputs, run_verb
 
@@ -44,7 +44,7 @@ def add_arguments(parser):
     parser.add_argument("--truth", default=None,
                         help="demo ground_truth.json or its folder (default: the embedded demo)")
     parser.add_argument("--synergies", default=None, help="synergies JSON (W, muscles, trials[name, C])")
-    from ..addon.scene import blend_inputs
+    from ..addon import blend_inputs
 
     blend_inputs.add_argument(parser)  # --blend FILE: rig, synergies and targets from a .blend
     parser.add_argument("--trial", default=None, help=f"trial name (default {DEMO_TRIAL} or the last; --blend: the controls' active Action)")
@@ -80,7 +80,7 @@ def add_arguments(parser):
 
 
 def _targets(args, trial, rate_hz):
-    from ..sim import optimise
+    from ..sim.thesis import optimise
 
     if not args.targets:
         T = trial["q"].shape[0]
@@ -89,7 +89,7 @@ def _targets(args, trial, rate_hz):
             raise SynergistError(f"optimise: --target-step {step!r} must be a positive integer")
         idx = np.arange(0, T, step)
         return idx, trial["q"][idx], None
-    from ..sim import targets as tg
+    from ..sim.thesis import targets as tg
 
     tj = read_json(args.targets, "targets")
     T = trial["q"].shape[0]
@@ -127,8 +127,8 @@ def run_real(args):
     """``optimise --targets FILE --synergies|--emg FILE``: Table 4.2 on a real trial."""
     import sys
 
-    from ..sim import experiment
-    from ..sim import report as Rp
+    from ..workflows import experiment
+    from ..workflows import report as Rp
 
     if args.perturb:
         raise SynergistError("optimise: --perturb is a demo setting; real --targets start from the given arm")
@@ -166,8 +166,8 @@ def run_real(args):
 def run_blend(args):
     """``optimise --blend FILE``: Blender's Optimise (gather -> compute) on the file, reported."""
     from ..addon.scene import optimise as optimise_scene
-    from ..sim import reoptimise
-    from ..sim import report as Rp
+    from ..workflows import reoptimise
+    from ..workflows import report as Rp
 
     for given, what in ((args.synergies, "--synergies"), (args.truth, "--truth"), (args.targets, "--targets")):
         if given:

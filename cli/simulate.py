@@ -5,8 +5,8 @@ dataset folder holding one; optionally ``--synergies`` a JSON with ``W`` (muscle
 named by ``muscles``: EMG names or m1..m6) and ``trials`` [{name, C (N x T)}] to use instead
 of the planted ones; ``--desc`` an arm description JSON (default: the default arm).
 Writes ``--out`` JSON: r^2 per DoF per trial and their mean, timings, seed; ``--model-out``
-the MJCF. The core is ``sim.trials.simulate_trials`` (arrays in, dict out); inputs come
-from :func:`load_inputs` (``--blend``: ``addon.scene.blend_inputs``).
+the MJCF. The core is ``workflows.trials.simulate_trials`` (arrays in, dict out); inputs come
+from :func:`load_inputs` (``--blend``: ``addon.blend_inputs``).
 """
 
 import json
@@ -16,14 +16,14 @@ import numpy as np
 
 from ..analysis.json_file import read_json
 from ..errors import SynergistError
-from ..sim.trials import read_arm, rows_for_muscles, simulate_trials
+from ..workflows.trials import read_arm, rows_for_muscles, simulate_trials
 
 HELP = "simulate the MuJoCo arm driven by synergies; r^2 of joint angles per DoF vs the targets"
 
 
 def add_common_arguments(parser):
     parser.add_argument("--truth", default=None, help="demo ground_truth.json, or the dataset folder holding it")
-    from ..addon.scene import blend_inputs
+    from ..addon import blend_inputs
 
     blend_inputs.add_argument(parser)  # --blend FILE: rig, synergies and targets from a .blend
     parser.add_argument("--synergies", default=None, help="synergies JSON (W, muscles, trials[name, C]); "
@@ -51,7 +51,7 @@ def load_inputs(args):
     from ..demo import data as demo_data
 
     if getattr(args, "blend", None) is not None:
-        from ..addon.scene import blend_inputs
+        from ..addon import blend_inputs
 
         return blend_inputs.load_inputs(args)
     if not args.truth:
@@ -103,7 +103,7 @@ def write_json(path, data):
 
 def _finish(args, result, desc, notes=(), write=write_json):
     """Print r^2 per DoF (and the notes), write ``--model-out`` and ``--out`` (with ``write``)."""
-    from ..sim import model
+    from ..sim.thesis import model
 
     result["seed"] = args.seed
     for dof, value in result["r2"].items():
@@ -121,7 +121,7 @@ def _finish(args, result, desc, notes=(), write=write_json):
 
 def run_real(args):
     """``simulate --targets FILE --synergies|--emg FILE``: the arm on real targets."""
-    from ..sim import experiment
+    from ..workflows import experiment
     from . import target_options
 
     inp = target_options.load(args, "simulate")

@@ -1,7 +1,7 @@
 """The real-target options shared by ``simulate``, ``adapt`` and ``optimise`` (parsing only).
 
-``--targets FILE`` (an angles.csv or a C3D: ``sim.targets``) with ``--synergies FILE`` or
-``--emg FILE`` for the drive (``sim.drive``); the work is ``sim.experiment``.
+``--targets FILE`` (an angles.csv or a C3D: ``sim.thesis.targets``) with ``--synergies FILE`` or
+``--emg FILE`` for the drive (``workflows.drive``); the work is ``workflows.experiment``.
 """
 
 from pathlib import Path
@@ -49,8 +49,9 @@ def check_exclusive(args, verb):
 
 
 def load(args, verb):
-    """``sim.experiment.Inputs`` from the parsed arguments."""
-    from ..sim import experiment, targets
+    """``workflows.experiment.Inputs`` from the parsed arguments."""
+    from ..workflows import experiment
+    from ..sim.thesis import targets
 
     check_exclusive(args, verb)
     desc, _ = load_desc(args)
@@ -63,7 +64,8 @@ def load(args, verb):
 def load_desc(args):
     """(arm, arm before adaptation or None) from ``--desc`` (default: the default arm)."""
     from ..analysis.json_file import read_json
-    from ..sim import description, experiment
+    from ..sim.thesis import description
+    from ..workflows import experiment
 
     if not args.desc:
         return description.default_description(), None
@@ -74,7 +76,7 @@ def write_report(path, report, traj_key="trajectories"):
     """Write the JSON report and its trajectories as a CSV beside it (named in the JSON)."""
     import json
 
-    from ..sim import report as Rp
+    from ..workflows import report as Rp
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -19,7 +19,7 @@ import bpy
 from ..addon.scene import controls as ctl, live, optimise as optimise_scene, simulate as simulate_scene
 from ..addon.scene.study import image_name, run_study
 from ..addon.bridge import fcurves
-from ..sim.description import DOFS
+from ..sim.thesis.description import DOFS
 from ..sim.keys import reduce_keys
 from . import data as demo_data, study as demo_study
 from ..addon.props import settings
@@ -71,7 +71,7 @@ def stage_simulate(ctx):
     n_frames = np.asarray(truth["trials"][0]["angles_rad"]).shape[1]
     _select(scene, rig, obj, trial, n_frames)
     action, out = simulate_scene.simulate_scene(scene)
-    from ..sim import model as sim_model
+    from ..sim.thesis import model as sim_model
 
     sim_model.export_mjcf(simulate_scene.description(scene, simulate_scene.bone_map(scene, rig)),
                           ctx.out / "arm_from_rig.xml")

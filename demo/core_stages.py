@@ -15,10 +15,10 @@ import numpy as np
 
 from .. import defaults
 from ..analysis import strategy
-from ..analysis.extract_files import extract_files
-from ..sim import description, model
-from ..sim.reoptimise import optimise_throw, perturb_coefficients
-from ..sim.trials import adapt_trial, rows_for_muscles, simulate_trials, start_arm
+from ..workflows.extract_files import extract_files
+from ..sim.thesis import description, model
+from ..workflows.reoptimise import optimise_throw, perturb_coefficients
+from ..workflows.trials import adapt_trial, rows_for_muscles, simulate_trials, start_arm
 from . import data as demo_data
 
 DEMO_PERTURB = defaults.DEMO["perturb"]  # the demo's start arm: +/- this fraction (demo only)

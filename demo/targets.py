@@ -3,14 +3,14 @@
 ``demo/data.py`` writes these angles into ground_truth.json (and derives the
 markers from them), so the demo's targets are exactly reachable by the simulation: driving
 the default model with the planted W and C reproduces them, and parameter adaptation
-(sim/adapt.py) from perturbed parameters has a known optimum.
+(sim/thesis/adapt.py) from perturbed parameters has a known optimum.
 """
 
 import json
 
 import numpy as np
 
-from ..sim import description, model, simulate
+from ..sim.thesis import description, model, simulate
 
 _CACHE = {}  # description JSON -> compiled model
 

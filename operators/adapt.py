@@ -2,10 +2,10 @@
 
 import bpy
 
-from .. import jobs
-from ..props import settings
-from ..scene import adapt
-from ...sim.description import DOFS
+from ..addon import jobs
+from ..addon.props import settings
+from ..addon.scene import adapt
+from ..sim.thesis.description import DOFS
 from . import common
 
 

@@ -3,11 +3,11 @@
 import bpy
 from bpy.props import EnumProperty
 
-from .. import jobs
+from ..addon import jobs
 from . import common
-from ..bridge import fcurves
-from ..scene import backups, controls
-from ...errors import SynergistError
+from ..addon.bridge import fcurves
+from ..addon.scene import backups, controls
+from ..errors import SynergistError
 
 _NONE = "NONE"
 _items = []  # Blender keeps only pointers into the strings of a dynamic enum: hold them here
@@ -70,7 +70,7 @@ class SYNERGIST_OT_restore_backup(jobs.Operator, bpy.types.Operator):
         if obj is not None and fcurves.active_action(obj) == target:
             controls.bake_activation_view(obj, target, force=True)
             try:
-                from ..scene import simulate
+                from ..addon.scene import simulate
 
                 simulate.simulate_scene(context.scene)
             except SynergistError as exc:

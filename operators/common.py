@@ -13,7 +13,7 @@ import bpy
 from bpy.props import CollectionProperty, StringProperty
 from bpy_extras.io_utils import ImportHelper
 
-from ..props import settings
+from ..addon.props import settings
 
 
 def refuse(cls, message):

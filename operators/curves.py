@@ -3,11 +3,11 @@
 import bpy
 from bpy.props import BoolProperty, StringProperty
 
-from .. import jobs
-from ..bridge import fcurves
-from ..props import settings
-from ..scene import backups, controls
-from ...errors import SynergistError
+from ..addon import jobs
+from ..addon.bridge import fcurves
+from ..addon.props import settings
+from ..addon.scene import backups, controls
+from ..errors import SynergistError
 from . import common
 
 

@@ -3,9 +3,9 @@
 import bpy
 from bpy_extras.io_utils import ExportHelper
 
-from .. import jobs
-from ..scene import simulate
-from ...sim import model as sim_model
+from ..addon import jobs
+from ..addon.scene import simulate
+from ..sim.thesis import model as sim_model
 from . import common
 
 

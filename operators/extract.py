@@ -2,8 +2,8 @@
 
 import bpy
 
-from .. import jobs
-from ..scene import extract
+from ..addon import jobs
+from ..addon.scene import extract
 from . import common
 
 

@@ -3,8 +3,8 @@ static optimisation, NMF), keyed on the controls object as Extract does (backgro
 
 import bpy
 
-from .. import jobs
-from ..scene import from_motion
+from ..addon import jobs
+from ..addon.scene import from_motion
 from . import common
 
 

@@ -3,9 +3,9 @@
 import bpy
 from bpy.props import StringProperty
 
-from .. import jobs
-from ..props import settings
-from ..scene import recordings
+from ..addon import jobs
+from ..addon.props import settings
+from ..addon.scene import recordings
 from . import common
 
 

@@ -3,9 +3,9 @@
 import bpy
 from bpy.props import BoolProperty, EnumProperty, StringProperty
 
-from .. import jobs
-from ..props import settings
-from ..scene import arm_pose, mocap
+from ..addon import jobs
+from ..addon.props import settings
+from ..addon.scene import arm_pose, mocap
 from . import common
 
 

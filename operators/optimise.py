@@ -3,9 +3,9 @@ rotations (background, progress, Esc cancels; the previous curves are kept in a 
 
 import bpy
 
-from .. import jobs
-from ..scene import optimise
-from ...sim.description import DOFS
+from ..addon import jobs
+from ..addon.scene import optimise
+from ..sim.thesis.description import DOFS
 from . import common
 
 

@@ -7,10 +7,10 @@ Also: fill the bone pickers from auto-detection, and switch the rig between targ
 
 import bpy
 
-from .. import jobs
-from ..props import settings
-from ..scene import armature, simulate
-from ...sim.description import DOFS
+from ..addon import jobs
+from ..addon.props import settings
+from ..addon.scene import armature, simulate
+from ..sim.thesis.description import DOFS
 from . import common
 
 

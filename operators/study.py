@@ -3,9 +3,9 @@ the study's subject list (height / mass) from the scene's recordings."""
 
 import bpy
 
-from .. import jobs
-from ..props import settings
-from ..scene import study
+from ..addon import jobs
+from ..addon.props import settings
+from ..addon.scene import study
 from . import common
 
 

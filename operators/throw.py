@@ -4,9 +4,9 @@ curves are kept in a backup Action)."""
 
 import bpy
 
-from .. import jobs
-from ..scene import throw
-from ..props import settings
+from ..addon import jobs
+from ..addon.scene import throw
+from ..addon.props import settings
 from . import common
 
 

@@ -3,8 +3,8 @@ Drive Arm), and the arm model (thesis / MyoArm) with the muscle-path toggle (und
 
 import bpy
 
-from ..scene import arm_pose
-from ...sim import rig_pose as RP
+from ..addon.scene import arm_pose
+from ..sim import rig_pose as RP
 from . import common
 
 _CONVENTION_LINES = (

@@ -2,8 +2,8 @@
 
 import bpy
 
-from ..scene import controls
-from ..bridge import fcurves
+from ..addon.scene import controls
+from ..addon.bridge import fcurves
 from . import common
 
 

@@ -11,9 +11,9 @@ the given key (cheap to build: names, lengths, the stored string) changes.
 
 import bpy
 
-from .. import jobs
-from ..bridge import handlers
-from ..props import settings
+from ..addon import jobs
+from ..addon.bridge import handlers
+from ..addon.props import settings
 
 
 class SynergistPanel:

@@ -2,8 +2,8 @@
 
 import bpy
 
-from ..bridge import previews
-from ...sim.description import DOFS
+from ..addon.bridge import previews
+from ..sim.thesis.description import DOFS
 from . import common
 
 

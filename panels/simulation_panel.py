@@ -2,10 +2,10 @@
 
 import bpy
 
-from ..props.sim import bone_names
-from ..scene import armature, live
-from ...errors import SynergistError
-from ...sim.description import DOFS, MUSCLE_DOF, MOMENT_ARMS_M
+from ..addon.props.sim import bone_names
+from ..addon.scene import armature, live
+from ..errors import SynergistError
+from ..sim.thesis.description import DOFS, MUSCLE_DOF, MOMENT_ARMS_M
 from . import common
 
 _BONES = (("bone_upper_arm", "axis_upper_arm", "Upper arm"), ("bone_forearm", "axis_forearm", "Forearm"),

@@ -4,8 +4,8 @@ condition) and the selected figure as a picture."""
 
 import bpy
 
-from ..bridge import previews
-from ..scene import study as study_scene
+from ..addon.bridge import previews
+from ..addon.scene import study as study_scene
 from . import common
 
 # Table 3.3 (Kaufman & Rousseeuw): the silhouette bands.

@@ -2,8 +2,8 @@
 
 import bpy
 
-from ..scene import controls, from_motion
-from ..bridge import previews
+from ..addon.scene import controls, from_motion
+from ..addon.bridge import previews
 from . import common
 
 

@@ -5,7 +5,7 @@ import json
 
 import bpy
 
-from ..scene import throw
+from ..addon.scene import throw
 from . import common
 
 

@@ -1,9 +1,9 @@
 """The arm model choice: ``load_model("thesis" | "myoarm")`` behind one interface (bpy-free).
 
-- ``"thesis"``: the thesis's arm (``sim/description.py`` + ``sim/model.py``: three sagittal
+- ``"thesis"``: the thesis's arm (``sim/thesis/description.py`` + ``sim/thesis/model.py``: three sagittal
   hinges, six muscles m1..m6 on constant moment arms), unchanged; the default, for
   reproducing the thesis. Its trunk is fixed unless a ``base`` trajectory is given: then the
-  same arm hanging from a moving thorax (``settings.base``, ``sim/model.py``; built once, on
+  same arm hanging from a moving thorax (``settings.base``, ``sim/thesis/model.py``; built once, on
   first use) rides on it, its three hinges relative to the thorax.
 - ``"myoarm"``: MyoArm from the pinned myo-sim package (``sim/myoarm``), 7 arm DoF, its
   published muscles; the trunk follows a recorded thorax (``sim/myoarm/base.py``).
@@ -40,13 +40,13 @@ class ArmModel:
 
     def _thesis(self, base):
         """The compiled thesis arm for ``base``: this model, or its moving-trunk variant."""
-        from . import simulate as S
+        from .thesis import simulate as S
 
         if base is None or S.model_info(self.model)["base"] is not None:
             return self.model
         if self.base_model is None:
-            from . import description as D
-            from . import model as Mo
+            from .thesis import description as D
+            from .thesis import model as Mo
 
             self.base_model = Mo.build_model(D.with_base(self.desc))
         return self.base_model
@@ -64,7 +64,7 @@ class ArmModel:
             from .myoarm import spec as Sp
 
             return SB.from_joint_angles(ja, t, Sp.base_point(self.model), Sp.THORAX_AXES0, cutoff_hz)
-        from . import model as Mo
+        from .thesis import model as Mo
 
         return SB.from_joint_angles(ja, t, Mo.thorax_point(self.desc), Mo.THORAX_AXES0, cutoff_hz)
 
@@ -74,7 +74,7 @@ class ArmModel:
             from .myoarm import simulate as MS
 
             return MS.simulate(self.model, u, rate_hz, q0, qd0, base)
-        from . import simulate as S
+        from .thesis import simulate as S
 
         return S.simulate(self._thesis(base), u, rate_hz, q0, qd0, base=base)
 
@@ -84,7 +84,7 @@ class ArmModel:
             from .myoarm import simulate as MS
 
             return MS.simulate_batch(self.model, u, rate_hz, q0, qd0, base, threads, models)
-        from . import simulate as S
+        from .thesis import simulate as S
 
         return S.simulate_batch(self._thesis(base), u, rate_hz, q0, qd0, threads, models=models, base=base)
 
@@ -94,7 +94,7 @@ class ArmModel:
 
         if self.kind == "myoarm":
             return MM.build(channels, self.muscles, settings)
-        from .description import MUSCLE_EMG
+        from .thesis.description import MUSCLE_EMG
 
         # the thesis arm: m_j <- the channel naming MUSCLE_EMG[m_j]; others at the baseline
         table = {m.lower(): (j,) for j, m in MUSCLE_EMG.items()}
@@ -148,8 +148,8 @@ def load_model(kind="thesis", desc=None, **options):
         base = options.pop("base", None)
         if options:
             raise SynergistError(f"thesis arm: unknown option(s) {', '.join(sorted(options))}")
-        from . import description as D
-        from . import model as Mo
+        from .thesis import description as D
+        from .thesis import model as Mo
 
         desc = desc if desc is not None else D.default_description()
         if base is not None:

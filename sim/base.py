@@ -9,7 +9,7 @@ qacc* plus a critically damped correction of drift, whatever the arm does (A dwa
 arm's reaction), while the arm keeps its coupling to the base acceleration in the mass
 matrix: gravity and the trunk's linear and angular accelerations act on the arm. (A mocap
 body would move the arm without giving it the base's acceleration.) :func:`add_base`
-builds the joints and actuators on an ``mujoco.MjSpec`` body (sim/model.py for the thesis
+builds the joints and actuators on an ``mujoco.MjSpec`` body (sim/thesis/model.py for the thesis
 arm, sim/myoarm/spec.py for MyoArm).
 
 The trajectory (:class:`BaseTrajectory`): translation = recorded IJ - model IJ at rest (m),

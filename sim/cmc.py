@@ -14,7 +14,7 @@ optimisation at that state the activations a*, and the excitations u_k held over
 sample interval are those whose mean activation over it is a* (MuJoCo's activation dynamics
 inverted, ``static_opt.excitation_for``). The excitations u (T x muscles) are the result: the
 open-loop forward simulation driven by u is exactly the tracked one (same initial state: the
-recorded pose and rates, activations settled at u_0, as ``sim.simulate.simulate``).
+recorded pose and rates, activations settled at u_0, as ``sim.thesis.simulate.simulate``).
 
 With ``W`` (muscles x N synergies) the static optimisation is done in synergy space (the
 unknowns are the coefficients c(t) in [0, 1], the F-curve range, a = W c): the tracking pass then yields c_i(t)
@@ -31,7 +31,7 @@ from scipy.interpolate import CubicSpline
 from ..errors import SynergistError
 from . import inverse as I
 from . import static_opt as SO
-from .description import DOFS
+from .thesis.description import DOFS
 
 
 @dataclass

@@ -4,7 +4,7 @@ Given synergies W (muscles x N) and coefficient curves C (N x T) that drive an a
 throw, and task goals at the release (release speed in m/s or as a factor of the original,
 release height, release direction, or a target point the ball must reach in ballistic flight,
 ``sim/ballistics.py``), the keys of the c_i curves (PCHIP between keys, ``sim/keys.py``, as
-in ``sim/optimise.py``), optionally also W within bounds, are re-optimised so that the
+in ``sim/thesis/optimise.py``), optionally also W within bounds, are re-optimised so that the
 simulated hand at the release frame meets the goals while the curves stay close to the
 original ones and the joints stay near the original motion (soft joint targets):
 
@@ -88,7 +88,7 @@ class DirectSettings:
     ``reg_orig``, ``joint_weight``, ``reg_W`` term weights (module doc); ``optimise_W`` with
     relative bound ``W_bound`` (each entry within W0 +- W_bound * max W0 column entry);
     ``max_iter`` solver iterations; ``jacobian`` "tangent" (the thesis arm without
-    ``optimise_W``: sensitivities through the linearised sample map, ``sim/sensitivity.py``) or
+    ``optimise_W``: sensitivities through the linearised sample map, ``sim/thesis/sensitivity.py``) or
     "fd" (mujoco.minimize's finite differences, one batched rollout of n + 1 throws); stop when two successive iterations each lower the
     objective by less than ``ftol`` (relative), or, once every goal is within its tolerance,
     one iteration by less than ``ftol_met``; ``threads`` rollout threads; ``seed`` recorded only."""
@@ -146,14 +146,14 @@ class DirectResult:
 
 
 class ThesisArm:
-    """The thesis arm (``sim/model.py``) behind the interface :func:`direct` uses.
+    """The thesis arm (``sim/thesis/model.py``) behind the interface :func:`direct` uses.
 
     ``q0``/``qd0`` initial pose (rad) / rates (rad/s); ``hand_site`` the site at the hand
     (the model's ``hand_end``, the 3rd metacarpal end of the hand segment)."""
 
     def __init__(self, model, rate_hz=100.0, q0=None, qd0=None, hand_site="hand_end", threads=2):
-        from .description import DOFS, MUSCLES
-        from .sensitivity import ArmRollout
+        from .thesis.description import DOFS, MUSCLES
+        from .thesis.sensitivity import ArmRollout
 
         self.model, self.rate_hz = model, float(rate_hz)
         self.muscles, self.joints = list(MUSCLES), list(DOFS)
@@ -180,7 +180,7 @@ class ThesisArm:
 
 
 class MyoArm:
-    """MyoArm (``sim.models.load_model("myoarm")``) behind the interface :func:`direct` uses.
+    """MyoArm (``sim.arm.load_model("myoarm")``) behind the interface :func:`direct` uses.
 
     ``arm`` the loaded ArmModel; ``q0``/``qd0`` (7,) rad, rad/s; ``base`` the trunk's
     ``sim.myoarm.base.BaseTrajectory`` or None; ``hand_body`` the hand point (default
@@ -407,7 +407,7 @@ class _Problem:
         self.seen = {X[:, b].tobytes(): o for b, o in enumerate(outs)}  # the latest batch, by x
         return np.stack([o["r"] for o in outs], axis=1)
 
-    # --- tangent-linear Jacobian (thesis arm: sim.sensitivity.ArmRollout) ---------------------
+    # --- tangent-linear Jacobian (thesis arm: sim.thesis.sensitivity.ArmRollout) ---------------------
     def tangent_ok(self):
         return hasattr(self.arm, "roll") and not self.optimise_W
 

@@ -22,7 +22,7 @@ from scipy import signal
 from scipy.interpolate import CubicSpline
 
 from ..errors import SynergistError
-from .description import DOFS
+from .thesis.description import DOFS
 
 
 @dataclass

@@ -33,7 +33,7 @@ import numpy as np
 from scipy.optimize import lsq_linear
 
 from ..errors import SynergistError
-from .description import MUSCLES
+from .thesis.description import MUSCLES
 from .inverse import joint_addresses
 
 TORQUE_WEIGHT = 100.0  # 1/N m, weight of the torque equations against sum a^2

@@ -3,7 +3,7 @@ task goals (``sim/direct.py``) and the report with ``goal`` / ``achieved`` / ``e
 
 The arm is the thesis arm described by ``--desc`` (default: the ``arm.json`` that
 ``motion-synergies`` wrote next to the synergies, else the default arm), or with ``model``
-"myoarm" MyoArm's motion build (``analysis.motion_synergies.myoarm_model``, its prescribed
+"myoarm" MyoArm's motion build (``workflows.motion_synergies.myoarm_model``, its prescribed
 DoF from the synergies' settings) riding on the recorded trunk, from rest in the recording's
 first pose (as ``motion-synergies --model myoarm`` made the synergies); the thesis arm starts in the
 recording's first pose and rates (the angles of ``analysis.angles``, smoothed as the
@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import SynergistError
-from .json_file import read_json
+from ..analysis.json_file import read_json
 
 
 def parse_speed(text):
@@ -38,8 +38,8 @@ def direct_files(input_path, synergies_path, out_path, *, release_speed=None, ta
     the first) for the goals; write the report JSON to ``out_path`` (and, with
     ``synergies_out``, a synergies.json holding the new C). Returns the report dict."""
     from ..sim import direct, inverse
-    from ..sim import model as arm_model
-    from ..sim.trials import read_arm, rows_for_muscles
+    from ..sim.thesis import model as arm_model
+    from .trials import read_arm, rows_for_muscles
     from . import motion_synergies as MS
 
     if model not in ("thesis", "myoarm"):

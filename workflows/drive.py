@@ -22,7 +22,7 @@ import numpy as np
 
 from ..analysis.json_file import read_json
 from ..errors import SynergistError
-from .description import MUSCLE_EMG, MUSCLES
+from ..sim.thesis.description import MUSCLE_EMG, MUSCLES
 
 NONE = ("none", "passive", "-")
 

@@ -1,13 +1,13 @@
 """The thesis experiment on real targets: simulate, adapt, optimise (bpy-free).
 
 The work behind ``synergist simulate|adapt|optimise --targets FILE`` (an angles.csv or a C3D,
-``sim.targets``) with ``--synergies FILE`` or ``--emg FILE`` for the drive (``sim.drive``):
+``sim.thesis.targets``) with ``--synergies FILE`` or ``--emg FILE`` for the drive (``workflows.drive``):
 arrays in, JSON-ready dicts out; the verbs only parse, call and print.
 
 - Time: the drive's samples (the envelope rate, from its ``t0_s``) are the simulation's; the
   targets are interpolated onto them (seconds). The arm starts at rest at the first target
-  pose (as in ``sim.adapt``; pick a ``--window`` that starts still).
-- No demo default applies: no perturbation of the arm, no clipping of C (``sim.drive``: W's
+  pose (as in ``sim.thesis.adapt``; pick a ``--window`` that starts still).
+- No demo default applies: no perturbation of the arm, no clipping of C (``workflows.drive``: W's
   model rows unit norm, C scaled with them, said in the report), real curves as the start.
 - Reports: Table 4.2 rows beside the thesis's, the trajectories (also written as a CSV beside
   the JSON by the verbs), the r^2 definition, each solver's stop (iterations, reason), the
@@ -22,10 +22,10 @@ import numpy as np
 
 from .. import defaults
 from ..errors import SynergistError
-from . import description as D
+from ..sim.thesis import description as D
 from . import drive as Dr
 from . import report as Rp
-from . import targets as Tg
+from ..sim.thesis import targets as Tg
 
 
 @dataclass
@@ -65,8 +65,8 @@ def load_inputs(targets, synergies=None, emg=None, trial=None, muscle_map=None, 
 
 
 def _simulate(desc, inp, C=None):
-    from . import model as Mo
-    from . import simulate as S
+    from ..sim.thesis import model as Mo
+    from ..sim.thesis import simulate as S
 
     a = S.activations_from_synergies(inp.drive.W, inp.drive.C if C is None else C)
     res = S.simulate(Mo.build_model(desc), a, rate_hz=inp.drive.rate_hz, q0=inp.q[0])
@@ -74,7 +74,7 @@ def _simulate(desc, inp, C=None):
 
 
 def _r2(q_sim, q_target, idx=None):
-    from . import optimise
+    from ..sim.thesis import optimise
 
     idx = np.arange(len(q_target)) if idx is None else np.asarray(idx)
     if not np.all(np.isfinite(q_sim)):
@@ -91,9 +91,9 @@ def simulate_real(desc, inp):
 
 
 def adapt_real(desc, inp, starts=None, seed=None, max_iter=None, scatter=None, threads=2):
-    """Adapt the arm (Eq 4.8, physiological bounds: ``sim.adapt``) to the real targets.
+    """Adapt the arm (Eq 4.8, physiological bounds: ``sim.thesis.adapt``) to the real targets.
     Returns (adapted description, JSON-ready report). No perturbation: the start is ``desc``."""
-    from . import adapt
+    from ..sim.thesis import adapt
 
     A = defaults.ADAPT
     starts = A["starts"] if starts is None else starts
@@ -137,8 +137,8 @@ def optimise_real(desc, inp, desc_initial=None, key_step=None, target_step=1, re
     the targets (every ``target_step``-th sample). ``desc_initial``: the arm before adaptation,
     for Table 4.2's first row. Returns the JSON-ready report; its ``stop`` says what stopped
     the solver (``no_progress`` when it made 0 iterations)."""
-    from . import model as Mo
-    from . import optimise
+    from ..sim.thesis import model as Mo
+    from ..sim.thesis import optimise
     from .reoptimise import curves_report
 
     O = defaults.OPTIMISE

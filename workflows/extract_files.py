@@ -19,7 +19,7 @@ def extract_files(inputs, out, *, channels=None, muscles=None, condition=None, s
                 seed=0, rate=100.0, time_samples=None, normalise="peak", window=None, events=None,
                 log=print):
     """The verb's work as a function; returns (path of synergies.json, Extraction)."""
-    from . import emg, pipeline
+    from ..analysis import emg, pipeline
 
     if restarts < 1:
         raise SynergistError(f"--restarts {restarts}: must be at least 1")

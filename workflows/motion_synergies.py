@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import SynergistError
-from . import nmf
+from ..analysis import nmf
 
 
 @dataclass
@@ -102,13 +102,13 @@ REFINE_SKIP = 0.01  # no keyframe refinement when sum_b w_b (1 - r^2_b) of the t
 
 
 def _is_thesis(model, joints, muscles):
-    from ..sim.description import DOFS, MUSCLES
+    from ..sim.thesis.description import DOFS, MUSCLES
 
     return list(joints) == list(DOFS) and list(muscles) == list(MUSCLES) and model.nu == len(MUSCLES)
 
 
 def _r2(q, ref, joints):
-    from . import metrics
+    from ..analysis import metrics
 
     return {name: float(v) for name, v in zip(joints, metrics.r2(q, ref, axis=0))}
 
@@ -126,10 +126,10 @@ def from_motion(model, q, rate_hz=100.0, joints=None, muscles=None, n="auto", ru
     optional low-pass of the angles before differentiation; ``omega_hz`` the tracking
     bandwidth of the feedback pass; ``sso_iters``/``effort`` of the synergy refinement;
     ``forward(W, C) -> q (T x len(joints))`` the forward simulation used for the reported
-    r^2 (default: the thesis arm's ``sim.simulate.simulate`` from the recorded first pose and
+    r^2 (default: the thesis arm's ``sim.thesis.simulate.simulate`` from the recorded first pose and
     rates; other models: the feedback pass's own simulation, which the open-loop simulation
     of W C reproduces exactly); ``refine`` (default True on the thesis arm): a last stage,
-    ``sim.optimise.optimise_keys`` on keys every ``key_step`` frames of the tracked C, W
+    ``sim.thesis.optimise.optimise_keys`` on keys every ``key_step`` frames of the tracked C, W
     fixed, every frame a target, DoF ``refine_weights`` (default shoulder 1, elbow 1, wrist
     0.1: a pitch's wrist is a passive whip that a sagittal hinge with synergy-shared muscles
     does not follow), ``refine_iter`` iterations per round, up to ``refine_rounds`` rounds (each restarted from
@@ -140,7 +140,7 @@ def from_motion(model, q, rate_hz=100.0, joints=None, muscles=None, n="auto", ru
     Returns a :class:`MotionSynergies`.
     """
     from ..sim import cmc, inverse, static_opt
-    from ..sim.description import DOFS
+    from ..sim.thesis.description import DOFS
 
     joints = list(joints or DOFS)
     q = np.asarray(q, dtype=float)
@@ -180,7 +180,7 @@ def from_motion(model, q, rate_hz=100.0, joints=None, muscles=None, n="auto", ru
         if not thesis:
             raise SynergistError("motion synergies: the keyframe refinement needs the thesis arm (shoulder, elbow, "
                                  "wrist; m1..m6)")
-        from ..sim import optimise
+        from ..sim.thesis import optimise
 
         t0 = time.perf_counter()
         note(0.75, "keyframe refinement of the c_i")
@@ -234,9 +234,9 @@ def from_motion(model, q, rate_hz=100.0, joints=None, muscles=None, n="auto", ru
 
 
 def thesis_forward(model, q0, qd0, rate_hz):
-    """``forward(W, C)`` for :func:`from_motion` on the thesis arm: ``sim.simulate.simulate`` of
+    """``forward(W, C)`` for :func:`from_motion` on the thesis arm: ``sim.thesis.simulate.simulate`` of
     a = W C from the pose ``q0`` (rad) and rates ``qd0`` (rad/s)."""
-    from ..sim import simulate
+    from ..sim.thesis import simulate
 
     def forward(W, C):
         return simulate.simulate(model, simulate.activations_from_synergies(W, C), rate_hz, q0=q0, qd0=qd0).q
@@ -250,7 +250,7 @@ def thesis_motion(path, rate_hz=200.0, side="auto", shoulder="elevation"):
     info dict with the source rate, side, release time s). Uses ``analysis.angles``."""
     from scipy.interpolate import CubicSpline
 
-    from . import angles
+    from ..analysis import angles
 
     tg = angles.load_targets(path, side=side)
     q, info = angles.thesis_targets(tg, shoulder=shoulder)
@@ -288,8 +288,9 @@ def adapt_to_motion(desc, q, rate_hz, cutoff_hz=None, excursion=0.15, vmax=10.0,
     Returns (desc, report dict of the changes)."""
     import copy
 
-    from ..sim import description as D
-    from ..sim import inverse, model, static_opt
+    from ..sim.thesis import description as D
+    from ..sim import inverse, static_opt
+    from ..sim.thesis import model
 
     q = np.asarray(q, dtype=float)
     if q.ndim != 2 or q.shape[1] != len(D.DOFS):
@@ -364,7 +365,7 @@ def motion_files(path, out_dir, model="thesis", n="auto", rule=None, restarts=20
     import json
     from pathlib import Path
 
-    from ..sim import description, model as arm_model
+    from ..sim.thesis import description, model as arm_model
 
     if model == "myoarm":
         return motion_files_myoarm(path, out_dir, n=n, rule="vaf" if rule is None else rule, restarts=restarts,
@@ -447,11 +448,11 @@ def from_motion_myoarm(model, q, rate_hz, base=None, n="auto", rule="vaf", n_max
     protocol, everything kinematic but shoulder elevation, elbow and wrist flexion) as columns
     6.., ``sim.myoarm.targets.prescribed``) or None.
 
-    1. inverse dynamics in the seven coordinates (``sim/myoarm_motion.py``; couplings and the
+    1. inverse dynamics in the seven coordinates (``sim/myoarm/motion.py``; couplings and the
        trunk spread to every joint) and the static optimisation of the muscle-driven DoF
        (residuals reported);
     2. the feedback pass with every muscle free (computed muscle control,
-       ``sim.myoarm_motion.track``): activations whose forward simulation tracks the
+       ``sim.myoarm.motion.track``): activations whose forward simulation tracks the
        recording (the minimum-effort static activations of step 1 do not: they leave gravity
        and the passive forces to do what the forward simulation then gets wrong);
     3. NMF of those activations (muscles x time) with the model-order ``rule`` (default
@@ -467,7 +468,7 @@ def from_motion_myoarm(model, q, rate_hz, base=None, n="auto", rule="vaf", n_max
     r2_sim: the plain forward simulation of W C (:func:`myoarm_forward`) against the
     (low-passed) recording, every DoF; ``settings["prescribed"]`` lists the DoF that follow
     the recording (their r2 is not a result). Returns a :class:`MotionSynergies`."""
-    from ..sim import myoarm_motion as MM
+    from ..sim.myoarm import motion as MM
     from ..sim import static_opt
     from ..sim.myoarm import optimise as MO
     from ..sim.myoarm import simulate as MSim
@@ -579,9 +580,9 @@ MYOARM_BUILD = {"girdle": "locked", "hand_muscles": "none", "timestep_s": 0.005,
 
 
 def myoarm_model(kinematic=MYOARM_PRESCRIBED):
-    """The MyoArm build of the motion pipeline (``sim.models.load_model``): the fast build
+    """The MyoArm build of the motion pipeline (``sim.arm.load_model``): the fast build
     (:data:`MYOARM_BUILD`: locked girdle, no finger muscles, 5 ms) with ``kinematic`` prescribed."""
-    from ..sim.models import load_model
+    from ..sim.arm import load_model
 
     return load_model("myoarm", kinematic=tuple(kinematic), **MYOARM_BUILD)
 
@@ -596,7 +597,7 @@ def myoarm_motion(path, model, rate_hz=200.0, cutoff_hz=10.0):
     from ..sim import base as B
     from ..sim.myoarm import simulate as MSim
     from ..sim.myoarm import targets as TG
-    from . import angles
+    from ..analysis import angles
 
     src = Path(path)
     if src.suffix.lower() != ".c3d":

@@ -22,12 +22,12 @@ import time
 
 import numpy as np
 
-from ...errors import SynergistError
-from . import adapt as MA
-from . import moment_arms
-from . import optimise as MO
-from . import simulate as MS
-from .spec import DOFS
+from ..errors import SynergistError
+from ..sim.myoarm import adapt as MA
+from ..sim.myoarm import moment_arms
+from ..sim.myoarm import optimise as MO
+from ..sim.myoarm import simulate as MS
+from ..sim.myoarm.spec import DOFS
 
 PASSIVE_WEIGHT = 0.1  # default weight of a DoF that no synergy-driven muscle crosses (moment_arms)
 
@@ -41,7 +41,7 @@ def normalise(W, C):
 
 def synergies_from(path, n=2, seed=0, restarts=20, channels="EMG"):
     """(channel names, W, C at 100 Hz, rate) from the EMG of a recording (analysis.pipeline)."""
-    from ...analysis import pipeline
+    from ..analysis import pipeline
 
     trials, excluded = pipeline.load_trials([str(path)], channels=channels)
     res = pipeline.extract(trials, n=n, restarts=restarts, seed=seed, excluded=excluded)
@@ -51,7 +51,7 @@ def synergies_from(path, n=2, seed=0, restarts=20, channels="EMG"):
 def run(arm, channels, W, C, targets, *, key_step=10, weights=None, rounds=2, adapt_iter=6, opt_iter=10,
         march=True, lookahead=20, threads=2, seed=0, c_start=0.2, map_settings=None, adapt_first=True,
         remarch=False, progress=None, c_max="saturate", march_iter=6, window=4, screen=24, march_passes=2):
-    """Adapt and optimise MyoArm (``arm``: ``sim.models.load_model("myoarm")``) on one trial.
+    """Adapt and optimise MyoArm (``arm``: ``sim.arm.load_model("myoarm")``) on one trial.
 
     ``channels`` / ``W`` (channels x N) / ``C`` (N x T at targets.rate_hz, or None for
     constant starting keys ``c_start``); ``targets``: :class:`targets.Targets`;
@@ -92,7 +92,7 @@ def run(arm, channels, W, C, targets, *, key_step=10, weights=None, rounds=2, ad
         raise SynergistError("myoarm pipeline: fewer than 2 frames with all seven target angles")
     base = targets.base
     if base is not None and base.n_frames != T:
-        from .base import BaseTrajectory
+        from ..sim.myoarm.base import BaseTrajectory
 
         base = BaseTrajectory(base.rate_hz, base.qpos[:T], base.qvel[:T], base.qacc[:T])
     q0 = targets.q[frames[0]]

@@ -1,7 +1,7 @@
 """Re-optimise one throw's synergy coefficients, the thesis's Table 4.2 pipeline (bpy-free).
 
 :func:`optimise_throw` scores the start (before and after adaptation) and runs the keyframe
-method (``sim.optimise``) and/or the thesis's per-step method (``sim.stepwise``); it reports
+method (``sim.thesis.optimise``) and/or the thesis's per-step method (``sim.thesis.stepwise``); it reports
 r^2 per DoF at each stage, the cross-correlation of each c_i with its new curve (Fig 4.15)
 and the wall times. :func:`perturb_coefficients` moves a start away from the planted C (the
 demo's and ``synergist optimise``'s default start).
@@ -29,7 +29,7 @@ def perturb_coefficients(C, seed=0):
 
 
 def curves_report(C_start, C_new, rate_hz):
-    from . import xcorr
+    from ..sim import xcorr
 
     peaks = xcorr.xcorr_report(C_start, C_new, rate_hz)
     lags_s, _ = xcorr.xcorr(C_start[0], C_new[0], rate_hz)
@@ -51,8 +51,8 @@ def optimise_throw(desc, W, C_start, target_idx, target_q, rate_hz=100.0, method
     ``desc``). Keys: every ``key_step`` frames (and the last frame); the keyframe method keeps
     the c_i close to the dense ``C_start`` (``C_orig``), as :func:`optimise_coefficients` does.
     """
-    from . import model as Mo
-    from . import optimise, simulate, stepwise
+    from ..sim.thesis import model as Mo
+    from ..sim.thesis import optimise, simulate, stepwise
 
     W, C_start = np.asarray(W, dtype=float), np.asarray(C_start, dtype=float)
     T = C_start.shape[1]
@@ -106,8 +106,8 @@ def _keyframes_extras(out, res, idx, tq, rate_hz):
 
 
 def method_report(res, C_start, rate_hz):
-    """JSON-ready summary of one method's result (``sim.optimise.OptResult`` or
-    ``sim.stepwise.StepResult``): r^2 before/after, solver figures, the keys (keyframe method,
+    """JSON-ready summary of one method's result (``sim.thesis.optimise.OptResult`` or
+    ``sim.thesis.stepwise.StepResult``): r^2 before/after, solver figures, the keys (keyframe method,
     0-based sample frames), the speed-up against the thesis's hours and the c_i cross-correlation."""
     hours = THESIS_HOURS.get(int(np.shape(C_start)[0]))
     common = {"r2_before": res.r2_before, "r2_after": res.r2_after, "seconds": res.seconds,
@@ -133,10 +133,10 @@ def optimise_coefficients(model, W, C, key_frames, key_values, target_idx, targe
     the regularisation reference of the keyframe method (``C_orig``) and the stepwise start;
     ``key_frames`` / ``key_values`` (N x K, sample indices / values) the start keys;
     ``target_idx`` (M,) samples and ``target_q`` (M x 3) rad; ``settings`` a
-    ``sim.optimise.OptimiseSettings``; ``method`` "keyframes" or "stepwise" (any case);
-    ``q0`` (3,) rad / ``qd0`` (3,) rad/s the start state. Returns ``sim.optimise.OptResult`` or
-    ``sim.stepwise.StepResult``; raises ``errors.Cancelled`` when cancelled."""
-    from . import optimise, stepwise
+    ``sim.thesis.optimise.OptimiseSettings``; ``method`` "keyframes" or "stepwise" (any case);
+    ``q0`` (3,) rad / ``qd0`` (3,) rad/s the start state. Returns ``sim.thesis.optimise.OptResult`` or
+    ``sim.thesis.stepwise.StepResult``; raises ``errors.Cancelled`` when cancelled."""
+    from ..sim.thesis import optimise, stepwise
 
     settings = optimise.OptimiseSettings() if settings is None else settings
     W, C = np.asarray(W, dtype=float), np.asarray(C, dtype=float)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .description import DOFS
+from ..sim.thesis.description import DOFS
 
 R2_DEFINITION = ("r^2 = 1 - sum_k (q_sim(t_k) - q_target(t_k))^2 / sum_k (q_target(t_k) - mean_k q_target)^2 "
                  "per DoF over the target samples t_k (thesis Eq 2.12, SS_tot about the target mean; "

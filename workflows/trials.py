@@ -18,14 +18,14 @@ def read_arm(path=None):
     """The validated arm description of the JSON file ``path``; the default arm when ``path``
     is empty or None. Unreadable or invalid: a one-line ``SynergistError`` naming the file/field."""
     from ..analysis.json_file import read_json
-    from . import description
+    from ..sim.thesis import description
 
     return description.validate(read_json(path, "arm description")) if path else description.default_description()
 
 
 def rows_for_muscles(W, names, path):
     """Reorder W's rows (named by EMG names or m1..m6) into m1..m6 order."""
-    from .description import MUSCLE_EMG, MUSCLES
+    from ..sim.thesis.description import MUSCLE_EMG, MUSCLES
 
     by_emg = {v: k for k, v in MUSCLE_EMG.items()}
     keys = [by_emg.get(n, n) for n in names]
@@ -43,9 +43,9 @@ def simulate_trials(desc, W, trials, rate_hz=100.0, threads=2):
     wall time (s, median over the trials) and realtime factor, and the batched throughput
     (physics steps/s) of all trials in one ``simulate_batch``.
     """
-    from . import model, simulate
+    from ..sim.thesis import model, simulate
     from . import report as Rp
-    from .description import DOFS
+    from ..sim.thesis.description import DOFS
 
     m = model.build_model(desc)
     per_trial, seconds, trajectories = {}, [], {}
@@ -80,9 +80,9 @@ def simulate_trials(desc, W, trials, rate_hz=100.0, threads=2):
 
 def start_arm(desc, perturb=0.0, seed=0):
     """The arm an adaptation starts from: ``desc`` with every F0, l_mr, r, q_r moved by the
-    fraction ``perturb`` in [0, 1) (signs seeded by ``seed``; ``sim.adapt.perturb``), the demo's
+    fraction ``perturb`` in [0, 1) (signs seeded by ``seed``; ``sim.thesis.adapt.perturb``), the demo's
     start; ``desc`` itself when ``perturb`` is 0."""
-    from . import adapt
+    from ..sim.thesis import adapt
 
     if not (isinstance(perturb, (int, float)) and 0.0 <= perturb < 1.0):
         raise SynergistError(f"adapt: --perturb {perturb!r} must be in [0, 1)")
@@ -93,10 +93,10 @@ def adapt_trial(desc, W, C, q, rate_hz=100.0, perturb=0.0, starts=None, seed=0, 
                 scatter=None):
     """Adapt ``desc`` (started from :func:`start_arm`: perturbed by ``perturb``, seeded) to one
     throw: synergies W (6 x N), C (N x T), target angles q (T x 3) rad at ``rate_hz`` (Hz);
-    ``starts`` / ``max_iter`` / ``scatter`` as ``sim.adapt.adapt`` (None: ``defaults.ADAPT``).
+    ``starts`` / ``max_iter`` / ``scatter`` as ``sim.thesis.adapt.adapt`` (None: ``defaults.ADAPT``).
     Returns (adapted desc, JSON-ready dict)."""
     from .. import defaults
-    from . import adapt
+    from ..sim.thesis import adapt
 
     A = defaults.ADAPT
     starts = A["starts"] if starts is None else starts

@@ -13,7 +13,7 @@ from bpy.props import (BoolProperty, BoolVectorProperty, EnumProperty, FloatProp
 
 from . import hooks
 from ... import defaults  # the one set of defaults shared with the command line
-from ...sim.description import MUSCLE_EMG
+from ...sim.thesis.description import MUSCLE_EMG
 
 _AXIS_ITEMS = [(k, k, f"Flexion about the bone's local {k} axis") for k in ("X", "-X", "Y", "-Y", "Z", "-Z")]
 _DOF_NAMES = "Shoulder, elbow, wrist"
@@ -38,7 +38,7 @@ def _live_update(self, context):
 
 
 class SYNERGIST_PG_sim(bpy.types.PropertyGroup):
-    # The arm model (issue 12): the thesis's three hinges, or MyoArm (addon/scene/simulate_myoarm.py)
+    # The arm model (issue 12): the thesis's three hinges, or MyoArm (addon/scene/arms/myoarm/simulate.py)
     model: EnumProperty(
         update=_invalidate, name="Model", default="thesis",
         items=[("thesis", "Thesis arm", "Three sagittal hinges, six muscles (the thesis; hinge angles on the mapped bones)"),
@@ -67,7 +67,7 @@ class SYNERGIST_PG_sim(bpy.types.PropertyGroup):
         items=[("CONSTANT", "Constant", "Pulley routing with a constant moment arm r (the thesis, Eq 4.3-4.7)"),
                ("WRAPPING", "Posture-dependent",
                 "Tendons wrapping a cylinder of radius |r| at each joint: r while wrapped, growing "
-                "with the angle past it (sim/wrapping.py)")],
+                "with the angle past it (sim/thesis/wrapping.py)")],
         description="Muscle routing of the MuJoCo arm")
     emg_m1: _emg_prop("m1")
     emg_m2: _emg_prop("m2")

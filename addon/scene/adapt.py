@@ -1,4 +1,4 @@
-"""Muscle-parameter adaptation (thesis Eq 4.8, ``sim.adapt.adapt``) from the Blender scene.
+"""Muscle-parameter adaptation (thesis Eq 4.8, ``sim.thesis.adapt.adapt``) from the Blender scene.
 
 :func:`gather` (main thread): the model description (the adapted one if any, else from the
 rig), W(t), C and the target angles at the simulation samples; :func:`compute` (bpy-free):
@@ -16,7 +16,7 @@ from . import backups, simulate as simulate_scene
 from ...errors import SynergistError
 from ..jobs import as_progress
 from ..props import preferences
-from ...sim import description as sim_desc
+from ...sim.thesis import description as sim_desc
 from ..props import settings
 
 AdaptInputs = namedtuple("AdaptInputs", "sim q_target starts seed dofs threads")
@@ -24,8 +24,8 @@ AdaptInputs = namedtuple("AdaptInputs", "sim q_target starts seed dofs threads")
 
 def gather(scene, dofs=None):
     s = settings(scene).sim
-    if s.model == "myoarm":  # MyoArm: addon/scene/adapt_myoarm.py
-        from . import adapt_myoarm
+    if s.model == "myoarm":  # MyoArm: addon/scene/arms/myoarm/adapt.py
+        from .arms.myoarm import adapt as adapt_myoarm
 
         return adapt_myoarm.gather(scene)
     inp = simulate_scene.gather(scene)
@@ -41,10 +41,10 @@ def compute(inp, progress=None, max_iter=None):
     ``adapt_myoarm.MAX_ITER``); raises errors.Cancelled when ``progress`` is cancelled
     (checked between DoFs)."""
     if getattr(inp, "kind", "thesis") == "myoarm":
-        from . import adapt_myoarm
+        from .arms.myoarm import adapt as adapt_myoarm
 
         return adapt_myoarm.compute(inp, progress, max_iter)
-    from ...sim import adapt as sim_adapt
+    from ...sim.thesis import adapt as sim_adapt
 
     progress = as_progress(progress)
     max_iter = 40 if max_iter is None else max_iter
@@ -65,7 +65,7 @@ def compute(inp, progress=None, max_iter=None):
 def apply(scene, inp, res):
     """Store the adapted model and re-simulate; returns the sim Action."""
     if getattr(inp, "kind", "thesis") == "myoarm":
-        from . import adapt_myoarm
+        from .arms.myoarm import adapt as adapt_myoarm
 
         return adapt_myoarm.apply(scene, inp, res)
     s = settings(scene).sim

@@ -21,7 +21,7 @@ about ``a`` (quaternion (cos angle/2, sin angle/2 a)), written in the bone's rot
 model's flexion axis). The model's angle 0 is the rig's rest pose of each bone.
 
 Segment lengths come from the bones (world space, m); masses and inertias from de Leva's
-fractions scaled by the subject's mass and height (``sim.description.default_description``);
+fractions scaled by the subject's mass and height (``sim.thesis.description.default_description``);
 the hinge axes of the model from the bones' rest frames (``a`` mapped to world space).
 """
 
@@ -141,10 +141,10 @@ def hinge_axes_world(bmap):
 
 
 def description_from_rig(bmap, height_m=1.769, mass_kg=72.4):
-    """The model description (``sim.description``) of the mapped arm: segment lengths from
+    """The model description (``sim.thesis.description``) of the mapped arm: segment lengths from
     the bones, de Leva masses/inertias for ``mass_kg`` (kg) and ``height_m`` (m), the hinge
     axes from the bones' rest frames and the shoulder at the upper arm's head (world, m)."""
-    from ...sim import description
+    from ...sim.thesis import description
 
     desc = description.default_description(height_m=height_m, mass_kg=mass_kg,
                                            segment_lengths_m=segment_lengths(bmap))

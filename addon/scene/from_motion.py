@@ -5,14 +5,14 @@ The job steps (addon/jobs.py):
 - :func:`gather` (main thread): the joint-angle targets of the active trial
   (``scene.synergist_sim.motion_source``): the C3D behind the markers (the target Action's
   ``synergist_file`` written by Drive Arm, the active marker collection's, or the only marker
-  collection's), read in the worker through ``analysis.motion_synergies.thesis_motion``
+  collection's), read in the worker through ``workflows.motion_synergies.thesis_motion``
   (``analysis.angles``, 200 Hz); or the rig's target Action as hinge angles
   (``armature.target_angles`` on the simulation frames, addon/scene/armature.py's
   convention). The arm description (``simulate.description``: the rig's, or the scene's
   adapted model), the Synergies panel's model order settings, the muscle names of the
   m1..m6 <- EMG map (so the weights carry the same names as EMG-derived ones);
 - :func:`compute` (worker, bpy-free): ``adapt_to_motion`` (optional) and
-  ``analysis.motion_synergies.from_motion`` (inverse dynamics, static optimisation, NMF,
+  ``workflows.motion_synergies.from_motion`` (inverse dynamics, static optimisation, NMF,
   tracking, keyframe refinement) on the thesis arm; the result in the format of
   ``addon/scene/extract.compute`` (c_i scaled to 0..1, W's columns scaled inversely;
   ``scale`` records the factors, W / scale has unit columns);
@@ -97,7 +97,7 @@ def gather(context):
     """The From Motion inputs (main thread)."""
     from . import armature, simulate as simulate_scene
     from ..props.sim import emg_map
-    from ...sim import description as sim_desc
+    from ...sim.thesis import description as sim_desc
 
     scene = context.scene
     cfg = settings(context)
@@ -173,8 +173,8 @@ def _emg_weights(context, muscles):
 def compute(inp, progress=None):
     """Motion synergies of the inputs (bpy-free); the result in ``extract.compute``'s format
     plus ``motion`` (the report) and ``desc`` (the arm used). Raises errors.Cancelled."""
-    from ...analysis import motion_synergies as MS
-    from ...sim import model as sim_model
+    from ...workflows import motion_synergies as MS
+    from ...sim.thesis import model as sim_model
 
     progress = as_progress(progress)
     info = {}

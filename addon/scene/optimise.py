@@ -3,16 +3,16 @@
 Targets: the frames at which the target Action keys a rotation channel of a mapped bone (only
 keyed frames count), converted to hinge angles with addon/scene/armature.py's convention. Methods:
 
-- "KEYFRAMES" (``sim.optimise.optimise_keys``): the values of the c_i keys are the decision
+- "KEYFRAMES" (``sim.thesis.optimise.optimise_keys``): the values of the c_i keys are the decision
   variables; between keys a curve is the PCHIP interpolant of ``sim/keys.py``, and the new
   keys are written with the Bezier handles of ``keys.bezier_handles`` so Blender evaluates the
   same curve. When the curves have different key counts, every curve is keyed at the union of
   their key frames first (values from the curve itself, so the start curves barely change).
-- "STEPWISE" (``sim.stepwise.optimise_stepwise``): the thesis's per-step optimisation and
+- "STEPWISE" (``sim.thesis.stepwise.optimise_stepwise``): the thesis's per-step optimisation and
   activation filter; the dense result is reduced to keys with the scene's key tolerance.
 
 Like simulate_scene: :func:`gather` (main thread), :func:`compute` (bpy-free, worker:
-``sim.reoptimise.optimise_coefficients``, the computation ``synergist optimise --blend`` runs
+``workflows.reoptimise.optimise_coefficients``, the computation ``synergist optimise --blend`` runs
 too, after :func:`gather_blend`), :func:`apply` (main thread). Settings: the scene's
 Optimisation properties (their defaults are ``defaults.OPTIMISE``); the keyframe method keeps
 the c_i close to the given dense curves (``C_orig`` = the sampled C). The apply step first stashes the previous curves as a new
@@ -35,7 +35,7 @@ from ..props.sim import bone_axes
 from ...errors import SynergistError
 from ..jobs import as_progress
 from ..props import preferences
-from ...sim import description as sim_desc
+from ...sim.thesis import description as sim_desc
 from ...sim import keys as simkeys
 from ..props import settings
 
@@ -65,8 +65,8 @@ def gather(scene, method=None, *, key_step=None, max_iter=None, reg_orig=None, r
     if not isinstance(key_step, int) or isinstance(key_step, bool) or key_step < 0:
         raise SynergistError(f"optimise: key step {key_step!r} must be a whole number of frames >= 0 "
                              f"(0: the curves' own keys)")
-    if s.model == "myoarm":  # MyoArm: addon/scene/optimise_myoarm.py
-        from . import optimise_myoarm
+    if s.model == "myoarm":  # MyoArm: addon/scene/arms/myoarm/optimise.py
+        from .arms.myoarm import optimise as optimise_myoarm
 
         return optimise_myoarm.gather(scene, key_step=key_step, max_iter=max_iter, reg_orig=reg_orig,
                                       reg_effort=reg_effort, threads=threads, seed=seed)
@@ -103,7 +103,7 @@ def gather_blend(path, trial=None, method=None, **overrides):
     Optimise button sees them. ``trial`` picks another trial Action of the controls (matched to
     the Action "<trial> mocap" when there is one, the demo's naming); the file's active Actions
     and target are put back afterwards. ``overrides``: :func:`gather`'s keywords."""
-    from . import blend_inputs
+    from .. import blend_inputs
 
     scene = blend_inputs.open_scene(path)
     if not trial:
@@ -130,14 +130,14 @@ def gather_blend(path, trial=None, method=None, **overrides):
 
 def compute(inp, progress=None, max_iter=None):
     """Run the optimiser (bpy-free; ``max_iter`` overrides the scene's):
-    ``sim.reoptimise.optimise_coefficients`` on :func:`gather`'s inputs, the one computation of
+    ``workflows.reoptimise.optimise_coefficients`` on :func:`gather`'s inputs, the one computation of
     the Optimise operator and of ``synergist optimise --blend``. Returns its result
-    (``sim.optimise.OptResult`` / ``sim.stepwise.StepResult``); raises errors.Cancelled when
+    (``sim.thesis.optimise.OptResult`` / ``sim.thesis.stepwise.StepResult``); raises errors.Cancelled when
     ``progress`` (a jobs.Progress) is cancelled."""
-    from ...sim import reoptimise
+    from ...workflows import reoptimise
 
     if getattr(inp, "kind", "thesis") == "myoarm":
-        from . import optimise_myoarm
+        from .arms.myoarm import optimise as optimise_myoarm
 
         return optimise_myoarm.compute(inp, progress, max_iter)
     progress = as_progress(progress)
@@ -150,8 +150,8 @@ def compute(inp, progress=None, max_iter=None):
 
 
 def opt_settings(inp, max_iter=None):
-    """The ``sim.optimise.OptimiseSettings`` of :func:`gather`'s inputs."""
-    from ...sim import optimise
+    """The ``sim.thesis.optimise.OptimiseSettings`` of :func:`gather`'s inputs."""
+    from ...sim.thesis import optimise
 
     return optimise.OptimiseSettings(weights=inp.weights, dofs=inp.dofs,
                                      max_iter=inp.max_iter if max_iter is None else int(max_iter),
@@ -226,7 +226,7 @@ def apply(scene, inp, res, undo=True):
     s = settings(scene).sim
     shown = sim_desc.DOFS
     if getattr(inp, "kind", "thesis") == "myoarm":  # the panel's shoulder / elbow / wrist rows; all 7 on the Action
-        from . import optimise_myoarm
+        from .arms.myoarm import optimise as optimise_myoarm
 
         shown = optimise_myoarm.SHOWN
         action[REPORT_KEY] = optimise_myoarm.report(res)

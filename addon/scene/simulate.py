@@ -29,9 +29,9 @@ from ..bridge import fcurves
 from ..props.sim import bone_axes, bone_names, emg_map
 from ...errors import SynergistError
 from ..jobs import as_progress
-from ...sim import description as sim_desc
-from ...sim import model as sim_model
-from ...sim import simulate as sim
+from ...sim.thesis import description as sim_desc
+from ...sim.thesis import model as sim_model
+from ...sim.thesis import simulate as sim
 from ..props import settings
 
 SimInputs = namedtuple("SimInputs", "rig_name bones axes desc frames sim_frames rate_hz W C q_target "
@@ -138,8 +138,8 @@ def muscle_rows(muscles, emap, controls_name):
 
 def gather(scene, rig=None, controls=None):
     """Read everything :func:`compute` needs from the scene (main thread)."""
-    if settings(scene).sim.model == "myoarm":  # MyoArm: addon/scene/simulate_myoarm.py
-        from . import simulate_myoarm
+    if settings(scene).sim.model == "myoarm":  # MyoArm: addon/scene/arms/myoarm/simulate.py
+        from .arms.myoarm import simulate as simulate_myoarm
 
         rig = rig or find_rig(scene)
         return simulate_myoarm.gather(scene, rig, controls or find_controls(scene), scene_frames(scene),
@@ -166,7 +166,7 @@ def gather(scene, rig=None, controls=None):
 
 
 def r2_per_dof(q_sim, q_target):
-    """{dof: r^2}: ``sim.simulate.r2`` (``analysis.metrics``: SS_tot about the target mean; a
+    """{dof: r^2}: ``sim.thesis.simulate.r2`` (``analysis.metrics``: SS_tot about the target mean; a
     constant target DoF gives 1.0 when matched exactly, else 0.0)."""
     return sim.r2(q_sim, q_target)
 
@@ -175,7 +175,7 @@ def compute(inp, progress=None, model=None):
     """Simulate ``inp`` (bpy-free). Returns a :data:`SimOutput`; raises errors.Cancelled when
     ``progress`` (a jobs.Progress) is cancelled."""
     if getattr(inp, "kind", "thesis") == "myoarm":
-        from . import simulate_myoarm
+        from .arms.myoarm import simulate as simulate_myoarm
 
         return simulate_myoarm.compute(inp, progress)
     t0 = time.perf_counter()
@@ -208,7 +208,7 @@ def apply(scene, inp, out, rebuild=True):
     """Write ``out`` into the sim Action and show it (main thread). ``rebuild`` recreates the
     Action from the target (False: only rewrite the arm keys, the live fast path)."""
     if getattr(inp, "kind", "thesis") == "myoarm":
-        from . import simulate_myoarm
+        from .arms.myoarm import simulate as simulate_myoarm
 
         return simulate_myoarm.apply(scene, inp, out, rebuild)
     rig = bpy.data.objects[inp.rig_name]

@@ -5,7 +5,7 @@ for ``--targets FILE``: an ``angles.csv`` (as the ``angles`` verb writes it) or 
 angles are computed on the fly (:func:`.joint_angles.from_c3d`). Times in s, angles in rad.
 
 :func:`thesis_targets` maps the anatomical angles onto the thesis arm's three hinges
-(``sim/description.py``: shoulder, elbow, wrist flexion; 0 = arm hanging straight down,
+(``sim/thesis/description.py``: shoulder, elbow, wrist flexion; 0 = arm hanging straight down,
 positive = the distal segment forward / up):
 
 - shoulder <- ``shoulder_elevation`` (default, ``shoulder="elevation"``): the angle between

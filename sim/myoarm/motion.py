@@ -9,7 +9,7 @@ p''(q2) qd2^2 + p'(q2) qdd2), the base by its trajectory; ``mujoco.mj_inverse`` 
 generalised forces of all joints, and the generalised forces in the seven independent
 coordinates are G^T qfrc (G = d qvel / d qd7, the coupling Jacobian: ideal constraints do no
 work along it). The muscle torques are projected the same way, G^T R^T (gain a + bias), so
-``sim/static_opt.py`` and ``analysis/motion_synergies.py`` work on these maps unchanged.
+``sim/static_opt.py`` and ``workflows/motion_synergies.py`` work on these maps unchanged.
 
 :func:`track` is the computed-muscle-control pass (``sim/cmc.py``) on MyoArm: it steps the
 model with the base's controls and starts from ``sim.myoarm.simulate.initial_state``, so
@@ -29,12 +29,12 @@ import mujoco
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from ..errors import SynergistError
-from . import cmc as CM
-from . import inverse as I
-from . import static_opt as SO
-from .myoarm import simulate as MSim
-from .myoarm import spec as Sp
+from ...errors import SynergistError
+from .. import cmc as CM
+from .. import inverse as I
+from .. import static_opt as SO
+from . import simulate as MSim
+from . import spec as Sp
 
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 

@@ -1,9 +1,9 @@
 """Keyframe re-optimisation of the c_i keys on MyoArm, all seven arm DoF (bpy-free).
 
-The method of ``sim/optimise.py`` (the thesis's suggested fix, 4.6): the decision variables
+The method of ``sim/thesis/optimise.py`` (the thesis's suggested fix, 4.6): the decision variables
 are the key values of the coefficient curves c_i (PCHIP between keys, ``sim/keys.py``,
 bounded to [0, 1]); W is fixed; a = W_model c + baseline through the muscle map. Objective
-(least squares, as in ``sim/optimise.py``)::
+(least squares, as in ``sim/thesis/optimise.py``)::
 
     sum_b w_b / (M s_b^2) sum_{k in targets} (q_b(t_k) - q*_b(t_k))^2      (= sum_b w_b (1 - r^2_b))
   + reg_orig / (N T) sum (c - c_orig)^2 + reg_effort / (m T) sum a^2
@@ -20,7 +20,7 @@ savings make it cheap:
 - Broyden: between fresh difference Jacobians (every ``refresh`` iterations), the Jacobian
   is updated by Broyden's rank-one rule from the step just taken (one rollout per iteration).
 
-Why not the tangent-linear propagation of ``sim/sensitivity.py`` (mjd_transitionFD-style
+Why not the tangent-linear propagation of ``sim/thesis/sensitivity.py`` (mjd_transitionFD-style
 linearisation of the sample map)? Its cost is about nx + nu' + 1 one-interval rollouts per
 sample interval, i.e. nx + nu' + 1 throws with nx = nq + nv + na = 60 for the locked-girdle,
 hand-less MyoArm (100+ with the girdle and hand muscles): more than the 2 x ~20 keys + 1

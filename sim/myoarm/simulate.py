@@ -1,10 +1,10 @@
 """Forward simulation of MyoArm: muscle excitations (+ the trunk's trajectory) -> 7 arm DoF.
 
 Excitations are sampled at ``rate_hz`` and held (zero-order hold) over the physics steps, as
-in ``sim/simulate.py`` for the thesis arm; the angles come back at the sample times
+in ``sim/thesis/simulate.py`` for the thesis arm; the angles come back at the sample times
 t_k = k / rate_hz (q[0] the initial pose). Activations start settled at the first
 excitations. All stepping runs inside ``mujoco.rollout`` (persistent thread pools from
-``sim.simulate.rollout_pool``), one ``MjData`` per thread.
+``sim.thesis.simulate.rollout_pool``), one ``MjData`` per thread.
 
 The seven outputs are the MoBL-ARMS coordinates :data:`spec.DOFS` (rad). With the coupled
 girdle, the ten clavicle/scapula joints follow ``shoulder_elv`` through the model's equality
@@ -20,7 +20,7 @@ import mujoco
 import numpy as np
 
 from ...errors import SynergistError
-from .. import simulate as thesis_sim  # the model-generic helpers: rollout_pool, steps_per_sample
+from ..thesis import simulate as thesis_sim  # the model-generic helpers: rollout_pool, steps_per_sample
 from . import spec as Sp
 
 SimResult = namedtuple("SimResult", "t q seconds act")

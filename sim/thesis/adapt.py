@@ -43,7 +43,7 @@ import mujoco
 import mujoco.minimize
 import numpy as np
 
-from ..errors import SynergistError
+from ...errors import SynergistError
 from . import description as D
 from . import model as Mo
 from . import simulate as S

@@ -8,10 +8,10 @@ two antagonist muscles on each, on fixed tendons with constant moment arm ``r_m`
 thesis's pulley routing, Eq 4.3-4.7; ``settings.moment_arms = "constant"``) or, with
 ``"wrapping"`` (:func:`with_moment_arms`), on tendons wrapping a cylinder of radius |r_m| at
 the joint, whose moment arm is r_m while wrapped and grows with the angle once the tendon
-leaves the cylinder beyond ``settings.unwrap_angle_rad`` (``sim/wrapping.py``). Optional extra hinges ("kinematic_dofs", e.g. shoulder
+leaves the cylinder beyond ``settings.unwrap_angle_rad`` (``sim/thesis/wrapping.py``). Optional extra hinges ("kinematic_dofs", e.g. shoulder
 abduction) follow given trajectories through stiff position servos. ``settings.base``
 (default false: the fixed trunk of the thesis) hangs the shoulder from a moving thorax whose
-pose follows a recorded trunk (``sim/model.py``, ``sim/base.py``; ``settings.thorax_pos_m``
+pose follows a recorded trunk (``sim/thesis/model.py``, ``sim/base.py``; ``settings.thorax_pos_m``
 the sternal notch IJ at rest, m, default the shoulder point moved onto the midline);
 :func:`with_base` makes such a copy.
 
@@ -41,7 +41,7 @@ import copy
 import math
 import re
 
-from ..errors import SynergistError
+from ...errors import SynergistError
 
 MUSCLES = ("m1", "m2", "m3", "m4", "m5", "m6")
 MUSCLE_EMG = {"m1": "DeltA", "m2": "DeltP", "m3": "Bic", "m4": "TrpLg", "m5": "WrstF", "m6": "WrstE"}
@@ -81,7 +81,7 @@ REST_ANGLES_RAD = {"shoulder": 1.2, "elbow": 1.4, "wrist": 0.5}
 Q0_RAD = {"shoulder": 0.9, "elbow": 1.0, "wrist": -0.3}
 
 # MuJoCo muscle curve shape (the <muscle> defaults): lmin, lmax (l_o units), vmax (l_o/s),
-# fpmax, fvmax (F0 units), range (l_o units) used only to map lengths (sim/muscle.py).
+# fpmax, fvmax (F0 units), range (l_o units) used only to map lengths (sim/thesis/muscle.py).
 MUSCLE_CURVE = {"range": [0.75, 1.05], "lmin": 0.5, "lmax": 1.6, "vmax": 1.5, "fpmax": 1.3, "fvmax": 1.2}
 # Activation dynamics (MuJoCo's first-order model, Millard et al. 2013 defaults), s.
 TAU_ACT_S = 0.01
@@ -142,7 +142,7 @@ def add_kinematic_dof(desc, name, segment="upper_arm", axis=(1.0, 0.0, 0.0), ran
     """A copy of ``desc`` with one extra hinge on ``segment`` (placed before its muscle-driven
     hinge, e.g. shoulder abduction about +x), driven towards a given trajectory by a servo of
     stiffness ``kp_Nm_rad`` (N m/rad) on the angle error and ``kv_Nms_rad`` (N m s/rad) on the
-    rate error (sim/model.py)."""
+    rate error (sim/thesis/model.py)."""
     if segment not in SEGMENTS:
         raise SynergistError(f"kinematic DoF {name!r}: unknown segment {segment!r} (choose from {', '.join(SEGMENTS)})")
     taken = set(DOFS) | {k["name"] for k in desc.get("kinematic_dofs", [])}
@@ -274,7 +274,7 @@ def validate(desc):
     lengths in (0, 5] m, moment arms non-zero within 1 m, angles within 2 pi rad, time
     constants in (0, 1] s, ...). Raises a one-line SynergistError naming the field, e.g.
     ``arm description: muscles[2].source = '...' is not plain text ...``. Description data are
-    never pasted into XML (``sim/model.py`` builds an MjSpec), so this is the data's check, not
+    never pasted into XML (``sim/thesis/model.py`` builds an MjSpec), so this is the data's check, not
     an escape mechanism.
     """
     if not isinstance(desc, dict):

@@ -36,7 +36,7 @@ plots; the simulation itself only uses MuJoCo.
 
 import numpy as np
 
-from ..errors import SynergistError
+from ...errors import SynergistError
 
 
 def lengthrange(l_o, l_mr, L_rest, rng=(0.75, 1.05)):

@@ -18,7 +18,7 @@ first term is sum_b w_b (1 - r^2_b) over the targets. Only the keyed frames coun
 targets are the normal case, dense mocap works too.
 
 Solver: ``mujoco.minimize.least_squares`` (bounded Gauss-Newton / Levenberg-Marquardt) with
-an exact-to-first-order Jacobian from ``sim/sensitivity.py`` (tangent-linear propagation
+an exact-to-first-order Jacobian from ``sim/thesis/sensitivity.py`` (tangent-linear propagation
 through the linearised 100 Hz sample map, one batched multithreaded rollout per iteration)
 instead of finite differences over whole rollouts. Deterministic: no random numbers; the
 seed is only recorded. ``progress(fraction, msg)`` is called and ``cancel() -> bool`` checked
@@ -35,10 +35,10 @@ from dataclasses import dataclass, field
 import mujoco.minimize as mjmin
 import numpy as np
 
-from ..analysis import metrics
-from .. import defaults
-from ..errors import Cancelled, SynergistError
-from . import keys as K
+from ...analysis import metrics
+from ... import defaults
+from ...errors import Cancelled, SynergistError
+from .. import keys as K
 from . import sensitivity
 from . import simulate as S
 from .description import DOFS, MUSCLES
@@ -56,7 +56,7 @@ class OptResult:
     key_values: np.ndarray      # N x K values in [0, c_max_i] (c_max_i >= 1: may exceed 1, see c_max)
     C: np.ndarray               # N x T dense coefficients from the keys, in [0, c_max_i]; never clip them
     q: np.ndarray               # T x 3 simulated joint angles (rad): exactly
-                                # sim.simulate.simulate(model, activations_from_synergies(W, C), rate_hz, q0, qd0).q
+                                # sim.thesis.simulate.simulate(model, activations_from_synergies(W, C), rate_hz, q0, qd0).q
     r2_before: dict             # r^2 per DoF at the target frames, initial keys
     r2_after: dict              # r^2 per DoF at the target frames, optimised keys
     objective_before: float
@@ -85,7 +85,7 @@ class OptimiseSettings:
     iterations; ``ftol``, ``atol``: stop when two successive iterations each lower the
     objective by less than ``max(ftol * objective, atol)`` (atol 1e-5: about 1e-5 of r^2);
     ``threads`` rollout threads; ``seed`` recorded only (the method is deterministic);
-    ``jacobian`` "tangent" (``sim/sensitivity.py``) or "fd" (mujoco.minimize's finite
+    ``jacobian`` "tangent" (``sim/thesis/sensitivity.py``) or "fd" (mujoco.minimize's finite
     differences over one batched rollout, the peer of bench/optimise.py). Copy with changes:
     ``dataclasses.replace(settings, max_iter=5)``.
     """
@@ -325,14 +325,14 @@ def optimise_keys(model, W, key_frames, key_values, target_idx, target_q, settin
     """Optimise the values (and optionally frames) of the c_i keys so that the muscle-driven
     motion hits the target angles.
 
-    ``model`` the arm (``sim.model.build_model``); ``W`` (6 x N, or T x 6 x N) fixed weights;
+    ``model`` the arm (``sim.thesis.model.build_model``); ``W`` (6 x N, or T x 6 x N) fixed weights;
     ``key_frames`` (K,) shared or (N x K) per curve, frames at ``rate_hz`` (Hz);
     ``key_values`` (N x K) in [0, 1]; ``target_idx`` (M,) int frames and ``target_q`` (M x 3)
     rad the keyed joint angles (shoulder, elbow, wrist); ``settings`` an
     :class:`OptimiseSettings` (default: its defaults); ``n_frames`` T simulated frames
     (default: last target or key + 1); ``C_orig`` (N x T) the curves to stay close to
     (default: the initial keys' curves); ``q0``/``qd0`` initial pose (rad) / rates (rad/s) as
-    in ``sim.simulate.simulate`` (default q0: the target at frame 0 when frame 0 is keyed, else
+    in ``sim.thesis.simulate.simulate`` (default q0: the target at frame 0 when frame 0 is keyed, else
     the model's keyframe pose); ``q_reference`` (T x 3) rad optional dense reference for the
     ``r2_dense_*`` figures; ``progress(fraction, msg)``; ``cancel() -> bool``: when it returns
     True, ``errors.Cancelled`` is raised (as is any Cancelled raised by ``progress``);

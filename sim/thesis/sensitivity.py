@@ -1,6 +1,6 @@
 """Joint-angle sensitivities of a simulated throw to its excitations (bpy-free).
 
-The simulation (``sim/simulate.py``) holds excitations u_k (6,) over each 10 ms sample
+The simulation (``sim/thesis/simulate.py``) holds excitations u_k (6,) over each 10 ms sample
 interval (zero-order hold onto 1 ms physics steps). Seen at the samples it is a discrete map
 x_{k+1} = f(x_k, u_k) on the state x = (qpos, qvel, act). This module linearises that map
 along a trajectory, A_k = df/dx, B_k = df/du, by forward differences of one-interval
@@ -19,7 +19,7 @@ fixed inputs, so they enter every rollout and linearisation but are not differen
 import mujoco
 import numpy as np
 
-from ..errors import SynergistError
+from ...errors import SynergistError
 from . import simulate as S
 
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS

@@ -7,7 +7,7 @@ per sample physics steps). All stepping runs inside ``mujoco.rollout`` (C++), wi
 persistent ``Rollout`` objects (thread pools) and one ``MjData`` per thread, reused
 (cached per model: do not simulate one model from two Python threads at once).
 
-The moving trunk (a model built with ``settings.base``, ``sim/model.py``): a
+The moving trunk (a model built with ``settings.base``, ``sim/thesis/model.py``): a
 ``sim.base.BaseTrajectory`` (T x 6 base joint positions, rates and accelerations at
 ``rate_hz``) gives the base actuators' controls at every physics step and the base's
 initial pose and rates; without one the base stays at rest. The outputs stay the three
@@ -21,9 +21,9 @@ import mujoco
 import mujoco.rollout
 import numpy as np
 
-from ..analysis import metrics
-from ..errors import SynergistError
-from . import base as B
+from ...analysis import metrics
+from ...errors import SynergistError
+from .. import base as B
 from .description import DOFS, MUSCLES
 
 SimResult = namedtuple("SimResult", "t q seconds act")

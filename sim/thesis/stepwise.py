@@ -36,8 +36,8 @@ import mujoco
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from ..errors import Cancelled, SynergistError
-from . import activation
+from ...errors import Cancelled, SynergistError
+from .. import activation
 from . import simulate as S
 from .description import DOFS
 from .optimise import r2_at
@@ -86,7 +86,7 @@ def optimise_stepwise(model, W, C_init, target_idx, target_q, rate_hz=100.0, wei
     the settled start and the first search point); ``target_idx`` (M,) frames and
     ``target_q`` (M x 3) rad (interpolated to every frame by :func:`dense_targets`);
     ``weights`` per DoF; ``step_tol`` smallest search step; ``tau_act``, ``tau_ne`` (s) of the
-    filter; ``q0``/``qd0`` as in :func:`sim.optimise.optimise_keys`; ``direct``, ``start``,
+    filter; ``q0``/``qd0`` as in :func:`sim.thesis.optimise.optimise_keys`; ``direct``, ``start``,
     ``step0``: see the module doc; ``progress(fraction, msg)``; ``cancel() -> bool`` checked
     every interval: when it returns True, ``errors.Cancelled`` is raised. Deterministic;
     ``seed`` is recorded only.

@@ -14,7 +14,7 @@ where a user gives them, are 1-based (frame 1 is the first sample).
 from dataclasses import dataclass, field
 import numpy as np
 
-from ..errors import SynergistError
+from ...errors import SynergistError
 from .description import DOFS
 
 
@@ -46,7 +46,7 @@ def load(path, side="auto", markers=None, shoulder="elevation", desc=None):
     joint ranges are checked (noted). Warnings (gaps interpolated, ranges) become notes."""
     import warnings
 
-    from ..analysis import angles as A
+    from ...analysis import angles as A
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

@@ -1,6 +1,6 @@
 """Posture-dependent moment arms: muscles as spatial tendons wrapping a cylinder at their joint.
 
-Used when ``settings.moment_arms`` is ``"wrapping"`` (``sim/model.py``; the default
+Used when ``settings.moment_arms`` is ``"wrapping"`` (``sim/thesis/model.py``; the default
 ``"constant"`` keeps the thesis's fixed tendons, Eq 4.3-4.7). Geometry of muscle m on hinge
 j, in the plane normal to the hinge axis (the sagittal plane of the default arm); angles psi
 are measured at the joint centre from the proximal segment's direction (up) towards the
@@ -45,7 +45,7 @@ with the DoF at q_r, every other joint at qpos0, ``ten_length``) and ``sim/muscl
 inverts MuJoCo's length mapping with it, exactly as for the fixed tendons: two passes, the
 model's MjSpec is compiled once with placeholder lengthranges to measure, then given the
 numbers and compiled again (so an exported MJCF carries them). :func:`add_origins`, :func:`add_distal` and
-:func:`add_tendons` add the geometry to the model's ``mujoco.MjSpec`` (``sim/model.py``);
+:func:`add_tendons` add the geometry to the model's ``mujoco.MjSpec`` (``sim/thesis/model.py``);
 :func:`set_geometry` patches a compiled model.
 """
 
@@ -54,7 +54,7 @@ import math
 import mujoco
 import numpy as np
 
-from ..errors import SynergistError
+from ...errors import SynergistError
 from . import description as D
 from . import muscle as M
 

@@ -113,7 +113,7 @@ def test_drive_arm_operator_on_the_upper_limb_trial(empty_scene):
 
 def test_panels_show_the_convention_rest_pose_and_model(empty_scene):
     from layout_recorder import draw_panel
-    from synergist.addon.panels import arm_pose_panel as P
+    from synergist.panels import arm_pose_panel as P
 
     rig = make_mixamo()
     empty_scene.synergist.armature = rig

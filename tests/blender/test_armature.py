@@ -135,7 +135,7 @@ def test_target_angles_and_bake_round_trip_through_an_action(empty_file):
 def test_model_from_rig_lengths_and_static_forces_at_rest(empty_file):
     """Segment lengths of the MuJoCo model equal the bones; at the rest angles, fully active,
     each muscle's static force is F0 (normalised length l_mr / l_o = 1, isometric)."""
-    from synergist.sim import model as sim_model
+    from synergist.sim.thesis import model as sim_model
 
     rig = demo_rig.create_arm_rig("DemoArm", LENGTHS)
     rig.scale = (1.1, 1.1, 1.1)  # world lengths count

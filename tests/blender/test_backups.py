@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from synergist.addon.bridge import fcurves
-from synergist.addon.operators import backups as restore_op
+from synergist.operators import backups as restore_op
 from synergist.addon.props import preferences
 from synergist.addon.scene import backups, controls, extract, optimise
 from synergist.errors import SynergistError
@@ -334,7 +334,7 @@ def test_optimise_three_times_and_restore_each_earlier_state_exactly():
 
 def test_adapt_stashes_the_sim_action_it_replaces():
     from synergist.addon.scene import adapt, simulate
-    from synergist.sim import description as sim_desc
+    from synergist.sim.thesis import description as sim_desc
 
     scene, obj, act = _optimise_scene()
     sim_action, _ = simulate.simulate_scene(scene)

@@ -11,7 +11,7 @@ import pytest
 
 from synergist.addon import jobs
 from synergist.addon.bridge import fcurves
-from synergist.addon.operators import from_motion as from_motion_op
+from synergist.operators import from_motion as from_motion_op
 from synergist.addon.scene import controls as ctl, from_motion
 
 from test_simulate_blender import build_demo_scene
@@ -162,7 +162,7 @@ def test_from_motion_refuses_bad_input(empty_scene):
 
 def test_synergies_panel_has_the_from_motion_button():
     from layout_recorder import draw_panel
-    from synergist.addon.panels.synergies_panel import SYNERGIST_PT_synergies
+    from synergist.panels.synergies_panel import SYNERGIST_PT_synergies
 
     scene, rig, obj, mocap, q = build_demo_scene(tol=0.01)
     rec = draw_panel(SYNERGIST_PT_synergies)

@@ -17,7 +17,7 @@ from synergist.addon.scene import live, rig as demo_rig, simulate as simulate_sc
 from synergist.demo import data as demo_data
 from synergist.demo import targets as demo_targets
 from synergist.errors import SynergistError
-from synergist.sim import description as D
+from synergist.sim.thesis import description as D
 
 from planted_controls import key_planted_controls
 

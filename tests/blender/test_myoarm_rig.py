@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from synergist.addon.bridge import fcurves
-from synergist.addon.scene import arm_pose, rig as demo_rig, simulate as simulate_scene, simulate_myoarm
+from synergist.addon.scene import arm_pose, rig as demo_rig, simulate as simulate_scene
+from synergist.addon.scene.arms.myoarm import simulate as simulate_myoarm
 from synergist.sim import rig_pose as RP
 
 from planted_controls import key_planted_controls
@@ -259,7 +260,8 @@ def test_adapt_with_myoarm_fits_the_muscle_groups_and_simulate_uses_them(empty_s
     stored as JSON), Simulate then uses the adapted arm, Reset returns to the published."""
     import json
 
-    from synergist.addon.scene import adapt, adapt_myoarm
+    from synergist.addon.scene import adapt
+    from synergist.addon.scene.arms.myoarm import adapt as adapt_myoarm
 
     scene = empty_scene
     rig, controls, act = _myoarm_scene(scene)

@@ -148,7 +148,7 @@ def test_cancelled_optimisation_leaves_curves_untouched():
 
 def test_stepwise_method_writes_its_filtered_curves_as_keys():
     """The thesis's per-step method: the filtered dense C is reduced to keys within the scene's
-    key tolerance. (Its fit quality is the optimiser's business: sim/stepwise.py.)"""
+    key tolerance. (Its fit quality is the optimiser's business: sim/thesis/stepwise.py.)"""
     scene, rig, obj, act, keyed = build_scene(perturb=0.85)
     s = scene.synergist_sim
     s.opt_dofs = (True, True, False)  # match shoulder and elbow only
@@ -173,7 +173,7 @@ def test_optimise_operator_runs_headless():
 
 def test_optimisation_panel_shows_r2_and_picture():
     from layout_recorder import draw_panel
-    from synergist.addon.panels.optimisation_panel import SYNERGIST_PT_optimisation
+    from synergist.panels.optimisation_panel import SYNERGIST_PT_optimisation
 
     scene, rig, obj, act, keyed = build_scene()
     rec = draw_panel(SYNERGIST_PT_optimisation)

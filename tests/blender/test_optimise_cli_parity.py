@@ -12,7 +12,7 @@ import pytest
 from synergist import cli, defaults
 from synergist.addon.bridge import fcurves
 from synergist.addon.scene import controls as ctl
-from synergist.sim.description import DOFS
+from synergist.sim.thesis.description import DOFS
 
 from test_optimise_blender import build_scene
 
@@ -28,7 +28,7 @@ def test_blender_properties_default_to_the_shared_defaults():
     # What the Optimise button gathers from a fresh scene equals the command line's defaults exactly
     # (Blender keeps float properties as float32: 0.01 is read back as typed).
     from synergist.addon.scene import optimise as optimise_scene
-    from synergist.sim.optimise import OptimiseSettings
+    from synergist.sim.thesis.optimise import OptimiseSettings
 
     scene = build_scene()[0]
     st = optimise_scene.opt_settings(optimise_scene.gather(scene))

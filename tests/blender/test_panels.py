@@ -5,7 +5,7 @@ import bpy
 import pytest
 
 from synergist.addon.scene import controls
-from synergist.addon.panels import coefficients_panel, emg_panel, import_panel, synergies_panel
+from synergist.panels import coefficients_panel, emg_panel, import_panel, synergies_panel
 
 from layout_recorder import LayoutRecorder, draw_list_items, draw_panel
 
@@ -82,7 +82,7 @@ def test_misspelt_names_fail(extracted):
 
 def test_all_panels_draw_with_myoarm_adapted(empty_scene):
     """MyoArm selected and adapted: the Simulation panel shows the group-scaling fit (no starts) and its r^2."""
-    from synergist.addon.panels import simulation_panel
+    from synergist.panels import simulation_panel
     from rigs import make_mixamo
 
     empty_scene.synergist.armature = make_mixamo()

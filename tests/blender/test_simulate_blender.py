@@ -161,7 +161,7 @@ def test_live_update_follows_a_key_edit():
 
 
 def test_export_mjcf_loads_in_mujoco(tmp_path):
-    from synergist.addon.operators.export_mjcf import export_scene_mjcf
+    from synergist.operators.export_mjcf import export_scene_mjcf
 
     scene, rig, *_ = build_demo_scene(tol=0.05)
     path = export_scene_mjcf(scene, tmp_path / "arm.xml")
@@ -173,7 +173,7 @@ def test_export_mjcf_loads_in_mujoco(tmp_path):
 
 def test_simulation_panel_draws_mapping_results_and_adaptation():
     from layout_recorder import draw_panel
-    from synergist.addon.panels.simulation_panel import SYNERGIST_PT_simulation
+    from synergist.panels.simulation_panel import SYNERGIST_PT_simulation
 
     scene, rig, *_ = build_demo_scene(tol=0.01)
     rec = draw_panel(SYNERGIST_PT_simulation)
@@ -194,7 +194,7 @@ def test_adaptation_headless_improves_a_perturbed_model():
     import json
 
     from synergist.addon.scene import adapt as adapt_scene
-    from synergist.sim import adapt as sim_adapt
+    from synergist.sim.thesis import adapt as sim_adapt
 
     scene, rig, *_ = build_demo_scene(tol=0.005)
     bmap = simulate_scene.bone_map(scene)
@@ -211,7 +211,7 @@ def test_adaptation_headless_improves_a_perturbed_model():
 def test_verbs_read_their_inputs_from_a_blend(tmp_path, capsys):
     import argparse
 
-    from synergist.addon.scene import blend_inputs
+    from synergist.addon import blend_inputs
     from synergist import cli
 
     scene, rig, obj, mocap, q = build_demo_scene()

@@ -15,7 +15,7 @@ from synergist.addon.bridge import previews
 from synergist.demo import study as demo_study
 from synergist.analysis import study as study_core
 from synergist.errors import SynergistError
-from synergist.addon.panels import study_panel
+from synergist.panels import study_panel
 from synergist.demo import blender_stages
 
 from layout_recorder import draw_panel

@@ -10,7 +10,7 @@ import pytest
 
 from synergist.addon import jobs
 from synergist.addon.bridge import fcurves
-from synergist.addon.operators import throw as throw_op
+from synergist.operators import throw as throw_op
 from synergist.addon.scene import backups, throw
 from synergist.sim import direct
 
@@ -167,7 +167,7 @@ def test_throw_refuses_bad_input():
 
 def test_throw_panel_shows_goal_and_achieved():
     from layout_recorder import draw_panel
-    from synergist.addon.panels.throw_panel import SYNERGIST_PT_throw
+    from synergist.panels.throw_panel import SYNERGIST_PT_throw
 
     scene, rig, obj, act, empty, first = scene_with_target()
     rec = draw_panel(SYNERGIST_PT_throw)

@@ -9,7 +9,7 @@ import pytest
 
 from synergist.addon import jobs, registration
 from synergist.addon.bridge import fcurves
-from synergist.addon.operators import import_emg, import_mocap, simulate as simulate_op
+from synergist.operators import import_emg, import_mocap, simulate as simulate_op
 from synergist.addon.scene import simulate as simulate_scene
 
 from test_simulate_blender import build_demo_scene

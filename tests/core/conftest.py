@@ -10,7 +10,7 @@ W_PLANTED = np.array([[0.90, 0.15], [0.10, 0.55], [0.15, 0.85], [0.80, 0.15], [0
 def planted_motion(T=120, rate_hz=RATE_HZ):
     """A throw simulated from known synergies: arm, W (6 x 2, unit columns), C (2 x T),
     q (T x 3) rad, act (T x 6)."""
-    from synergist.sim import description, model, simulate
+    from synergist.sim.thesis import description, model, simulate
 
     W = W_PLANTED / np.linalg.norm(W_PLANTED, axis=0)
     t = np.arange(T) / rate_hz
@@ -32,7 +32,7 @@ def synergy_motion():
 @pytest.fixture(scope="module")
 def arm():
     """The default thesis arm (MjModel)."""
-    from synergist.sim import description, model
+    from synergist.sim.thesis import description, model
 
     return model.build_model(description.default_description())
 

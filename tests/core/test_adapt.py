@@ -8,9 +8,9 @@ import pytest
 from synergist import cli
 from synergist.demo import data as demo_data
 from synergist.errors import SynergistError
-from synergist.sim import adapt as A
+from synergist.sim.thesis import adapt as A
 from synergist.demo import targets as demo_targets
-from synergist.sim import description as D
+from synergist.sim.thesis import description as D
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from synergist.errors import Cancelled, SynergistError
-from synergist.sim import ballistics, description, direct, model, simulate
+from synergist.sim import ballistics, direct
+from synergist.sim.thesis import description, model, simulate
 
 RATE_HZ = 100.0
 W_PLANTED = np.array([[0.90, 0.15], [0.10, 0.55], [0.15, 0.85], [0.80, 0.15], [0.70, 0.10], [0.10, 0.75]])

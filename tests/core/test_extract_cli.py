@@ -1,4 +1,4 @@
-"""The extract verb and its demo stage on the demo C3D files (cli/extract.py, analysis/extract_files.py)."""
+"""The extract verb and its demo stage on the demo C3D files (cli/extract.py, workflows/extract_files.py)."""
 
 import json
 from pathlib import Path

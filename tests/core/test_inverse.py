@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from synergist.errors import SynergistError
-from synergist.sim import description, inverse, static_opt
+from synergist.sim.thesis import description
+from synergist.sim import inverse, static_opt
 
 RATE_HZ = 100.0  # the rate of conftest.synergy_motion
 

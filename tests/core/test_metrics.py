@@ -5,7 +5,8 @@ import pytest
 
 from synergist.analysis import metrics, nmf, stats
 from synergist.errors import SynergistError
-from synergist.sim import optimise, simulate, xcorr
+from synergist.sim.thesis import optimise, simulate
+from synergist.sim import xcorr
 
 
 def test_r2_by_hand_about_the_target_mean():

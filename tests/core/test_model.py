@@ -1,4 +1,4 @@
-"""The arm description, MJCF model, muscle curves vs sim/muscle.py's documentation, export."""
+"""The arm description, MJCF model, muscle curves vs sim/thesis/muscle.py's documentation, export."""
 
 import json
 import math
@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from synergist.errors import SynergistError
-from synergist.sim import description as D
-from synergist.sim import model as Mo
-from synergist.sim import muscle as M
-from synergist.sim import simulate as S
+from synergist.sim.thesis import description as D
+from synergist.sim.thesis import model as Mo
+from synergist.sim.thesis import muscle as M
+from synergist.sim.thesis import simulate as S
 
 
 @pytest.fixture(scope="module")

@@ -7,8 +7,8 @@ import mujoco
 import pytest
 
 from synergist.errors import SynergistError
-from synergist.sim import description as D
-from synergist.sim import model as Mo
+from synergist.sim.thesis import description as D
+from synergist.sim.thesis import model as Mo
 
 
 def _one_line(exc):

@@ -1,4 +1,4 @@
-"""Posture-dependent moment arms (settings.moment_arms = "wrapping", sim/wrapping.py)."""
+"""Posture-dependent moment arms (settings.moment_arms = "wrapping", sim/thesis/wrapping.py)."""
 
 import json
 import re
@@ -10,13 +10,13 @@ import pytest
 
 from synergist.demo import data as demo_data
 from synergist.errors import SynergistError
-from synergist.sim import adapt as A
+from synergist.sim.thesis import adapt as A
 from synergist.demo import targets as demo_targets
-from synergist.sim import description as D
-from synergist.sim import model as Mo
-from synergist.sim import muscle as M
-from synergist.sim import simulate as S
-from synergist.sim import wrapping as Wr
+from synergist.sim.thesis import description as D
+from synergist.sim.thesis import model as Mo
+from synergist.sim.thesis import muscle as M
+from synergist.sim.thesis import simulate as S
+from synergist.sim.thesis import wrapping as Wr
 
 Q_REST = [D.REST_ANGLES_RAD[n] for n in D.DOFS]
 

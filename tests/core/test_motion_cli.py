@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from synergist.cli import main
-from synergist.sim import description, model, simulate
+from synergist.sim.thesis import description, model, simulate
 
 RATE_HZ = 100.0
 W_PLANTED = np.array([[0.90, 0.15], [0.10, 0.55], [0.15, 0.85], [0.80, 0.15], [0.70, 0.10], [0.10, 0.75]])

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from synergist.analysis import emg, pipeline
-from synergist.analysis import motion_synergies as MS
-from synergist.sim import description, direct, inverse, model
+from synergist.workflows import motion_synergies as MS
+from synergist.sim.thesis import description, model
+from synergist.sim import direct, inverse
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
 PITCH = DATA / "real-throws" / "001002_003132_72_216_001_FF_924.c3d"

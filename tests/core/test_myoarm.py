@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from synergist.errors import SynergistError
-from synergist.sim import models
+from synergist.sim import arm as models
 from synergist.sim.myoarm import base as Ba
 from synergist.sim.myoarm import simulate as MS
 from synergist.sim.myoarm import spec as Sp

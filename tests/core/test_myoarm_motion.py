@@ -1,4 +1,4 @@
-"""Inverse dynamics and tracking on MyoArm's seven arm coordinates (sim/myoarm_motion.py), on the
+"""Inverse dynamics and tracking on MyoArm's seven arm coordinates (sim/myoarm/motion.py), on the
 fast build the motion pipeline uses (locked girdle, no finger muscles, 5 ms: one physics step per
 200 Hz sample) and on the published 2 ms coupled-girdle build."""
 
@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from synergist.sim import myoarm_motion as MM
+from synergist.sim.myoarm import motion as MM
 from synergist.sim import static_opt
 from synergist.sim.myoarm import simulate as MSim
 from synergist.sim.myoarm import spec as Sp
@@ -15,7 +15,7 @@ FAST = dict(girdle="locked", hand_muscles="none", timestep_s=0.005)
 
 
 def _planted(rate_hz, **options):
-    from synergist.sim.models import load_model
+    from synergist.sim.arm import load_model
 
     m = load_model("myoarm", **options).model
     n = len(MSim.info(m).muscles)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from synergist.analysis import motion_synergies as MS
+from synergist.workflows import motion_synergies as MS
 from synergist.sim import inverse
 from synergist.sim.myoarm import simulate as MSim
 from synergist.sim.myoarm import spec as Sp

@@ -9,9 +9,11 @@ from scipy.interpolate import PchipInterpolator
 from synergist.demo import data as demo_data
 from synergist.analysis import emg, nmf
 from synergist.errors import Cancelled, SynergistError
-from synergist.sim import activation, description, keys, model, optimise
+from synergist.sim import activation, keys
+from synergist.sim.thesis import description, model, optimise
 from synergist.demo import targets as demo_targets
-from synergist.sim import sensitivity, simulate, stepwise, xcorr
+from synergist.sim.thesis import sensitivity, simulate, stepwise
+from synergist.sim import xcorr
 
 RATE_HZ = 100.0
 
@@ -313,9 +315,9 @@ def test_optimise_verb_writes_table_and_xcorr(tmp_path, capsys):
 
 
 def test_shared_optimise_coefficients_keeps_c_close_to_the_given_dense_curves(arm, throw):
-    """sim.reoptimise.optimise_coefficients (Blender's Optimise and `optimise --blend`): the
+    """workflows.reoptimise.optimise_coefficients (Blender's Optimise and `optimise --blend`): the
     keyframe method's regularisation reference is the given dense C, not the start keys' curve."""
-    from synergist.sim import reoptimise
+    from synergist.workflows import reoptimise
 
     W, C, q_t = throw
     T = C.shape[1]

@@ -1,6 +1,6 @@
-"""OptResult.q is the plain forward simulation of OptResult.C (sim/optimise.py), whatever happened around it.
+"""OptResult.q is the plain forward simulation of OptResult.C (sim/thesis/optimise.py), whatever happened around it.
 
-A report had OptResult.q differ from sim.simulate.simulate(model, activations_from_synergies(W,
+A report had OptResult.q differ from sim.thesis.simulate.simulate(model, activations_from_synergies(W,
 OptResult.C), q0, qd0) by 0.41 rad after "converged after 21 iterations". The caller had clipped C to
 [0, 1] before re-simulating; C lives in [0, c_max_i] (c_max_i = 1 / max_j W_ji >= 1), so that clip
 changes the motion. These tests replay results exactly on several cases (early convergence, sparse
@@ -13,7 +13,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from synergist.sim import description, model, optimise, simulate
+from synergist.sim.thesis import description, model, optimise, simulate
 
 RATE_HZ = 100.0
 

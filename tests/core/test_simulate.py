@@ -9,9 +9,9 @@ import pytest
 from synergist.demo import data as demo_data
 from synergist.errors import SynergistError
 from synergist.demo import targets as demo_targets
-from synergist.sim import description as D
-from synergist.sim import model as Mo
-from synergist.sim import simulate as S
+from synergist.sim.thesis import description as D
+from synergist.sim.thesis import model as Mo
+from synergist.sim.thesis import simulate as S
 
 
 # fixture `arm` (the default arm): conftest.py

@@ -3,10 +3,11 @@
 import numpy as np
 import pytest
 
-from synergist.analysis import motion_synergies as MS
+from synergist.workflows import motion_synergies as MS
 from synergist.analysis import pipeline
 from synergist.errors import SynergistError
-from synergist.sim import cmc, inverse, simulate, static_opt
+from synergist.sim import cmc, inverse, static_opt
+from synergist.sim.thesis import simulate
 
 RATE_HZ = 100.0  # the rate of conftest.synergy_motion
 

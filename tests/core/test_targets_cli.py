@@ -16,10 +16,10 @@ from synergist import cli, defaults
 from synergist.demo import data as demo_data
 from synergist.demo import targets as demo_targets
 from synergist.errors import SynergistError
-from synergist.sim import description as D
-from synergist.sim import drive as Dr
-from synergist.sim import optimise
-from synergist.sim import targets as Tg
+from synergist.sim.thesis import description as D
+from synergist.workflows import drive as Dr
+from synergist.sim.thesis import optimise
+from synergist.sim.thesis import targets as Tg
 
 RATE = demo_data.MOCAP_RATE_HZ
 
@@ -167,7 +167,7 @@ def test_optimise_targets_reports_stop_and_a_stop_at_zero_iterations_fails(files
 def test_given_coefficients_above_one_are_never_clipped():
     """Unit-norm W spreads a synergy over several muscles, so c_i > 1 is legitimate: the key
     bounds reach 1 / max_j W_ji (and at least the given keys), and the start is kept as given."""
-    model = __import__("synergist.sim.model", fromlist=["build_model"]).build_model(D.default_description())
+    model = __import__("synergist.sim.thesis.model", fromlist=["build_model"]).build_model(D.default_description())
     W = np.full((6, 1), 1 / np.sqrt(6))                  # unit column: 0.408 per muscle
     values = np.array([[0.2, 1.6, 2.1, 0.4]])
     prob = optimise.KeyProblem(model, W, [0, 10, 20, 29], values, np.arange(30),

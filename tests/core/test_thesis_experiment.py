@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from synergist import cli
-from synergist.sim import description as D
+from synergist.sim.thesis import description as D
 
 TRIAL = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "real" / "markers_analogs.c3d"
 

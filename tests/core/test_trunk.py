@@ -1,4 +1,4 @@
-"""The thesis arm on a moving trunk (settings.base; sim/base.py, sim/model.py, sim/simulate.py)."""
+"""The thesis arm on a moving trunk (settings.base; sim/base.py, sim/thesis/model.py, sim/thesis/simulate.py)."""
 
 import copy
 from pathlib import Path
@@ -11,10 +11,10 @@ from scipy.spatial.transform import Rotation
 
 from synergist.errors import SynergistError
 from synergist.sim import base as SB
-from synergist.sim import description as D
-from synergist.sim import model as Mo
-from synergist.sim import models
-from synergist.sim import simulate as S
+from synergist.sim.thesis import description as D
+from synergist.sim.thesis import model as Mo
+from synergist.sim import arm as models
+from synergist.sim.thesis import simulate as S
 
 PITCH = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real-throws" / \
     "000870_003252_74_195_002_FF_808.c3d"
@@ -210,7 +210,7 @@ def test_real_pitch_rides_on_the_recorded_thorax():
 def test_keyframe_optimisation_rides_on_the_trunk(riding):
     """Rollouts, tangent-linear sensitivities and the keyframe optimisation on a moving trunk."""
     from synergist.demo import data as demo_data
-    from synergist.sim import optimise, sensitivity
+    from synergist.sim.thesis import optimise, sensitivity
 
     W, trials = demo_data.make_trials(seed=0)
     C = [t for t in trials if t["condition"] == "7m"][-1]["C"]

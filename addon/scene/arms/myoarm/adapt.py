@@ -20,8 +20,9 @@ from collections import namedtuple
 
 import numpy as np
 
-from . import backups, optimise_myoarm, simulate as simulate_scene
-from ..props import preferences, settings
+from ... import backups, simulate as simulate_scene
+from . import optimise as optimise_myoarm
+from ....props import preferences, settings
 
 MAX_ITER = 6  # solver iterations (each one difference Jacobian: 2 x groups + 1 throws)
 REPORT_KEY = "synergist_adapt_report"
@@ -41,8 +42,8 @@ def gather(scene):
 
 def compute(inp, progress=None, max_iter=None):
     """Fit the group scalings (bpy-free); returns ``sim.myoarm.adapt.AdaptResult``."""
-    from ..jobs import as_progress
-    from ...sim.myoarm import adapt as MA, targets as Tg
+    from ....jobs import as_progress
+    from .....sim.myoarm import adapt as MA, targets as Tg
 
     progress = as_progress(progress)
     progress(0.0, "MyoArm: building the model")

@@ -27,11 +27,12 @@ import numpy as np
 
 import bpy
 
-from . import arm_pose, coefficient_keys, simulate as simulate_scene, simulate_myoarm
-from ..bridge import fcurves
-from ..props import preferences, settings
-from ...errors import SynergistError
-from ...sim import rig_pose as RP
+from ... import arm_pose, coefficient_keys, simulate as simulate_scene
+from . import simulate as simulate_myoarm
+from ....bridge import fcurves
+from ....props import preferences, settings
+from .....errors import SynergistError
+from .....sim import rig_pose as RP
 
 SCREEN = 24      # candidate starting levels per marching window (sim.myoarm.optimise.KeyProblem.march)
 LOOKAHEAD = 40   # samples of targets past each window
@@ -107,8 +108,8 @@ def dof_weights(s):
 
 def model_inputs(inp, weights):
     """(arm, muscle map, trunk, weights with the passive DoF scaled) for ``inp`` (bpy-free)."""
-    from ...sim.myoarm import moment_arms
-    from ...sim.myoarm.pipeline import PASSIVE_WEIGHT
+    from .....sim.myoarm import moment_arms
+    from .....workflows.myoarm_trial import PASSIVE_WEIGHT
 
     a = simulate_myoarm.arm(inp.scalings)
     mm = a.muscle_map(inp.muscles)
@@ -119,7 +120,7 @@ def model_inputs(inp, weights):
 
 def gather(scene, *, key_step=None, max_iter=None, reg_orig=None, reg_effort=None, threads=None, seed=None):
     """Read MyoArm's optimisation inputs from the scene (main thread); keywords as optimise.gather."""
-    from ... import defaults
+    from ..... import defaults
 
     s = settings(scene).sim
     inp = simulate_scene.gather(scene)
@@ -139,8 +140,8 @@ def gather(scene, *, key_step=None, max_iter=None, reg_orig=None, reg_effort=Non
 def compute(inp, progress=None, max_iter=None):
     """Optimise the c_i keys on MyoArm (bpy-free); raises errors.Cancelled when cancelled.
     Returns ``sim.myoarm.optimise.OptResult`` (its ``passive`` attribute: the passive DoF)."""
-    from ..jobs import as_progress
-    from ...sim.myoarm import optimise as MO, targets as Tg
+    from ....jobs import as_progress
+    from .....sim.myoarm import optimise as MO, targets as Tg
 
     progress = as_progress(progress)
     progress(0.0, "MyoArm: building the model")

@@ -1,5 +1,5 @@
 """Simulate the character with MyoArm (``settings.model = "myoarm"``): a = W c(t) -> MyoArm's published
-muscles (``sim.models.load_model("myoarm")``: 50 with the fingers locked) -> its 7 arm coordinates and the coupled
+muscles (``sim.arm.load_model("myoarm")``: 50 with the fingers locked) -> its 7 arm coordinates and the coupled
 shoulder girdle -> full 3D rotations of the rig's clavicle, upper arm, forearm and hand
 (``sim/rig_pose.py``: MoBL coordinates -> ISB angles -> bone-local rotations from the rig's own
 rest pose), baked into ``<rig> Synergist sim`` like the thesis arm's simulate
@@ -36,11 +36,11 @@ import numpy as np
 
 import bpy
 
-from . import arm_pose, controls as ctl
-from ..bridge import fcurves
-from ..props import settings
-from ...errors import SynergistError
-from ...sim import rig_pose as RP
+from ... import arm_pose, controls as ctl
+from ....bridge import fcurves
+from ....props import settings
+from .....errors import SynergistError
+from .....sim import rig_pose as RP
 
 MyoInputs = namedtuple("MyoInputs", "kind rig_name bones rest frames sim_frames rate_hz muscles W C "
                                     "target_name controls_name paths chest_world chest_arm scalings",
@@ -63,7 +63,7 @@ def arm(scalings=""):
     """The MyoArm model (built once: fingers locked, contacts off, girdle coupled), with the
     muscle-group scalings of ``scalings`` (Adapt's JSON, :func:`scalings_of`) when given."""
     if "arm" not in _ARM:
-        from ...sim.models import load_model
+        from .....sim.arm import load_model
 
         _ARM["arm"] = load_model("myoarm")
     if not scalings:
@@ -73,7 +73,7 @@ def arm(scalings=""):
         import copy
         import dataclasses
 
-        from ...sim.myoarm import adapt as MA
+        from .....sim.myoarm import adapt as MA
 
         base = _ARM["arm"]
         model = MA.apply(copy.copy(base.model), scalings_of(scalings), MA.published(base.model))
@@ -90,7 +90,7 @@ def scalings_of(text):
         out = {str(g): (float(v[0]), float(v[1])) for g, v in data.items()}
     except (ValueError, TypeError, KeyError, IndexError, AttributeError):
         raise SynergistError(f"MyoArm: the adapted scalings {text[:60]!r} are not JSON {{group: [F0 x, l_o x]}}") from None
-    from ...sim.myoarm import adapt as MA
+    from .....sim.myoarm import adapt as MA
 
     for g, (f, l) in out.items():
         if not (MA.F0_BOUNDS[0] <= f <= MA.F0_BOUNDS[1] and MA.LO_BOUNDS[0] <= l <= MA.LO_BOUNDS[1]):
@@ -119,7 +119,7 @@ def simulation_frames(scene, frames, timestep_s=0.002):
 def gather(scene, rig, controls, frames, target):
     """Plain inputs (main thread): ``rig``, ``controls``, scene ``frames`` and the ``target``
     Action (or None) as addon/scene/simulate.py resolved them."""
-    from ..props.sim import bone_names
+    from ....props.sim import bone_names
 
     s = settings(scene).sim
     ab = arm_pose.detect(rig, bone_names(s))
@@ -144,7 +144,7 @@ def gather(scene, rig, controls, frames, target):
 def _rest_qpos(model, rest):
     """qpos of MyoArm at the rig's rest pose (its ISB angles as MoBL coordinates, the coupled
     girdle joints on their constraints, the base at rest)."""
-    from ...sim.myoarm import simulate as MS
+    from .....sim.myoarm import simulate as MS
 
     q7 = RP.mobl_from_isb({k: np.array([v]) for k, v in rest.rest_angles.items()})[0]
     return MS.initial_state(model, q0=q7)[0, 1:1 + model.nq]
@@ -160,7 +160,7 @@ def trunk(model, rest, chest, rate_hz):
     """The base trajectory (``sim.myoarm.base``) of the rig's thorax in the world: its anatomical
     frame from the chest bone's evaluated pose (``chest``: world T x 4 x 4 matrices, bone Y up,
     the tail as the sternal notch) or, without a chest bone, from the rig object's own axes."""
-    from ...sim.myoarm import base as MB, spec as Sp
+    from .....sim.myoarm import base as MB, spec as Sp
 
     W = np.asarray(chest, dtype=float)
     C = rest.frames["thorax_bone"].T @ rest.frames["thorax"]  # chest bone -> thorax axes
@@ -178,7 +178,7 @@ def _kinematics(model, qpos_t, rest, want_paths, muscle_names, chest_arm=None):
     or None) puts the paths back onto the rig's posed chest."""
     import mujoco
 
-    from ...sim.myoarm import spec as Sp
+    from .....sim.myoarm import spec as Sp
 
     data = mujoco.MjData(model)
     A0 = Sp.THORAX_AXES0
@@ -239,8 +239,8 @@ def _kinematics(model, qpos_t, rest, want_paths, muscle_names, chest_arm=None):
 
 def compute(inp, progress=None, model=None):
     """Simulate ``inp`` with MyoArm (bpy-free); raises errors.Cancelled when ``progress`` is cancelled."""
-    from ..jobs import as_progress
-    from ...sim.myoarm import simulate as MS
+    from ....jobs import as_progress
+    from .....sim.myoarm import simulate as MS
 
     t0 = time.perf_counter()
     progress = as_progress(progress)

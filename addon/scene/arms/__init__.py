@@ -1,0 +1,1 @@
+"""The Blender side of each arm, one room per arm (gather extras, bake)."""

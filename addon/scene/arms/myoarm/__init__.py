@@ -1,0 +1,1 @@
+"""MyoArm's Blender services: Simulate (bake of its 7 DoF onto the rig), Adapt, Optimise."""
