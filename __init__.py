@@ -1,7 +1,9 @@
 """Synergist: muscle-synergy driven characters in Blender.
 
 The repository root is the extension. ``analysis`` and ``sim`` are bpy-free and import
-without Blender; everything that needs bpy is imported lazily from ``register``.
+without Blender; everything that needs bpy is imported lazily from ``register``, which is
+also where the Blender layer (``addon``) and the command line (``cli``) are wired together:
+the ``synergist`` CLI command is ``cli.blender_handler``, so ``addon`` never imports ``cli``.
 """
 
 __version__ = "0.1.0"
@@ -9,8 +11,9 @@ __version__ = "0.1.0"
 
 def register():
     from .addon import registration
+    from .cli import blender_handler
 
-    registration.register()
+    registration.register(cli_handler=blender_handler)
 
 
 def unregister():

@@ -43,3 +43,25 @@ OPTIMISE = MappingProxyType({
 DEMO = MappingProxyType({
     "perturb": 0.3,         # +/- 30 % on F0, l_mr, r and q_r (sim.thesis.adapt.perturb)
 })
+
+# MyoArm's one default build (sim.myoarm.spec.Options fields over the spec's own; sim.arm.load_arm("myoarm"),
+# the CLI's --model myoarm, whose --myoarm K=V replaces single keys, and the Blender add-on). The girdle is
+# coupled (MoBL-ARMS's scapulohumeral rhythm): marker targets are thoracohumeral angles, and with a locked
+# girdle the glenohumeral joint alone must reach them (at 110 deg of elevation the deltoid is then too short
+# to hold the arm). Hand muscles out and a 5 ms step for speed; fingers locked, contacts off, the trunk base on
+# (the spec's defaults).
+MYOARM_BUILD = MappingProxyType({
+    "girdle": "coupled",    # "coupled" | "locked"
+    "hand_muscles": "none",  # "none" | "wrist" (extrinsic finger muscles kept)
+    "timestep_s": 0.005,    # physics step (s)
+})
+
+# The motion pipeline's changes over MYOARM_BUILD (`motion-synergies --model myoarm`, *From Motion*,
+# `direct --model myoarm`): the thesis's protocol (METHOD.md section 6) with elv_angle, shoulder_rot,
+# pro_sup and deviation prescribed from the markers, and the girdle locked: its inverse dynamics and
+# static optimisation run on the arm's own coordinates (the coupled girdle's ten soft couplings slip
+# by up to a degree, see tests/core/test_myoarm_motion.py).
+MYOARM_MOTION = MappingProxyType({
+    "girdle": "locked",
+    "kinematic": ("elv_angle", "shoulder_rot", "pro_sup", "deviation"),
+})

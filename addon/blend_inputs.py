@@ -1,4 +1,10 @@
-"""Inputs of the ``simulate`` / ``adapt`` / ``optimise`` verbs from a .blend (``--blend FILE``).
+"""The one seam between the command line (``cli/``) and the Blender layer: the inputs of the
+``simulate`` / ``adapt`` / ``optimise`` verbs from a .blend (``--blend FILE``).
+
+``cli`` imports nothing else of ``addon`` (``tests/core/test_foundation.py`` checks it), and this
+is the only module of ``addon`` that imports the package root's ``register`` (to register the
+extension's classes in a ``python -m synergist`` run before it reads a file). Everything bpy is
+imported inside the functions, so ``cli`` imports without Blender.
 
 :func:`load_inputs` opens the file (or, with ``--blend ""`` inside ``blender -b scene.blend -c
 synergist ...``, uses the file already open), finds the rig (``scene.synergist.armature``) and
@@ -7,7 +13,9 @@ scene's muscle map; T x 6 x N when weights are keyed over time), one trial per s
 of the controls ({name, C (N x T), q (T x 3) rad: the target converted with addon/scene/armature.py's
 convention}), the rate (Hz) and the arm description (adapted if the scene holds one, else
 built from the rig). A trial's target is the Action "<trial> mocap" when it exists (the demo's
-naming), else the scene's target Action.
+naming), else the scene's target Action. ``optimise --blend`` runs Blender's own Optimise:
+:func:`gather_blend` (``addon/scene/optimise.py: gather`` on the file), :func:`compute` and
+:func:`opt_settings` (that service's).
 """
 
 
@@ -35,6 +43,17 @@ def open_blend(path):
     bpy.ops.wm.open_mainfile(filepath=os.path.abspath(path), load_ui=False)
 
 
+def ensure_registered():
+    """Register the extension's classes (the package root's ``register``) unless they are, as in
+    a ``python -m synergist`` run's bare bpy module (``--blend``, the demo's scene stages)."""
+    import bpy
+
+    if not hasattr(bpy.types.Scene, "synergist_sim"):
+        from .. import register
+
+        register()
+
+
 def _open(path):
     import bpy
 
@@ -42,14 +61,70 @@ def _open(path):
         open_blend(path)
     elif not bpy.data.filepath:
         raise SynergistError("--blend '': no .blend is open (run blender -b FILE -c synergist ...)")
-    if not hasattr(bpy.types.Scene, "synergist_sim"):
-        from .. import register
-
-        register()
+    ensure_registered()
     return bpy.context.scene
 
 
-open_scene = _open  # the scene of ``--blend FILE`` ('' = the open file), registered (addon/scene/optimise.py)
+open_scene = _open  # the scene of ``--blend FILE`` ('' = the open file), registered
+
+
+def gather_blend(path, trial=None, method=None, **overrides):
+    """Blender's Optimise inputs (``addon/scene/optimise.py: gather``) on the .blend ``path``
+    ('' = the file Blender has open), for ``synergist optimise --blend``: the controls' active
+    Action against the scene's target Action, as the Optimise button sees them. ``trial`` picks
+    another trial Action of the controls (matched to the Action "<trial> mocap" when there is
+    one, the demo's naming); the file's active Actions and target are put back afterwards.
+    ``overrides``: ``gather``'s keywords."""
+    import bpy
+
+    from .bridge import fcurves
+    from .scene import controls as ctl, optimise as optimise_scene, simulate as simulate_scene
+
+    scene = _open(path)
+    if not trial:
+        return optimise_scene.gather(scene, method, **overrides)
+    obj = simulate_scene.find_controls(scene)
+    actions = {a.get(ctl.TRIAL_KEY, {}).get("trial", a.name): a for a in ctl.trial_actions(obj)}
+    if trial not in actions:
+        raise SynergistError(f"{path or bpy.data.filepath}: no trial named {trial!r} on {obj.name} "
+                             f"(it has {', '.join(actions) or 'none'})")
+    s = settings(scene).sim
+    saved_action, saved_target = fcurves.active_action(obj), s.target_action
+    try:
+        fcurves.assign(obj, actions[trial])
+        mocap = bpy.data.actions.get(f"{trial} mocap")
+        if mocap is not None:
+            s.target_action = mocap
+        return optimise_scene.gather(scene, method, **overrides)
+    finally:
+        if saved_action is not None:
+            fcurves.assign(obj, saved_action)
+        if s.target_action != saved_target:
+            s.target_action = saved_target
+
+
+def compute(inp, progress=None, max_iter=None):
+    """Blender's Optimise computation on :func:`gather_blend`'s inputs (``addon/scene/optimise.py:
+    compute``, bpy-free)."""
+    from .scene import optimise as optimise_scene
+
+    return optimise_scene.compute(inp, progress, max_iter)
+
+
+def opt_settings(inp):
+    """The optimiser settings of :func:`gather_blend`'s inputs (``addon/scene/optimise.py``'s)."""
+    from .scene import optimise as optimise_scene
+
+    return optimise_scene.opt_settings(inp)
+
+
+def report(inp, results, **extra):
+    """The JSON report of ``optimise --blend``: :func:`gather_blend`'s inputs and ``results``
+    {"keyframes" | "stepwise": :func:`compute`'s}, written by the scene's arm room
+    (``addon/scene/arms/*/optimise.py: blend_report``); ``extra`` items are added as they are."""
+    from .scene.arms import arm_room
+
+    return arm_room(inp).optimise.blend_report(inp, results, **extra)
 
 
 def load_inputs(args):

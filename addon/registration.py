@@ -19,29 +19,29 @@ MODULES = [
     "addon.scene",
     "addon.scene.controls",
     "addon.scene.live",
-    "addon.operators.import_mocap",
-    "addon.operators.import_emg",
-    "addon.operators.extract",
-    "addon.operators.curves",
-    "addon.operators.simulate",
-    "addon.operators.export_mjcf",
-    "addon.operators.adapt",
-    "addon.operators.optimise",
-    "addon.operators.backups",
-    "addon.operators.study",
-    "addon.operators.from_motion",
-    "addon.operators.throw",
-    "addon.operators.common",
-    "addon.panels.common",
-    "addon.panels.import_panel",
-    "addon.panels.emg_panel",
-    "addon.panels.synergies_panel",
-    "addon.panels.coefficients_panel",
-    "addon.panels.simulation_panel",
-    "addon.panels.optimisation_panel",
-    "addon.panels.study_panel",
-    "addon.panels.arm_pose_panel",
-    "addon.panels.throw_panel",
+    "operators.import_mocap",
+    "operators.import_emg",
+    "operators.extract",
+    "operators.curves",
+    "operators.simulate",
+    "operators.export_mjcf",
+    "operators.adapt",
+    "operators.optimise",
+    "operators.backups",
+    "operators.study",
+    "operators.from_motion",
+    "operators.throw",
+    "operators.common",
+    "panels.common",
+    "panels.import_panel",
+    "panels.emg_panel",
+    "panels.synergies_panel",
+    "panels.coefficients_panel",
+    "panels.simulation_panel",
+    "panels.optimisation_panel",
+    "panels.study_panel",
+    "panels.arm_pose_panel",
+    "panels.throw_panel",
 ]
 
 _cli_handle = None
@@ -57,17 +57,18 @@ def _modules():
     return [importlib.import_module(f"{root}.{name}") for name in MODULES]
 
 
-def register():
+def register(cli_handler=None):
+    """Register every class (and hook) of MODULES, then ``cli_handler`` (the package root's
+    ``register`` passes ``cli.blender_handler``: the Blender layer never imports ``cli``) as the
+    ``synergist`` CLI command."""
     global _cli_handle, _registered
     for module in _modules():
         for cls in getattr(module, "CLASSES", ()):
             bpy.utils.register_class(cls)
         if hasattr(module, "register"):
             module.register()
-    from ..cli import blender_handler
-
-    if hasattr(bpy.utils, "register_cli_command"):  # Blender >= 4.2
-        _cli_handle = bpy.utils.register_cli_command("synergist", blender_handler)
+    if cli_handler is not None and hasattr(bpy.utils, "register_cli_command"):  # Blender >= 4.2
+        _cli_handle = bpy.utils.register_cli_command("synergist", cli_handler)
     _registered = True
 
 

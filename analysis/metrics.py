@@ -11,6 +11,8 @@ the optimise report), so that they agree on every input.
 with the mean of ``target`` taken over the same elements as the sums (``axis=None``: the
 grand mean of every element, as musclesyneRgies does for the NMF; ``axis=0``: one value per
 column, e.g. per DoF of a T x 3 trajectory; ``axis=1``: per row, e.g. per muscle).
+:func:`r2_from_sse` is the same r^2 when only SSE is known (a solver's cost, e.g. the thesis
+arm's adaptation per DoF).
 
 **VAF** (variance accounted for, about zero)::
 
@@ -65,6 +67,17 @@ def r2(pred, target, axis=None):
     d = t - t.mean(axis=axis, keepdims=axis is not None)
     e = p - t
     return _ratio(np.sum(e * e, axis=axis), np.sum(d * d, axis=axis))
+
+
+def r2_from_sse(sse, target, axis=None):
+    """r^2 of a prediction known only by its SSE (e.g. a solver's cost, sum of squared
+    residuals) against ``target``: 1 - sse / SST about the target's mean, with the
+    constant-target rule of the module doc (``axis`` as in :func:`r2`)."""
+    t = np.asarray(target, dtype=float)
+    if t.size == 0:
+        raise SynergistError("r2: no samples")
+    d = t - t.mean(axis=axis, keepdims=axis is not None)
+    return _ratio(sse, np.sum(d * d, axis=axis))
 
 
 def vaf(pred, target, axis=None):

@@ -2,7 +2,7 @@
 
 The same synergy-driven throw on both arms: the demo's planted synergies (W 6 x 2) and the
 7 m throw's coefficients (C 2 x 200 at 100 Hz); on MyoArm through its muscle map (the
-EMG channels' synergy weights onto its 50 muscles, ``sim.arm.load_model("myoarm")``).
+EMG channels' synergy weights onto its 50 muscles: :data:`BUILDS`, ``sim.arm.load_arm``).
 Release at the planted release time (1.15 s, frame 115). Three goal changes per model:
 release speed +10 %, and target points 0.1 m and 0.3 m beyond the original landing point (in
 the throwing direction, at ground height; the demo throw is slow at release, 0.5-0.9 m/s). Prints per model and goal the median wall time (s)
@@ -32,17 +32,23 @@ def throw():
     return W, trial["C"]
 
 
-def arm_for(kind, W, C):
-    """(direct arm adapter, model-space W)."""
-    from synergist.sim.arm import load_model
+# the builds the README's numbers were measured on (MyoArm: coupled girdle, wrist muscles, 2 ms)
+BUILDS = {"thesis": {}, "myoarm": {"hand_muscles": "wrist", "timestep_s": 0.002}}
+RATIO = ("myoarm", "thesis")  # the printed ratio: the first arm's time over the second's
+# the start pose (rad) of each arm's throw: the thesis arm at equilibrium under its first activations; else the
+# model's default
+STARTS = {"thesis": lambda arm, W, C: simulate.equilibrium(arm.model, simulate.activations_from_synergies(W, C)[0])}
 
-    if kind == "thesis":
-        arm = load_model("thesis")
-        q0 = simulate.equilibrium(arm.model, simulate.activations_from_synergies(W, C)[0])
-        return direct.ThesisArm(arm.model, 100.0, q0=q0), W
-    arm = load_model("myoarm")
+
+def arm_for(kind, W, C):
+    """(``direct.Throw`` of the arm ``kind``, model-space W through its muscle map)."""
+    from synergist.sim.arm import load_arm
+
+    arm = load_arm(kind, **BUILDS.get(kind, {}))
     mm = arm.muscle_map(list(demo_data.MUSCLES))
-    return direct.MyoArm(arm, 100.0, baseline=mm.baseline()), np.asarray(mm.weights(W))
+    Wm = np.asarray(mm.weights(W))
+    q0 = STARTS[kind](arm, Wm, C) if kind in STARTS else None
+    return direct.Throw(arm, 100.0, q0=q0, baseline=mm.baseline()), Wm
 
 
 def main():
@@ -75,8 +81,9 @@ def main():
                   f"ratio {med / GOAL_S[kind]:.2f}); {res.message}; {res.rollouts} rollouts; errors: {err}; "
                   f"original speed {res.original['release_speed_m_s']:.3f} m/s")
     for name in ("speed +10%", "target +0.1 m", "target +0.3 m"):
-        if ("thesis", name) in rows and ("myoarm", name) in rows:
-            print(f"ratio myoarm / thesis, {name}: {rows[('myoarm', name)] / rows[('thesis', name)]:.1f}")
+        myo, thesis = (rows.get((k, name)) for k in RATIO)
+        if myo is not None and thesis is not None:
+            print(f"ratio myoarm / thesis, {name}: {myo / thesis:.1f}")
     print(f"seed {SEED}")
 
 

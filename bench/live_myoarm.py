@@ -44,9 +44,13 @@ def build():
     return scene, obj
 
 
+MODELS = ("thesis", "myoarm")    # the arms timed, in this order
+MUSCLE_PATHS = {"myoarm": True}  # the arms whose live update also redraws the muscle-path curves
+
+
 def run(scene, obj, model, repeats):
     s = scene.synergist_sim
-    s.model, s.muscle_paths = model, model == "myoarm"
+    s.model, s.muscle_paths = model, MUSCLE_PATHS.get(model, False)
     t_full = []
     for _ in range(max(3, repeats // 3)):
         t0 = time.perf_counter()
@@ -65,7 +69,7 @@ def main():
     args = ap.parse_args()
     synergist.register()
     rows = {}
-    for model in ("thesis", "myoarm"):
+    for model in MODELS:
         scene, obj = build()
         rows[model] = run(scene, obj, model, args.repeats)
     print(f"clip {T} frames at 100 fps (2 s), repeats {args.repeats}; medians in ms")

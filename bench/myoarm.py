@@ -36,7 +36,7 @@ import mujoco.rollout  # noqa: E402
 
 from synergist.analysis import angles  # noqa: E402
 from synergist.sim import keys as K  # noqa: E402
-from synergist.sim.arm import load_model  # noqa: E402
+from synergist.sim.arm import load_arm  # noqa: E402
 from synergist.sim.myoarm import adapt as MA  # noqa: E402
 from synergist.sim.myoarm import base as Ba  # noqa: E402
 from synergist.sim.myoarm import optimise as MO  # noqa: E402
@@ -90,7 +90,7 @@ def main():
     arms = {}
     for label, opts in (("fast", FAST), ("full", FULL)):
         t0 = time.perf_counter()
-        arm = load_model("myoarm", **opts)
+        arm = load_arm("myoarm", **opts)
         build_s = time.perf_counter() - t0
         arms[label] = arm
         Wn, Cc, base, q, frames = clip_inputs(arm, ch, W, C, ja)
@@ -132,7 +132,7 @@ def main():
 
     # 4. keyframe optimisation: planted, real clip, thesis arm on the clip
     T = u.shape[0]
-    kf = MO.keys_every(10, T)
+    kf = K.key_grid(T, 10)
     t = np.arange(T) / 100.0
     true = np.vstack([0.3 + 0.25 * np.sin(2 * np.pi * t[kf] / 2), 0.25 + 0.2 * np.cos(2 * np.pi * t[kf] / 1.3)])
     Cp = np.vstack([K.curve_from_keys(kf, true[i], np.arange(T)) for i in range(2)])
@@ -149,7 +149,7 @@ def main():
           f"{orl.rollouts:.0f} throw-equivalents\n  r2 before {fmt(orl.r2_before)}\n  r2 after  {fmt(orl.r2_after)}")
     # the same clip under the thesis protocol (METHOD.md 6: elv_angle, shoulder_rot, pro_sup, deviation follow
     # the markers; shoulder_elv, elbow_flexion, flexion muscle-driven), published muscles, keys up to 1 / max W
-    karm = load_model("myoarm", kinematic=KINEMATIC, **FAST)
+    karm = load_arm("myoarm", kinematic=KINEMATIC, **FAST)
     kWn, kCc, kbase, kq, kframes = clip_inputs(karm, ch, W, C, ja)
     kmm = karm.muscle_map(ch)
     kw = {**{d: 0.0 for d in KINEMATIC}, "elbow_flexion": 2.0, "flexion": 0.1}
@@ -162,7 +162,7 @@ def main():
           f"  r2 before {fmt(ok_.r2_before)}\n  r2 after  {fmt(ok_.r2_after)}")
     from synergist.sim.thesis import optimise as TO
 
-    thesis = load_model("thesis")
+    thesis = load_arm("thesis")
     Wt = thesis.muscle_map(ch).weights(Wn)
     qt3, _ = angles.thesis_targets(ja)
     qt3 = np.asarray(qt3).T[CLIP]

@@ -24,15 +24,11 @@ from synergist.demo.data import DEMO_TRIAL
 from synergist.workflows.reoptimise import perturb_coefficients
 from synergist.demo import data as demo_data
 from synergist.analysis import emg, nmf
+from synergist.sim import keys as K
 from synergist.demo import targets as demo_targets
 from synergist.sim.thesis import description, model, optimise, stepwise
 
 SEED = 0
-
-
-def keys_every(n, T):
-    f = np.arange(0, T, n)
-    return f if f[-1] == T - 1 else np.append(f, T - 1)
 
 
 def nmf5(trials, seed=SEED):
@@ -60,7 +56,7 @@ def main():
     q_t = demo_targets.target_angles(W, C)
     arm = model.build_model(description.default_description())
     C0 = perturb_coefficients(C, SEED)
-    kf = keys_every(10, T)
+    kf = K.key_grid(T, 10)
     dense, sparse = np.arange(T), np.arange(0, T, 10)
     W5, C5 = nmf5(trials)
     C5_start = np.clip(C5[:, k * T:(k + 1) * T], 0.0, 1.0)

@@ -18,7 +18,9 @@ HELP = "direct the throw: re-optimise the c_i keys for a release speed or a targ
 def add_arguments(parser):
     parser.add_argument("input", metavar="INPUT", help="the recording (C3D with markers, or angles.csv)")
     parser.add_argument("--synergies", required=True, help="synergies JSON (W, muscles, trials[C])")
-    parser.add_argument("--model", default="thesis", choices=["thesis", "myoarm"], help="arm model (default thesis)")
+    from ..sim.arm import ARMS, DEFAULT_KIND
+
+    parser.add_argument("--model", default=DEFAULT_KIND, choices=list(ARMS), help=f"arm model (default {DEFAULT_KIND})")
     parser.add_argument("--desc", default=None, help="arm description JSON (default: arm.json next to the synergies)")
     parser.add_argument("--release-speed", default=None, help="goal release speed: m/s (12.5) or a change (+10%%)")
     parser.add_argument("--target", nargs=3, type=float, default=None, metavar=("X", "Y", "Z"),

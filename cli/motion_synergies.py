@@ -19,7 +19,9 @@ HELP = "synergies from motion alone (inverse dynamics + static optimisation + NM
 
 def add_arguments(parser):
     parser.add_argument("input", metavar="INPUT", help="a C3D with markers, or an angles.csv")
-    parser.add_argument("--model", default="thesis", choices=["thesis", "myoarm"], help="arm model (default thesis)")
+    from ..sim.arm import ARMS, DEFAULT_KIND
+
+    parser.add_argument("--model", default=DEFAULT_KIND, choices=list(ARMS), help=f"arm model (default {DEFAULT_KIND})")
     parser.add_argument("--n", default="auto", help="number of synergies: auto (by --rule) or K (default auto)")
     parser.add_argument("--rule", default=None, choices=["slope", "vaf", "mse"],
                         help="model-order rule (default slope on the thesis arm, vaf 90%% on MyoArm)")

@@ -1,6 +1,6 @@
 """``--model thesis|myoarm`` for ``simulate``, ``adapt`` and ``optimise`` (parsing and printing only).
 
-With ``--model myoarm`` the verbs run MyoArm (``sim.arm.load_model("myoarm")``) on a
+With ``--model myoarm`` the verbs run MyoArm (``sim.arm.load_arm("myoarm")``) on a
 recording: ``--targets FILE.c3d`` (markers: the 7 arm DoF and the trunk, via
 ``analysis.angles`` and ``sim.myoarm.targets``) driven by ``--emg FILE`` (its EMG -> ``--n``
 synergies) or ``--synergies FILE`` (``synergist extract``'s JSON; its first trial's C when it
@@ -26,19 +26,20 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import defaults
 from ..errors import SynergistError
 
 
-# The CLI's MyoArm build; --myoarm K=V replaces single keys. The girdle is coupled (MoBL-ARMS's
-# scapulohumeral rhythm): marker targets are thoracohumeral angles, and with a locked girdle the
-# glenohumeral joint alone must reach them (at 110 deg of elevation the deltoid is then too short
-# to hold the arm). Hand muscles out and a 5 ms step for speed.
-DEFAULT_BUILD = "girdle=coupled,hand_muscles=none,timestep_s=0.005"
+# The CLI's MyoArm build: MyoArm's one default build, defaults.MYOARM_BUILD (coupled girdle, no hand
+# muscles, 5 ms; the reasons are there); --myoarm K=V replaces single keys.
+DEFAULT_BUILD = ",".join(f"{k}={v}" for k, v in defaults.MYOARM_BUILD.items())
 
 
 def add_arguments(parser):
+    from ..sim.arm import ARMS, DEFAULT_KIND
+
     g = parser.add_argument_group("arm model")
-    g.add_argument("--model", choices=("thesis", "myoarm"), default="thesis",
+    g.add_argument("--model", choices=tuple(ARMS), default=DEFAULT_KIND,
                    help="arm model: thesis (three hinges, six muscles; default) or myoarm (MyoArm from myo-sim: "
                         "7 arm DoF, its published muscles, the trunk following the markers)")
     g.add_argument("--myoarm", default="", metavar="K=V,...",
@@ -67,6 +68,7 @@ def _pairs(text, what):
 
 
 THESIS_DRIVEN = ("shoulder_elv", "elbow_flexion", "flexion")
+PROTOCOLS = {"thesis": THESIS_DRIVEN}  # protocol=NAME: the muscle-driven DoF (METHOD.md section 6)
 
 
 def _dof_list(text, what):
@@ -80,15 +82,16 @@ def _dof_list(text, what):
 
 
 def _options(text):
-    """Build options for ``load_model("myoarm")``: ``text`` (K=V,...) over :data:`DEFAULT_BUILD`."""
+    """Build options for ``load_arm("myoarm")``: ``text`` (K=V,...) over :data:`DEFAULT_BUILD`."""
     from ..sim.myoarm.spec import DOFS
 
     pairs = {**_pairs(DEFAULT_BUILD, "--myoarm"), **_pairs(text, "--myoarm")}
     driven = None
     if "protocol" in pairs:
-        if pairs["protocol"] != "thesis":
-            raise SynergistError(f"--myoarm: protocol={pairs['protocol']!r}: the only protocol is 'thesis'")
-        driven = THESIS_DRIVEN
+        driven = PROTOCOLS.get(pairs["protocol"])
+        if driven is None:
+            raise SynergistError(f"--myoarm: protocol={pairs['protocol']!r}: the only protocol is "
+                                 f"{', '.join(repr(p) for p in PROTOCOLS)}")
         pairs.pop("protocol")
     if "driven" in pairs:
         if driven is not None:
@@ -135,8 +138,10 @@ def _build_of(path):
     if not path:
         return ""
     try:
+        from ..sim.myoarm.arm import MyoArm
+
         opts = json.loads(Path(path).read_text())["motion"]["model"]
-        if opts.get("model") != "myoarm":
+        if opts.get("model") != MyoArm.kind:  # synergies of another arm: no build to take over
             return ""
         opts = opts["options"]
         keys = ("girdle", "hand_muscles", "timestep_s", "lock_fingers", "contacts")
@@ -182,7 +187,7 @@ def _drive(args, targets):
 def run(args, verb):
     """The ``--model myoarm`` branch of ``verb`` (simulate | adapt | optimise)."""
     from ..analysis import angles
-    from ..sim.arm import load_model
+    from ..sim.arm import load_arm
     from ..sim.myoarm import adapt as MA
     from ..sim.myoarm import optimise as MO
     from ..workflows import myoarm_trial as P
@@ -196,7 +201,7 @@ def run(args, verb):
     if made_with:  # MyoArm's own synergies: run them on the build they were made on
         print(f"note: --myoarm {made_with} (the build {args.synergies} was made with; give --myoarm to override)")
         build = made_with
-    arm = load_model("myoarm", **_options(build))
+    arm = load_arm("myoarm", **_options(build))
     ja = angles.from_c3d(args.targets, side=getattr(args, "side", "auto") or "auto",
                          markers=getattr(args, "markers", None))
     tg = Tg.from_angles(ja, arm.model)
@@ -235,9 +240,7 @@ def run(args, verb):
         frames = tg.frames[tg.frames < T]
         base = tg.base
         if base is not None and base.n_frames != T:
-            from ..sim.myoarm.base import BaseTrajectory
-
-            base = BaseTrajectory(base.rate_hz, base.qpos[:T], base.qvel[:T], base.qacc[:T])
+            base = base.head(T)
         report.update(model=arm.summary(), muscle_map=mmap.report(), target_notes=tg.notes)
         if verb == "simulate":
             res = MS.simulate(arm.model, u, tg.rate_hz, tg.q[frames[0]], base=base)
@@ -264,3 +267,8 @@ def run(args, verb):
         p.parent.mkdir(parents=True, exist_ok=True)
         p.write_text(json.dumps(report, indent=1, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
     return 0
+
+
+# --model K -> the verbs' run for an arm that has its own here (cli/simulate.py: run_verb); the thesis arm
+# runs the verbs' own real/demo paths
+ARM_RUNS = {"myoarm": run}

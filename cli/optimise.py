@@ -14,11 +14,14 @@ W, muscles, trials[name, C]) and/or ``--targets`` (JSON: ``frames`` or ``times_s
 ``angles_rad`` M x 3, optional ``weights`` {dof: w}). The work is
 ``workflows.reoptimise.optimise_throw`` (arrays in, dict out).
 
-``--blend FILE`` runs exactly what Blender's Optimise button runs on that file:
-``addon/scene/optimise.gather`` (the controls' active Action, or ``--trial``; targets = the
+``--blend FILE`` runs exactly what Blender's Optimise button runs on that file, through the one
+seam ``addon/blend_inputs.py`` (``gather_blend``: the controls' active Action, or ``--trial``; targets = the
 keyed frames of the target Action; the scene's arm, not adapted again; the scene's
-Optimisation settings unless an option is given) and ``addon/scene/optimise.compute``
-(``workflows.reoptimise.optimise_coefficients``). The .blend is not written.
+Optimisation settings unless an option is given) and ``compute`` (the arm room's, e.g.
+``workflows.reoptimise.optimise_coefficients`` for the thesis arm). The .blend is not written. On a scene whose
+arm model is MyoArm it runs MyoArm's Optimise the same way (addon/scene/arms/myoarm/optimise.py:
+the keyed arm poses as its seven coordinates; the report's ``keyframes`` holds the 7-DoF table
+Blender writes on the controls' Action); ``--model`` is then only checked against the scene's arm.
 """
 
 import numpy as np
@@ -165,8 +168,7 @@ def run_real(args):
 
 def run_blend(args):
     """``optimise --blend FILE``: Blender's Optimise (gather -> compute) on the file, reported."""
-    from ..addon.scene import optimise as optimise_scene
-    from ..workflows import reoptimise
+    from ..addon import blend_inputs as optimise_scene  # the one seam to the Blender layer
     from ..workflows import report as Rp
 
     for given, what in ((args.synergies, "--synergies"), (args.truth, "--truth"), (args.targets, "--targets")):
@@ -181,19 +183,27 @@ def run_blend(args):
     inp = optimise_scene.gather_blend(args.blend, args.trial, methods[0], key_step=args.key_step,
                                       max_iter=args.max_iter, reg_orig=args.reg_orig, reg_effort=args.reg_effort,
                                       threads=args.threads, seed=args.seed)
+    from ..sim.arm import DEFAULT_KIND
+
+    if getattr(args, "model", inp.kind) not in (inp.kind, DEFAULT_KIND):  # --model given: it must be the scene's arm
+        raise SynergistError(f"optimise --blend: the scene's arm model is {inp.kind}, not {args.model} "
+                             "(--blend optimises the scene's arm: pick it in the Arm model panel)")
     if args.desc:
-        inp = inp._replace(sim=inp.sim._replace(desc=read_arm(args.desc)))
+        try:
+            inp = inp._replace(sim=inp.sim._replace(desc=read_arm(args.desc)))
+        except ValueError:
+            raise SynergistError(f"optimise --blend: --desc is a thesis-arm description; the scene's arm is "
+                                 f"{inp.kind}") from None
     methods = methods if methods[0] is not None else (inp.method,)
     results = {m.lower(): optimise_scene.compute(inp._replace(method=m)) for m in methods}
     source = args.blend or "the open .blend"
-    out = reoptimise.scene_report(
-        results, inp.sim.C, inp.target_idx, inp.target_q, inp.sim.rate_hz, optimise_scene.opt_settings(inp),
-        blend=source, trial=inp.action_name, target_action=inp.target_name, start="given",
+    out = optimise_scene.report(  # the scene's arm room writes it
+        inp, results, blend=source, trial=inp.action_name, target_action=inp.target_name, start="given",
         adapt="not run: --blend optimises the scene's arm as it is (its adapted model when it holds one)",
         targets=f"the {inp.target_idx.size} keyed frames of Action {inp.target_name}")
     out["settings"]["key_step"] = inp.key_step
     out["settings"]["defaults"] = {k: O[k] for k in ("key_step", "reg_orig", "reg_effort", "max_iter")}
-    for line in Rp.r2_rows(out["table_4_2"]):
+    for line in Rp.r2_rows(out.get("table_4_2", ())):  # the thesis arm's Table 4.2 rows
         print(line)
     for m in results:
         r = out[m]
@@ -204,6 +214,8 @@ def run_blend(args):
 
 
 def run(args):
+    if args.blend is not None:  # the scene's arm (its Arm model setting), as Blender's Optimise button
+        return _run_given(args)
     return run_verb(args, "optimise", run_real, _run_given, real_targets=target_options.wants_real(args))
 
 

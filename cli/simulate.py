@@ -87,10 +87,11 @@ def load_inputs(args):
 def run_verb(args, verb, real, demo, real_targets=None):
     """The run of the verb ``verb`` (simulate, adapt, optimise): ``--model myoarm`` -> ``cli.myoarm``;
     real targets (``real_targets``, default: ``--targets`` given) -> ``real(args)``; else ``demo(args)``."""
-    if getattr(args, "model", "thesis") == "myoarm":  # MyoArm on a recording
-        from . import myoarm
+    from . import myoarm
 
-        return myoarm.run(args, verb)
+    own = myoarm.ARM_RUNS.get(getattr(args, "model", None))  # an arm with its own run (MyoArm on a recording)
+    if own is not None:
+        return own(args, verb)
     real_targets = args.targets is not None if real_targets is None else real_targets
     return real(args) if real_targets else demo(args)
 

@@ -21,13 +21,11 @@ REAL_C3D = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "rea
 
 
 def ensure_registered():
-    """Register the extension's classes when running from ``python -m synergist``."""
-    import bpy
+    """Register the extension's classes when running from ``python -m synergist`` (through
+    ``addon/blend_inputs.py``, the one module that calls the package root's ``register``)."""
+    from ..addon import blend_inputs
 
-    if not hasattr(bpy.types.Scene, "synergist"):
-        from .. import register
-
-        register()
+    blend_inputs.ensure_registered()
 
 
 def _check(result, what):

@@ -5,7 +5,7 @@ from bpy.props import BoolProperty, EnumProperty, StringProperty
 
 from ..addon import jobs
 from ..addon.props import settings
-from ..addon.scene import arm_pose, mocap
+from ..addon.scene import armature, mocap
 from . import common
 
 
@@ -34,7 +34,7 @@ class SYNERGIST_OT_import_mocap(common.ImportOperator, jobs.JobOperator, bpy.typ
     def gather(self, context):
         rig = settings(context).extract.armature
         if self.drive_arm and rig is not None:
-            arm_pose.detect(rig)  # a rig without a right arm fails here, before any file is read
+            armature.detect_arm(rig)  # a rig without a right arm fails here, before any file is read
         return mocap.MocapInputs(self.paths(), bool(self.drive_arm))
 
     @staticmethod
@@ -65,9 +65,9 @@ class SYNERGIST_OT_drive_arm(jobs.JobOperator, bpy.types.Operator):
         s = settings(context).extract
         rec = s.recordings[min(s.recording_index, len(s.recordings) - 1)]
         coll = bpy.data.collections.get(rec.markers) if rec.markers else None
-        return arm_pose.drive_gather(context, coll, bpy.path.abspath(rec.filepath), s.armature)
+        return mocap.drive_gather(context, coll, bpy.path.abspath(rec.filepath), s.armature)
 
-    compute = staticmethod(arm_pose.drive_compute)
+    compute = staticmethod(mocap.drive_compute)
 
     def apply(self, context, inputs, result):
         rig, action = mocap.drive_apply(context, inputs, result)

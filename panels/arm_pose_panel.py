@@ -4,6 +4,7 @@ Drive Arm), and the arm model (thesis / MyoArm) with the muscle-path toggle (und
 import bpy
 
 from ..addon.scene import arm_pose
+from ..addon.scene.arms import arm_room
 from ..sim import rig_pose as RP
 from . import common
 
@@ -47,10 +48,12 @@ class SYNERGIST_PT_arm_model(common.SynergistPanel, bpy.types.Panel):
     def draw_panel(self, context, layout, cfg):
         s = cfg.sim
         layout.prop(s, "model", expand=True)
-        if s.model != "myoarm":
+        room = arm_room(s.model)
+        if not room.FULL_ROTATIONS:
             layout.label(text="Hinge angles on the mapped bones (above)")
             return
-        layout.prop(s, "muscle_paths")
+        if room.MUSCLE_PATHS:
+            layout.prop(s, "muscle_paths")
         rig = cfg.extract.armature
         if rig is not None:
             names = (s.bone_upper_arm, s.bone_forearm, s.bone_hand)

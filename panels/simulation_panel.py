@@ -4,6 +4,7 @@ import bpy
 
 from ..addon.props.sim import bone_names
 from ..addon.scene import armature, live
+from ..addon.scene.arms import arm_room
 from ..errors import SynergistError
 from ..sim.thesis.description import DOFS, MUSCLE_DOF, MOMENT_ARMS_M
 from . import common
@@ -76,16 +77,15 @@ class SYNERGIST_PT_simulation(common.SynergistPanel, bpy.types.Panel):
             layout.label(text=f"r² {_r2_text(s.r2)}")
             layout.label(text=f"simulated in {s.sim_seconds * 1000:.0f} ms")
         box = layout.box()
-        myo = s.model == "myoarm"
-        box.label(text="Muscle groups: F0 x 0.5-2, l_o x 0.8-1.2" if myo else "Muscle adaptation (Eq 4.8)")
+        room = arm_room(s.model)
+        box.label(text=room.ADAPT_TITLE)
         row = box.row(align=True)
-        if not myo:  # MyoArm's fit is one bounded least-squares solve (sim/myoarm/adapt.py)
-            row.prop(s, "adapt_starts")
-        row.prop(s, "adapt_seed")
+        for prop in room.ADAPT_SETTINGS:
+            row.prop(s, prop)
         row = box.row(align=True)
         row.operator("synergist.adapt", icon="MODIFIER")
         row.operator("synergist.adapt_reset", text="", icon="LOOP_BACK")
-        if (s.myoarm_scalings if myo else s.adapted_desc):
+        if room.adapted(s):
             box.label(text=f"before {_r2_text(s.adapt_r2_before)}")
             box.label(text=f"after  {_r2_text(s.adapt_r2_after)}")
         layout.operator("synergist.export_mjcf", icon="EXPORT")

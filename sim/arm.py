@@ -1,161 +1,123 @@
-"""The arm model choice: ``load_model("thesis" | "myoarm")`` behind one interface (bpy-free).
+"""The arm model choice: :class:`Arm`, the one interface both arms implement, and the registry
+:data:`ARMS` (bpy-free).
 
-- ``"thesis"``: the thesis's arm (``sim/thesis/description.py`` + ``sim/thesis/model.py``: three sagittal
-  hinges, six muscles m1..m6 on constant moment arms), unchanged; the default, for
-  reproducing the thesis. Its trunk is fixed unless a ``base`` trajectory is given: then the
-  same arm hanging from a moving thorax (``settings.base``, ``sim/thesis/model.py``; built once, on
-  first use) rides on it, its three hinges relative to the thorax.
-- ``"myoarm"``: MyoArm from the pinned myo-sim package (``sim/myoarm``), 7 arm DoF, its
-  published muscles; the trunk follows a recorded thorax (``sim/myoarm/base.py``).
+- ``"thesis"``: the thesis's arm (``sim/thesis/arm.py``: :class:`~.thesis.arm.ThesisArm`; three
+  sagittal hinges, six muscles m1..m6 on constant moment arms), the default, for reproducing
+  the thesis. Its trunk is fixed unless a ``base`` trajectory is given: then the same arm
+  hanging from a moving thorax rides on it, its three hinges relative to the thorax.
+- ``"myoarm"``: MyoArm from the pinned myo-sim package (``sim/myoarm/arm.py``:
+  :class:`~.myoarm.arm.MyoArm`), 7 arm DoF, its published muscles; the trunk follows a recorded
+  thorax. Its default build: ``defaults.MYOARM_BUILD``.
 
-The trunk's trajectory for either model: ``sim.base.BaseTrajectory``;
-:meth:`ArmModel.trunk_from_angles` builds it from the markers' thorax pose
-(``analysis.angles`` ``JointAngles``).
-
-Both give :class:`ArmModel`: ``dofs``, ``muscles``, ``simulate`` / ``simulate_batch`` with
-excitations (T x muscles) in [0, 1] at ``rate_hz``, ``muscle_map(channels)`` (EMG channel
-names -> the model's muscles, with the report of what drives each muscle), ``published()``
-(every muscle's published F0 (N) and optimal fibre length (m)) and ``summary()`` for reports.
+``load_arm(kind, **build)`` builds one; code above ``sim/`` works on the :class:`Arm` it gets
+and never on the arm's name. The trunk's trajectory for either: ``sim.base.BaseTrajectory``,
+from the markers' thorax pose by ``arm.trunk(JointAngles, rate_hz)``.
 """
 
-from dataclasses import dataclass, field
-
-import numpy as np
+from typing import Protocol, runtime_checkable
 
 from ..errors import SynergistError
+from .myoarm.arm import MyoArm
+from .thesis.arm import ThesisArm
 
-KINDS = ("thesis", "myoarm")
 
+@runtime_checkable
+class Arm(Protocol):
+    """What every arm model offers (units: rad, rad/s, s, m, m/s, N, Hz).
 
-@dataclass
-class ArmModel:
+    - ``kind`` its name in :data:`ARMS`; ``model`` the compiled ``mujoco.MjModel``; ``dofs``
+      the muscle-driven (or prescribed) arm coordinates; ``muscles`` the actuated muscles, in
+      the excitations' column order; ``options`` the build; ``default_rule`` the motion
+      pipeline's model-order rule; ``hand_point`` the site/body at the hand.
+    - ``excitations(W, C, channels=None, mapping=None)`` -> (T x muscles) in [0, 1] from W
+      (rows: muscles, or the named ``channels``) and C (N x T), or through a ``MuscleMap``.
+    - ``rollout(U, rate_hz, q0, qd0, base, threads)`` -> full-physics states (B x T x nstate)
+      for U (B x T x muscles); ``angles(states)`` -> (... x dofs) rad; ``hand(states)`` ->
+      (position (... x 3) m, velocity (... x 3) m/s); ``linear_rollout(...)`` a
+      linearisable rollout (``sim.thesis.sensitivity.ArmRollout``) or None.
+    - ``simulate(u, rate_hz, q0, qd0, base)`` -> SimResult (t, q, seconds, act);
+      ``simulate_batch(...)`` -> q (B x T x dofs).
+    - ``trunk(angles, rate_hz, n_frames, cutoff_hz)`` the trunk's ``BaseTrajectory`` from a
+      ``JointAngles``; ``motion(path, rate_hz, cutoff_hz, side)`` -> (q, base or None, info)
+      targets from a recording; ``start(q, rate_hz, cutoff_hz)`` -> (q0, qd0 or None);
+      ``inverse(q, rate_hz, base, cutoff_hz)`` -> ``sim.inverse.InverseResult``.
+    - ``adapt(W, C, q_target, rate_hz, q0, base, mapping, **kw)`` the arm's own parameter
+      adaptation; ``key_problem(...)`` / ``optimise_keys(W, key_frames, key_values,
+      target_idx, target_q, rate_hz, q0, base, mapping, **kw)`` its keyframe optimisation (the
+      room's own settings in ``kw``).
+    - ``rows(W, names, where)`` W's rows in the model's muscle order; ``muscle_map(channels,
+      settings)`` -> ``MuscleMap``; ``published()`` {muscle: {F0_N, l_o_m, ...}};
+      ``summary()`` JSON-ready {model, dofs, muscles, options, removed, nq, nu, timestep_s}.
+    - class methods ``build(**options)`` and ``for_synergies(syn, path, desc_path)`` -> (arm,
+      description path or None): the arm a synergies JSON was made on.
+    """
+
     kind: str
-    model: object                 # mujoco.MjModel
+    model: object
     dofs: tuple
     muscles: tuple
-    options: dict = field(default_factory=dict)
-    removed: dict = field(default_factory=dict)
-    desc: dict = None             # the thesis arm's description
-    base_model: object = field(default=None, repr=False)  # the thesis arm on a moving trunk (built on use)
+    options: dict
+    default_rule: str
+    hand_point: str
 
-    def _thesis(self, base):
-        """The compiled thesis arm for ``base``: this model, or its moving-trunk variant."""
-        from .thesis import simulate as S
+    def excitations(self, W, C, channels=None, mapping=None): ...
 
-        if base is None or S.model_info(self.model)["base"] is not None:
-            return self.model
-        if self.base_model is None:
-            from .thesis import description as D
-            from .thesis import model as Mo
+    def rollout(self, U, rate_hz=100.0, q0=None, qd0=None, base=None, threads=2): ...
 
-            self.base_model = Mo.build_model(D.with_base(self.desc))
-        return self.base_model
+    def linear_rollout(self, rate_hz=100.0, q0=None, qd0=None, base=None, threads=2): ...
 
-    def trunk_from_angles(self, ja, rate_hz=100.0, n_frames=None, cutoff_hz=10.0):
-        """The trunk's ``sim.base.BaseTrajectory`` for this model at ``rate_hz`` (Hz) from a
-        ``JointAngles`` (``analysis.angles``: thorax_origin_m, thorax_axes; a left arm is
-        mirrored with it), ``n_frames`` samples from the recording's first (default: its length)."""
-        from . import base as SB
+    def angles(self, states): ...
 
-        if n_frames is None:
-            n_frames = int(np.floor((len(ja.time_s) - 1) / float(ja.rate_hz) * rate_hz + 1e-9)) + 1
-        t = np.arange(int(n_frames)) / float(rate_hz)
-        if self.kind == "myoarm":
-            from .myoarm import spec as Sp
+    def hand(self, states): ...
 
-            return SB.from_joint_angles(ja, t, Sp.base_point(self.model), Sp.THORAX_AXES0, cutoff_hz)
-        from .thesis import model as Mo
+    def simulate(self, u, rate_hz=100.0, q0=None, qd0=None, base=None): ...
 
-        return SB.from_joint_angles(ja, t, Mo.thorax_point(self.desc), Mo.THORAX_AXES0, cutoff_hz)
+    def simulate_batch(self, u, rate_hz=100.0, q0=None, qd0=None, base=None, threads=2, models=None): ...
 
-    def simulate(self, u, rate_hz=100.0, q0=None, qd0=None, base=None):
-        """One throw; returns a SimResult (t, q (T x dofs) rad, seconds, act)."""
-        if self.kind == "myoarm":
-            from .myoarm import simulate as MS
+    def trunk(self, ja, rate_hz=100.0, n_frames=None, cutoff_hz=10.0): ...
 
-            return MS.simulate(self.model, u, rate_hz, q0, qd0, base)
-        from .thesis import simulate as S
+    def motion(self, path, rate_hz=200.0, cutoff_hz=None, side="auto"): ...
 
-        return S.simulate(self._thesis(base), u, rate_hz, q0, qd0, base=base)
+    def start(self, q, rate_hz, cutoff_hz=None): ...
 
-    def simulate_batch(self, u, rate_hz=100.0, q0=None, qd0=None, base=None, threads=2, models=None):
-        """B throws: u (B x T x muscles) -> q (B x T x dofs) rad."""
-        if self.kind == "myoarm":
-            from .myoarm import simulate as MS
+    def inverse(self, q, rate_hz=100.0, base=None, cutoff_hz=None): ...
 
-            return MS.simulate_batch(self.model, u, rate_hz, q0, qd0, base, threads, models)
-        from .thesis import simulate as S
+    def rows(self, W, names, where="synergies"): ...
 
-        return S.simulate_batch(self._thesis(base), u, rate_hz, q0, qd0, threads, models=models, base=base)
+    def adapt(self, W, C, q_target, rate_hz=100.0, q0=None, base=None, mapping=None, **kw): ...
 
-    def muscle_map(self, channels, settings=None):
-        """:class:`sim.myoarm.muscle_map.MuscleMap` of EMG ``channels`` onto this model."""
-        from .myoarm import muscle_map as MM
+    def key_problem(self, W, key_frames, key_values, target_idx, target_q, rate_hz=100.0, q0=None, base=None,
+                    mapping=None, **kw): ...
 
-        if self.kind == "myoarm":
-            return MM.build(channels, self.muscles, settings)
-        from .thesis.description import MUSCLE_EMG
+    def optimise_keys(self, W, key_frames, key_values, target_idx, target_q, rate_hz=100.0, q0=None, base=None,
+                      mapping=None, **kw): ...
 
-        # the thesis arm: m_j <- the channel naming MUSCLE_EMG[m_j]; others at the baseline
-        table = {m.lower(): (j,) for j, m in MUSCLE_EMG.items()}
-        extra = {ch: list(table[MM.clean(ch).replace("_", "")]) for ch in channels
-                 if MM.clean(ch).replace("_", "") in table}
-        from ..analysis import channels as Ch
+    def muscle_map(self, channels, settings=None): ...
 
-        for ch in channels:
-            t = Ch.muscle_for(ch)
-            if t and t.lower() in table and ch not in extra:
-                extra[ch] = list(table[t.lower()])
-        s = dict(settings or {})
-        s["channels"] = {**extra, **(s.get("channels") or {})}
-        s.setdefault("unmapped", "baseline")
-        mm = MM.build([c for c in channels], self.muscles, s)
-        return mm
+    def published(self): ...
 
-    def published(self):
-        """{muscle: {"F0_N": .., "l_o_m": ..}} the published (unadapted) values."""
-        if self.kind == "myoarm":
-            from .myoarm import adapt as MA
-
-            return MA.published(self.model)
-        return {m["name"]: {"F0_N": m["F0_N"], "l_o_m": m["l_o_m"]} for m in self.desc["muscles"]}
-
-    def summary(self):
-        return {"model": self.kind, "dofs": list(self.dofs), "muscles": list(self.muscles),
-                "options": dict(self.options), "removed": {k: list(v) for k, v in self.removed.items()},
-                "nq": int(self.model.nq), "nu": int(self.model.nu), "timestep_s": float(self.model.opt.timestep)}
+    def summary(self): ...
 
 
-def load_model(kind="thesis", desc=None, **options):
-    """An :class:`ArmModel`. ``kind``: "thesis" (``desc``: its description, default
-    ``description.default_description()``; option ``base=True``: build it on the moving trunk
-    at once, ``settings.base``) or "myoarm" (``options``: the fields of
-    ``sim.myoarm.spec.Options``: lock_fingers, hand_muscles, contacts, girdle, base,
-    timestep_s)."""
-    if kind == "myoarm":
-        from .myoarm import simulate as MS
-        from .myoarm import spec as Sp
+ARMS = {ThesisArm.kind: ThesisArm, MyoArm.kind: MyoArm}
+KINDS = tuple(ARMS)
+DEFAULT_KIND = ThesisArm.kind   # what a synergies JSON without a "model" key was made on
 
-        try:
-            opts = Sp.Options(**options)
-        except TypeError as exc:
-            raise SynergistError(f"myoarm: {exc}") from None
-        model, removed = Sp.build(opts)
-        from dataclasses import asdict
 
-        return ArmModel("myoarm", model, Sp.DOFS, MS.info(model).muscle_names, asdict(opts), removed)
-    if kind == "thesis":
-        base = options.pop("base", None)
-        if options:
-            raise SynergistError(f"thesis arm: unknown option(s) {', '.join(sorted(options))}")
-        from .thesis import description as D
-        from .thesis import model as Mo
+def arm_class(kind):
+    """The class of ``kind`` in :data:`ARMS`; unknown: a one-line ``SynergistError``."""
+    try:
+        return ARMS[kind]
+    except (KeyError, TypeError):
+        raise SynergistError(f"model {kind!r}: choose one of {', '.join(KINDS)}") from None
 
-        desc = desc if desc is not None else D.default_description()
-        if base is not None:
-            if not isinstance(base, bool):
-                raise SynergistError(f"thesis arm: base = {base!r} must be true or false")
-            desc = D.with_base(desc, base)
-        return ArmModel("thesis", Mo.build_model(desc), tuple(D.DOFS), tuple(D.MUSCLES),
-                        options={"base": Mo.has_base(desc)}, desc=desc)
-    raise SynergistError(f"model {kind!r}: choose one of {', '.join(KINDS)}")
+
+def load_arm(kind="thesis", **build):
+    """The :class:`Arm` ``kind`` built with ``build``: the thesis arm (``desc`` its description,
+    default ``description.default_description()``; ``base=True`` on the moving trunk at once)
+    or MyoArm (the fields of ``sim.myoarm.spec.Options``: lock_fingers, hand_muscles, contacts,
+    girdle, base, timestep_s (s), kinematic, each over MyoArm's one default build
+    ``defaults.MYOARM_BUILD``). An unknown ``kind``: a one-line ``SynergistError``."""
+    return arm_class(kind).build(**build)
+
+

@@ -151,6 +151,14 @@ def from_thorax(origin_m, axes, rate_hz, model_ij_m, axes0, cutoff_hz=10.0, grou
     return BaseTrajectory(float(rate_hz), q, s(t, 1), s(t, 2))
 
 
+def sample_times(ja, rate_hz=100.0, n_frames=None):
+    """Sample times (n,) s from a ``JointAngles``' first frame at ``rate_hz`` (Hz): ``n_frames``
+    samples, default as many as fit in the recording."""
+    if n_frames is None:
+        n_frames = int(np.floor((len(ja.time_s) - 1) / float(ja.rate_hz) * rate_hz + 1e-9)) + 1
+    return np.arange(int(n_frames)) / float(rate_hz)
+
+
 def from_joint_angles(ja, t_out_s, model_ij_m, axes0, cutoff_hz=10.0):
     """:class:`BaseTrajectory` at the times ``t_out_s`` (s from the recording's first sample,
     evenly spaced) from an ``analysis.angles`` ``JointAngles`` (``thorax_origin_m``,

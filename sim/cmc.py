@@ -28,6 +28,7 @@ import mujoco
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from ..analysis import metrics
 from ..errors import SynergistError
 from . import inverse as I
 from . import static_opt as SO
@@ -54,11 +55,8 @@ class CMCResult:
 
 
 def _r2(q, ref, joints):
-    out = {}
-    for j, name in enumerate(joints):
-        ss = float(np.sum((ref[:, j] - ref[:, j].mean()) ** 2))
-        out[name] = 1.0 - float(np.sum((q[:, j] - ref[:, j]) ** 2)) / ss if ss > 0 else 1.0
-    return out
+    """{joint: r^2} of q against the recording ref (T x joints): ``analysis.metrics``'s rule."""
+    return metrics.r2_columns(q, ref, list(joints))
 
 
 def _response(act, up, prm, dt, n):

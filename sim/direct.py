@@ -21,23 +21,22 @@ every 30 ms there; the simulation runs to the release frame only.
 Solver: ``mujoco.minimize.least_squares`` with its finite-difference Jacobian evaluated in
 one batched multithreaded rollout per iteration.
 
-The arm comes behind a small interface (:class:`ThesisArm` for the thesis arm; any object
-with ``muscles``, ``joints``, ``rate_hz``, ``run(U) -> states``, ``angles(states)`` and
-``hand(states) -> (pos, vel)`` works, e.g. MyoArm's adapter).
+The arm is any ``sim.arm.Arm`` (``sim.arm.load_arm``) bound to the throw by :class:`Throw`
+(rate, start pose, trunk, threads, baseline); any object with ``muscles``, ``joints``,
+``rate_hz``, ``run(U) -> states``, ``angles(states)`` and ``hand(states) -> (pos, vel)`` works.
 """
 
 import time
 from dataclasses import dataclass, field
 
-import mujoco
 import mujoco.minimize as mjmin
 import numpy as np
 
 from ..errors import Cancelled, SynergistError
 from . import ballistics
 from . import keys as K
+from . import solver
 
-_FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
 @dataclass(frozen=True)
@@ -145,103 +144,65 @@ class DirectResult:
                 "settings": self.settings}
 
 
-class ThesisArm:
-    """The thesis arm (``sim/thesis/model.py``) behind the interface :func:`direct` uses.
+class Throw:
+    """Any ``sim.arm.Arm`` bound to one throw: what :func:`direct` runs.
 
-    ``q0``/``qd0`` initial pose (rad) / rates (rad/s); ``hand_site`` the site at the hand
-    (the model's ``hand_end``, the 3rd metacarpal end of the hand segment)."""
+    ``rate_hz`` (Hz) the curves' rate; ``q0`` rad / ``qd0`` rad/s the start (None: the arm's
+    default); ``base`` the trunk's ``sim.base.BaseTrajectory`` (at least the throw's frames:
+    a run up to the release uses its first frames) or None; ``threads`` rollout threads;
+    ``baseline`` (muscles,) excitations added to W c (a muscle map's baseline), clipped to
+    [0, 1]. Where the arm offers a linearisable rollout (``arm.linear_rollout``: the thesis
+    arm's ``sim.thesis.sensitivity.ArmRollout``) it is ``roll`` and :func:`direct` uses the
+    tangent-linear Jacobian; else ``roll`` is None (finite differences)."""
 
-    def __init__(self, model, rate_hz=100.0, q0=None, qd0=None, hand_site="hand_end", threads=2):
-        from .thesis.description import DOFS, MUSCLES
-        from .thesis.sensitivity import ArmRollout
-
-        self.model, self.rate_hz = model, float(rate_hz)
-        self.muscles, self.joints = list(MUSCLES), list(DOFS)
-        self.roll = ArmRollout(model, rate_hz, q0, qd0, threads)
-        self.site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, hand_site)
-        if self.site < 0:
-            raise SynergistError(f"direct: the arm model has no site {hand_site!r} at the hand")
-        self.data = mujoco.MjData(model)
-
-    @property
-    def rollouts(self):
-        return self.roll.rollouts
-
-    def run(self, U):
-        """Excitations U (B x T x 6) -> full-physics states (B x T x nstate)."""
-        return self.roll.run(U)
-
-    def angles(self, states):
-        return self.roll.angles(states)
-
-    def hand(self, states):
-        """Hand position (... x 3) m and linear velocity (... x 3) m/s (world) at ``states``."""
-        return hand_kinematics(self.model, self.data, self.site, states)
-
-
-class MyoArm:
-    """MyoArm (``sim.arm.load_model("myoarm")``) behind the interface :func:`direct` uses.
-
-    ``arm`` the loaded ArmModel; ``q0``/``qd0`` (7,) rad, rad/s; ``base`` the trunk's
-    ``sim.myoarm.base.BaseTrajectory`` or None; ``hand_body`` the hand point (default
-    ``thirdmc_r``, the 3rd metacarpal: the thesis's hand marker RCAR); ``baseline`` (muscles,)
-    excitation added to W c (a muscle map's baseline), clipped to [0, 1]."""
-
-    def __init__(self, arm, rate_hz=100.0, q0=None, qd0=None, base=None, hand_body="thirdmc_r", threads=2,
-                 baseline=None):
-        from .myoarm import simulate as MSim
-
+    def __init__(self, arm, rate_hz=100.0, q0=None, qd0=None, base=None, threads=2, baseline=None):
         self.arm, self.model, self.rate_hz = arm, arm.model, float(rate_hz)
         self.muscles, self.joints = list(arm.muscles), list(arm.dofs)
         self.q0, self.qd0, self.base, self.threads = q0, qd0, base, int(threads)
-        self._sim = MSim
-        self.info = MSim.info(arm.model)
-        self.body = mujoco.mj_name2id(arm.model, mujoco.mjtObj.mjOBJ_BODY, hand_body)
-        if self.body < 0:
-            raise SynergistError(f"direct: MyoArm has no body {hand_body!r} at the hand")
         self.baseline = None if baseline is None else np.asarray(baseline, dtype=float)
-        self.data = mujoco.MjData(arm.model)
-        self.rollouts = 0
+        self.roll = arm.linear_rollout(rate_hz, q0, qd0, base, threads)
+        self._rollouts = 0
+
+    @property
+    def rollouts(self):
+        """Whole-throw equivalents simulated so far."""
+        return self._rollouts + (self.roll.rollouts if self.roll is not None else 0)
 
     def run(self, U):
+        """Excitations U (B x T x muscles) -> full-physics states (B x T x nstate)."""
         U = np.asarray(U, dtype=float)
-        base = self.base
-        if base is not None and base.n_frames != U.shape[1]:  # the throw up to release only
-            import dataclasses
-
-            n = U.shape[1]
-            if base.n_frames < n:
-                raise SynergistError(f"direct: the trunk trajectory has {base.n_frames} frames, the curves {n}")
-            base = dataclasses.replace(base, qpos=base.qpos[:n], qvel=base.qvel[:n], qacc=base.qacc[:n])
-        states, _, _ = self._sim.run(self.model, U, self.rate_hz, self.q0, self.qd0, base, threads=self.threads,
-                                     full_state=True)
-        self.rollouts += U.shape[0]
-        return states
+        if self.roll is not None and (self.base is None or self.base.n_frames == U.shape[1]):
+            return self.roll.run(U)
+        self._rollouts += U.shape[0]
+        return self.arm.rollout(U, self.rate_hz, self.q0, self.qd0, self.base, self.threads)
 
     def angles(self, states):
-        return states[..., 1 + self.info.qadr]
+        """The arm's coordinates (... x dofs) rad at ``states``."""
+        return self.arm.angles(states)
 
     def hand(self, states):
-        return hand_kinematics(self.model, self.data, self.body, states, mujoco.mjtObj.mjOBJ_BODY)
+        """Hand position (... x 3) m and linear velocity (... x 3) m/s (world) at ``states``."""
+        return self.arm.hand(states)
 
 
-def hand_kinematics(model, data, site, states, kind=mujoco.mjtObj.mjOBJ_SITE):
-    """Position (..., 3) m and world linear velocity (..., 3) m/s of ``site`` (a site id, or a
-    body id with ``kind`` mjOBJ_BODY) at full-physics ``states`` (..., nstate)."""
-    states = np.asarray(states, dtype=float)
-    flat = states.reshape(-1, states.shape[-1])
-    pos = np.empty((flat.shape[0], 3))
-    vel = np.empty((flat.shape[0], 3))
-    res = np.zeros(6)
-    for i, s in enumerate(flat):
-        mujoco.mj_setState(model, data, s, _FULL)
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_comPos(model, data)
-        mujoco.mj_comVel(model, data)
-        mujoco.mj_objectVelocity(model, data, kind, site, res, 0)
-        pos[i] = data.site_xpos[site] if kind == mujoco.mjtObj.mjOBJ_SITE else data.xpos[site]
-        vel[i] = res[3:]
-    return pos.reshape(states.shape[:-1] + (3,)), vel.reshape(states.shape[:-1] + (3,))
+bind = Throw
+
+
+def ThesisArm(model, rate_hz=100.0, q0=None, qd0=None, hand_site="hand_end", threads=2):
+    """The former thesis-arm adapter, kept for callers in flight: :class:`Throw` of the compiled
+    thesis arm ``model`` (use ``Throw(sim.arm.load_arm("thesis"), ...)``)."""
+    from .thesis.arm import ThesisArm as Thesis
+
+    arm = Thesis(model)
+    arm.hand_point = hand_site
+    return Throw(arm, rate_hz, q0, qd0, threads=threads)
+
+
+def MyoArm(arm, rate_hz=100.0, q0=None, qd0=None, base=None, hand_body="thirdmc_r", threads=2, baseline=None):
+    """The former MyoArm adapter, kept for callers in flight: :class:`Throw` of ``arm`` (a
+    ``sim.myoarm.arm.MyoArm``) with ``hand_body`` at the hand."""
+    arm.hand_point = hand_body
+    return Throw(arm, rate_hz, q0, qd0, base, threads, baseline)
 
 
 def release_summary(pos, vel, land_z_m=0.0):
@@ -409,7 +370,7 @@ class _Problem:
 
     # --- tangent-linear Jacobian (thesis arm: sim.thesis.sensitivity.ArmRollout) ---------------------
     def tangent_ok(self):
-        return hasattr(self.arm, "roll") and not self.optimise_W
+        return getattr(self.arm, "roll", None) is not None and not self.optimise_W
 
     def _single(self, x):
         x = np.asarray(x, dtype=float).ravel()
@@ -478,12 +439,6 @@ class _Problem:
                 + 2 * ("landing_m" in g))
 
 
-class _Converged(Exception):
-    def __init__(self, x):
-        super().__init__("converged")
-        self.x = x
-
-
 def _errors(goal, achieved):
     out = {}
     if "release_speed_m_s" in goal:
@@ -502,7 +457,7 @@ def _errors(goal, achieved):
 
 def direct(arm, W, C, goals, settings=None, progress=None, cancel=None):
     """Re-optimise the c_i keys (and optionally W) of the throw driven by ``W`` (muscles x N)
-    and ``C`` (N x T at ``arm.rate_hz``) on ``arm`` (e.g. :class:`ThesisArm`) for ``goals``
+    and ``C`` (N x T at ``arm.rate_hz``) on ``arm`` (a :class:`Throw`) for ``goals``
     (:class:`Goals`). ``settings`` a :class:`DirectSettings`; ``progress(fraction, msg)``;
     ``cancel() -> bool`` (raises ``errors.Cancelled``). Returns a :class:`DirectResult`;
     the dense curves C cover all T frames (after release: the original keys' curves)."""
@@ -521,16 +476,13 @@ def direct(arm, W, C, goals, settings=None, progress=None, cancel=None):
                      f"iteration {iters[0]}: objective {float(trace[-1].objective):.4g}")
         if cancel is not None and cancel():
             raise Cancelled()
-        obj = [float(t.objective) for t in trace[-3:]]
         x = np.asarray(trace[-1].candidate, dtype=float).ravel()
         seen = getattr(prob, "seen", {}).get(x.tobytes())
         if seen is None:  # the candidate was not in the latest batch: one more rollout
             seen = prob.evaluate(x[:, None])[0]
         met = bool(np.all(np.abs(seen["r"][:prob.n_goal()]) <= 1.0))
-        if len(obj) >= 2 and met and obj[-2] - obj[-1] <= settings.ftol_met * obj[-2]:
-            raise _Converged(x.copy())
-        if len(obj) == 3 and all(a - b <= settings.ftol * a for a, b in zip(obj[:-1], obj[1:])):
-            raise _Converged(x.copy())
+        if (met and solver.stalled(trace, settings.ftol_met, window=2)) or solver.stalled(trace, settings.ftol):
+            solver.stop(trace)
 
     try:
         jac = prob.jacobian if (settings.jacobian == "tangent" and prob.tangent_ok()) else None
@@ -538,7 +490,7 @@ def direct(arm, W, C, goals, settings=None, progress=None, cancel=None):
                                    jacobian=jac, max_iter=int(settings.max_iter), verbose=mjmin.Verbosity.SILENT,
                                    iter_callback=on_iter, xtol=1e-8, gtol=1e-10)
         message = f"{iters[0]} iterations"
-    except _Converged as done:
+    except solver.Converged as done:
         x, message = done.x, f"converged after {iters[0]} iterations"
     best, start = prob.evaluate(np.stack([x, x0], axis=1))
     if float(best["r"] @ best["r"]) > float(start["r"] @ start["r"]):

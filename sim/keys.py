@@ -18,6 +18,17 @@ from scipy.interpolate import PchipInterpolator
 from ..errors import SynergistError
 
 
+def key_grid(n_samples, step):
+    """The one key grid: 0-based key frames every ``step`` samples from 0, and the last sample
+    (``n_samples - 1``) always (int array, increasing)."""
+    if isinstance(step, bool) or not isinstance(step, (int, np.integer)) or step < 1:
+        raise SynergistError(f"keys: key step {step!r} must be a positive whole number of frames")
+    if isinstance(n_samples, bool) or not isinstance(n_samples, (int, np.integer)) or n_samples < 1:
+        raise SynergistError(f"keys: {n_samples!r} samples (need a positive whole number)")
+    kf = np.arange(0, int(n_samples), int(step))
+    return kf if kf[-1] == n_samples - 1 else np.append(kf, int(n_samples) - 1)
+
+
 def _check_keys(key_frames, key_values):
     f = np.asarray(key_frames, dtype=float)
     v = np.asarray(key_values, dtype=float)

@@ -1,14 +1,15 @@
 """The ``direct`` verb's work (bpy-free): a recording + synergies.json -> re-optimised c_i for
 task goals (``sim/direct.py``) and the report with ``goal`` / ``achieved`` / ``errors``.
 
-The arm is the thesis arm described by ``--desc`` (default: the ``arm.json`` that
-``motion-synergies`` wrote next to the synergies, else the default arm), or with ``model``
-"myoarm" MyoArm's motion build (``workflows.motion_synergies.myoarm_model``, its prescribed
-DoF from the synergies' settings) riding on the recorded trunk, from rest in the recording's
-first pose (as ``motion-synergies --model myoarm`` made the synergies); the thesis arm starts in the
-recording's first pose and rates (the angles of ``analysis.angles``, smoothed as the
-synergies' inverse dynamics were: ``settings.inverse_dynamics`` of synergies.json); the
-release is the recording's (hand-marker speed peak) unless a frame is given.
+Written once over ``sim.arm.Arm``: the arm the synergies were made on
+(``for_synergies``: the thesis arm described by ``--desc``, default the ``arm.json`` that
+``motion-synergies`` wrote next to the synergies, else the default arm; MyoArm's motion build,
+``sim.myoarm.arm.motion_build``, with the synergies' prescribed DoF, riding on the recorded
+trunk), its targets from the recording (``motion``), and the throw's start (``start``: the
+recording's first pose, smoothed as the synergies' inverse dynamics were,
+``settings.inverse_dynamics`` of synergies.json; the thesis arm with its rates, MyoArm from
+rest, as its synergies were made); the release is the recording's (hand-marker speed peak)
+unless a frame is given.
 """
 
 import json
@@ -37,21 +38,20 @@ def direct_files(input_path, synergies_path, out_path, *, release_speed=None, ta
     """Run ``sim.direct.direct`` on the throw of ``synergies_path`` (trial ``trial``, default
     the first) for the goals; write the report JSON to ``out_path`` (and, with
     ``synergies_out``, a synergies.json holding the new C). Returns the report dict."""
-    from ..sim import direct, inverse
-    from ..sim.thesis import model as arm_model
-    from .trials import read_arm, rows_for_muscles
-    from . import motion_synergies as MS
+    from ..sim import arm as Arms
+    from ..sim import direct
 
-    if model not in ("thesis", "myoarm"):
-        raise SynergistError(f"direct: --model {model!r}: choose thesis or myoarm")
+    try:
+        arm_cls = Arms.arm_class(model)
+    except SynergistError:
+        raise SynergistError(f"direct: --model {model!r}: choose {' or '.join(Arms.KINDS)}") from None
     syn = read_json(synergies_path, "synergies")
-    if (syn.get("model") == "myoarm") != (model == "myoarm"):
-        raise SynergistError(f"{synergies_path}: synergies of the {syn.get('model', 'thesis')} arm; pass "
-                             f"--model {syn.get('model', 'thesis')}")
+    made_on = syn.get("model", Arms.DEFAULT_KIND)
+    if made_on != model:
+        raise SynergistError(f"{synergies_path}: synergies of the {made_on} arm; pass --model {made_on}")
     try:
         W = np.asarray(syn["W"], dtype=float)
-        if model == "thesis":
-            W = rows_for_muscles(W, syn["muscles"], synergies_path)
+        names = list(syn["muscles"])
         trials = syn["trials"]
         tr = trials[0] if trial is None else next(t for t in trials if t["name"] == trial)
         C = np.asarray(tr["C"], dtype=float)
@@ -61,29 +61,15 @@ def direct_files(input_path, synergies_path, out_path, *, release_speed=None, ta
     except (KeyError, TypeError, ValueError) as exc:
         raise SynergistError(f"{synergies_path}: not a synergies JSON with muscles, W and trials[C] ({exc})") from None
     cutoff = ((syn.get("settings") or {}).get("inverse_dynamics") or {}).get("cutoff_hz")
-    if model == "myoarm":  # the build of motion-synergies --model myoarm (myoarm.json next to the synergies)
-        from ..sim.myoarm import simulate as MSim
-
-        kin = (syn.get("settings") or {}).get("prescribed", list(MS.MYOARM_PRESCRIBED))
-        marm = MS.myoarm_model(kinematic=kin)
-        if list(syn["muscles"]) != list(MSim.info(marm.model).muscle_names):
-            raise SynergistError(f"{synergies_path}: its muscles are not those of MyoArm's motion build "
-                                 "(make it with motion-synergies --model myoarm)")
-        q, base, info = MS.myoarm_motion(input_path, marm.model, rate, cutoff or 10.0)
-        if q.shape[0] < C.shape[1]:
-            raise SynergistError(f"{input_path}: {q.shape[0]} frames at {rate:g} Hz, the synergies' C has {C.shape[1]}")
-        start = inverse.derivatives(q[:C.shape[1]], rate, cutoff)[0][0]
-        base = base.head(C.shape[1])
-        desc_path = None
-    else:
-        if desc_path is None and (Path(synergies_path).parent / "arm.json").exists():
-            desc_path = Path(synergies_path).parent / "arm.json"
-        desc = read_arm(desc_path)
-        arm = arm_model.build_model(desc)
-        q, info = MS.thesis_motion(input_path, rate)
-        if q.shape[0] < C.shape[1]:
-            raise SynergistError(f"{input_path}: {q.shape[0]} frames at {rate:g} Hz, the synergies' C has {C.shape[1]}")
-        inv = inverse.inverse_dynamics(arm, q[:C.shape[1]], rate, cutoff_hz=cutoff)
+    # the arm the synergies were made on (thesis: --desc or arm.json beside them; MyoArm: the motion build
+    # with the synergies' prescribed DoF), its targets from the recording, and the throw's start
+    arm, desc_path = arm_cls.for_synergies(syn, synergies_path, desc_path)
+    W = arm.rows(W, names, synergies_path)
+    q, base, info = arm.motion(input_path, rate, cutoff)
+    if q.shape[0] < C.shape[1]:
+        raise SynergistError(f"{input_path}: {q.shape[0]} frames at {rate:g} Hz, the synergies' C has {C.shape[1]}")
+    q0, qd0 = arm.start(q[:C.shape[1]], rate, cutoff)
+    base = None if base is None else base.head(C.shape[1])
     kind = None
     goal_kw = {}
     if release_speed is not None:
@@ -99,10 +85,7 @@ def direct_files(input_path, synergies_path, out_path, *, release_speed=None, ta
     if rel is not None and not 1 <= int(rel) < C.shape[1]:
         raise SynergistError(f"direct: release frame {rel} is outside the throw's {C.shape[1]} frames")
     goals = direct.Goals(release_frame=None if rel is None else int(rel), **goal_kw)
-    if model == "myoarm":  # from rest in the recording's first pose, as the synergies were made
-        throw = direct.MyoArm(marm, rate, q0=start, qd0=None, base=base)
-    else:
-        throw = direct.ThesisArm(arm, rate, q0=inv.q[0], qd0=inv.qd[0])
+    throw = direct.Throw(arm, rate, q0=q0, qd0=qd0, base=base)
     res = direct.direct(throw, W, C, goals, settings, progress=progress)
     report = res.report()
     report.update(input=str(input_path), synergies=str(synergies_path), arm=str(desc_path or "default"),

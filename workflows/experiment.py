@@ -122,14 +122,6 @@ def split_adapted(desc):
     return D.validate(desc), (D.validate(before) if before is not None else None)
 
 
-def key_frames(n_samples, key_step):
-    """0-based key frames every ``key_step`` samples and on the last one."""
-    if not isinstance(key_step, int) or key_step < 1:
-        raise SynergistError(f"--key-step {key_step!r}: must be a positive whole number of frames")
-    kf = np.arange(0, n_samples, key_step)
-    return kf if kf[-1] == n_samples - 1 else np.append(kf, n_samples - 1)
-
-
 def optimise_real(desc, inp, desc_initial=None, key_step=None, target_step=1, reg_orig=None,
                   reg_effort=None, max_iter=None, weights=None, seed=None, threads=2,
                   allow_no_progress=False, progress=None, cancel=None):
@@ -137,6 +129,7 @@ def optimise_real(desc, inp, desc_initial=None, key_step=None, target_step=1, re
     the targets (every ``target_step``-th sample). ``desc_initial``: the arm before adaptation,
     for Table 4.2's first row. Returns the JSON-ready report; its ``stop`` says what stopped
     the solver (``no_progress`` when it made 0 iterations)."""
+    from ..sim import keys as K
     from ..sim.thesis import model as Mo
     from ..sim.thesis import optimise
     from .reoptimise import curves_report
@@ -160,7 +153,7 @@ def optimise_real(desc, inp, desc_initial=None, key_step=None, target_step=1, re
     q_adapted = _simulate(desc, inp)
     table.append({"stage": "after parameter adaptation" if desc_initial is not None else
                   "given arm (no adaptation)", **_r2(q_adapted, inp.q, idx)})
-    kf = key_frames(T, key_step)
+    kf = K.key_grid(T, key_step)
     settings = optimise.OptimiseSettings(weights=weights, reg_orig=float(reg_orig), reg_effort=float(reg_effort),
                                          max_iter=int(max_iter), threads=threads, seed=int(seed))
     res = optimise.optimise_keys(Mo.build_model(desc), drv.W, kf, drv.C[:, kf], idx, tq, settings,

@@ -140,6 +140,7 @@ def from_motion(model, q, rate_hz=100.0, joints=None, muscles=None, n="auto", ru
     Returns a :class:`MotionSynergies`.
     """
     from ..sim import cmc, inverse, static_opt
+    from ..sim import keys as K
     from ..sim.thesis.description import DOFS
 
     joints = list(joints or DOFS)
@@ -191,7 +192,7 @@ def from_motion(model, q, rate_hz=100.0, joints=None, muscles=None, n="auto", ru
         def score(qq):  # sum_b w_b (1 - r^2_b) of a plain forward simulation
             return float(np.sum(w * (1.0 - np.array(list(_r2(qq, inv.q, joints).values())))))
 
-        kf = np.unique(np.r_[np.arange(0, C.shape[1], max(int(key_step), 1)), C.shape[1] - 1])
+        kf = K.key_grid(C.shape[1], key_step)
         st = optimise.OptimiseSettings(reg_orig=1e-4, reg_effort=1e-5, max_iter=int(refine_iter), weights=weights)
         best = (score(np.asarray(fwd(W, C), dtype=float)), C)
         rounds = []
@@ -247,26 +248,10 @@ def thesis_forward(model, q0, qd0, rate_hz):
 def thesis_motion(path, rate_hz=200.0, side="auto", shoulder="elevation"):
     """The thesis arm's targets from a recording with markers (C3D) or an angles.csv:
     (q (T x 3) rad shoulder, elbow, wrist resampled to ``rate_hz`` Hz by a cubic spline,
-    info dict with the source rate, side, release time s). Uses ``analysis.angles``."""
-    from scipy.interpolate import CubicSpline
+    info dict with the source rate, side, release time s): ``sim.thesis.arm.motion_targets``."""
+    from ..sim.thesis.arm import motion_targets
 
-    from ..analysis import angles
-
-    tg = angles.load_targets(path, side=side)
-    q, info = angles.thesis_targets(tg, shoulder=shoulder)
-    q = np.asarray(q, dtype=float).T
-    t = np.asarray(tg.time_s, dtype=float) - float(tg.time_s[0])
-    if t.size < 4:
-        raise SynergistError(f"{path}: {t.size} frames of angles; a motion needs at least 4")
-    tn = np.arange(0.0, t[-1] + 1e-9, 1.0 / float(rate_hz))
-    info = dict(info or {})
-    info.update(source=str(path), side=getattr(tg, "side", side), source_rate_hz=float(getattr(tg, "rate_hz", 0) or 0),
-                rate_hz=float(rate_hz), t0_s=float(tg.time_s[0]))
-    events = (getattr(tg, "info", None) or {}).get("events", {}) or {}
-    if "release_s" in events:  # the recording's release (hand-marker speed peak), as a frame at rate_hz
-        info["release_s"] = float(events["release_s"]) - float(tg.time_s[0])
-        info["release_frame"] = int(round(info["release_s"] * float(rate_hz)))
-    return CubicSpline(t, q, axis=0)(tn), info
+    return motion_targets(path, rate_hz, side, shoulder)
 
 
 def adapt_to_motion(desc, q, rate_hz, cutoff_hz=None, excursion=0.15, vmax=10.0, percentile=100.0,
@@ -362,17 +347,26 @@ def motion_files(path, out_dir, model="thesis", n="auto", rule=None, restarts=20
     activations.csv (static optimisation, per muscle), residuals.csv (N m per DoF),
     arm.json (the arm description used, adapted to the motion when ``adapt``) and
     report.json. Returns the report dict."""
+    from ..sim import arm as Arms
+
+    try:
+        kind = Arms.arm_class(model)
+    except SynergistError:
+        raise SynergistError(f"motion synergies: --model {model!r}: choose {' or '.join(Arms.KINDS)}") from None
+    rule = kind.default_rule if rule is None else rule
+    return _MOTION_FILES[kind.kind](path, out_dir, n=n, rule=rule, restarts=restarts, seed=seed, rate_hz=rate_hz,
+                                    cutoff_hz=cutoff_hz, adapt=adapt, side=side, progress=progress)
+
+
+def motion_files_thesis(path, out_dir, n="auto", rule="slope", restarts=20, seed=0, rate_hz=200.0,
+                        cutoff_hz=10.0, adapt=True, side="auto", progress=None):
+    """``motion-synergies --model thesis``: see :func:`motion_files`."""
     import json
     from pathlib import Path
 
     from ..sim.thesis import description, model as arm_model
 
-    if model == "myoarm":
-        return motion_files_myoarm(path, out_dir, n=n, rule="vaf" if rule is None else rule, restarts=restarts,
-                                   seed=seed, rate_hz=rate_hz, cutoff_hz=cutoff_hz, progress=progress)
-    if model != "thesis":
-        raise SynergistError(f"motion synergies: --model {model!r}: choose thesis or myoarm")
-    rule = "slope" if rule is None else rule
+    model = "thesis"
     src = Path(path)
     if src.suffix.lower() not in (".c3d", ".csv"):
         raise SynergistError(f"{path}: motion synergies read a C3D with markers or an angles.csv")
@@ -412,7 +406,13 @@ def _subset(inv, maps, cols):
     return sub, (A[:, cols], c[:, cols], names)
 
 
-MYOARM_PRESCRIBED = ("elv_angle", "shoulder_rot", "pro_sup", "deviation")
+def _motion_build(kinematic=None):
+    from ..sim.myoarm.arm import motion_build
+
+    return motion_build(kinematic)
+
+
+MYOARM_PRESCRIBED = tuple(_motion_build()["kinematic"])  # defaults.MYOARM_MOTION
 MYOARM_REFINE_WEIGHTS = {"shoulder_elv": 1.0, "elbow_flexion": 1.0, "flexion": 0.1}
 
 
@@ -440,9 +440,11 @@ def myoarm_forward(model, q0, rate_hz, base=None):
 def from_motion_myoarm(model, q, rate_hz, base=None, n="auto", rule="vaf", n_max=None, restarts=20, seed=0,
                        threshold=None, cutoff_hz=None, omega_hz=4.0, trial="motion", condition="", subject="",
                        refine=True, refine_weights=None, key_step=10, refine_iter=15, refine_rounds=3,
-                       threads=2, progress=None):
+                       threads=2, progress=None, q0=None):
     """:func:`from_motion` on MyoArm: ``q`` (T x 7 rad, ``sim.myoarm.spec.DOFS``) at
-    ``rate_hz`` (a whole fraction of the physics rate); ``base`` the trunk
+    ``rate_hz`` (a whole fraction of the physics rate); ``q0`` (7,) rad the pose, at rest, the
+    forward simulation and the refinement start from (default the low-passed recording's first;
+    Blender's Simulate starts at MyoArm's reference pose, 0); ``base`` the trunk
     (``sim.base.BaseTrajectory``, same frames, with the model's prescribed arm DoF
     (``Options.kinematic``, :data:`MYOARM_PRESCRIBED` in :func:`motion_files`: the thesis's
     protocol, everything kinematic but shoulder elevation, elbow and wrist flexion) as columns
@@ -469,6 +471,7 @@ def from_motion_myoarm(model, q, rate_hz, base=None, n="auto", rule="vaf", n_max
     (low-passed) recording, every DoF; ``settings["prescribed"]`` lists the DoF that follow
     the recording (their r2 is not a result). Returns a :class:`MotionSynergies`."""
     from ..sim.myoarm import motion as MM
+    from ..sim import keys as K
     from ..sim import static_opt
     from ..sim.myoarm import optimise as MO
     from ..sim.myoarm import simulate as MSim
@@ -514,7 +517,8 @@ def from_motion_myoarm(model, q, rate_hz, base=None, n="auto", rule="vaf", n_max
     track = MM.track(model, q, rate_hz, W=W, base=base, omega_hz=omega_hz, cutoff_hz=cutoff_hz, dof_weights=dof_w)
     C = C_track = np.clip(track.c.T, 0.0, 1.0)
     secs["tracking"] = time.perf_counter() - t0
-    fwd = myoarm_forward(model, inv.q[0], rate_hz, base)
+    start = inv.q[0] if q0 is None else np.asarray(q0, dtype=float)
+    fwd = myoarm_forward(model, start, rate_hz, base)
     weights = {d: 0.0 for d in joints}
     weights.update({d: float(w) for d, w in (MYOARM_REFINE_WEIGHTS if refine_weights is None
                                                 else refine_weights).items()})
@@ -531,12 +535,12 @@ def from_motion_myoarm(model, q, rate_hz, base=None, n="auto", rule="vaf", n_max
         note(0.3, "keyframe refinement of the c_i")
         mm = identity_map(model)
         T = C.shape[1]
-        kf = MO.keys_every(key_step, T)
+        kf = K.key_grid(T, key_step)
         best = (score(fwd(W, C)), C)
         rounds = []
         for r in range(max(int(refine_rounds), 1)):
             opt = MO.optimise_keys(model, mm, W, kf, best[1][:, kf], np.arange(T), inv.q, rate_hz=rate_hz,
-                                   n_frames=T, weights=weights, C_orig=C_track, q0=inv.q[0], base=base,
+                                   n_frames=T, weights=weights, C_orig=C_track, q0=start, base=base,
                                    max_iter=int(refine_iter), reg_orig=1e-4, reg_effort=1e-5, threads=threads,
                                    progress=lambda f, m, r=r: note(0.3 + 0.65 * (r + f) / refine_rounds, m))
             sc = score(fwd(W, opt.C))
@@ -575,69 +579,43 @@ def from_motion_myoarm(model, q, rate_hz, base=None, n="auto", rule="vaf", n_max
                            condition=condition, subject=subject)
 
 
-MYOARM_BUILD = {"girdle": "locked", "hand_muscles": "none", "timestep_s": 0.005, "lock_fingers": True,
-                "contacts": False, "base": True}
+# The motion pipeline's MyoArm build (written into myoarm.json): defaults.MYOARM_BUILD with
+# defaults.MYOARM_MOTION over it (locked girdle), less the prescribed DoF, which myoarm_model takes.
+MYOARM_BUILD = {"lock_fingers": True, "contacts": False, "base": True,
+                **{k: v for k, v in _motion_build().items() if k != "kinematic"}}
 
 
 def myoarm_model(kinematic=MYOARM_PRESCRIBED):
-    """The MyoArm build of the motion pipeline (``sim.arm.load_model``): the fast build
-    (:data:`MYOARM_BUILD`: locked girdle, no finger muscles, 5 ms) with ``kinematic`` prescribed."""
-    from ..sim.arm import load_model
+    """The MyoArm build of the motion pipeline (``sim.myoarm.arm.motion_build``: locked girdle,
+    no finger muscles, 5 ms) with ``kinematic`` prescribed: a ``sim.myoarm.arm.MyoArm``."""
+    from ..sim.myoarm.arm import MyoArm
 
-    return load_model("myoarm", kinematic=tuple(kinematic), **MYOARM_BUILD)
+    return MyoArm.build(**_motion_build(kinematic))
 
 
 def myoarm_motion(path, model, rate_hz=200.0, cutoff_hz=10.0):
     """MyoArm's targets from a C3D with markers: (q (T x 7) rad in ``sim.myoarm.spec.DOFS``
     at ``rate_hz``, gaps bridged linearly; the trunk's trajectory with the model's prescribed
     DoF as columns 6..; info dict: source, side, notes, release frame). ``model`` a compiled
-    MyoArm (e.g. ``myoarm_model().model``)."""
-    from pathlib import Path
+    MyoArm (e.g. ``myoarm_model().model``): ``sim.myoarm.arm.motion_targets``."""
+    from ..sim.myoarm.arm import motion_targets
 
-    from ..sim import base as B
-    from ..sim.myoarm import simulate as MSim
-    from ..sim.myoarm import targets as TG
-    from ..analysis import angles
-
-    src = Path(path)
-    if src.suffix.lower() != ".c3d":
-        raise SynergistError(f"{path}: motion synergies on MyoArm read a C3D with markers (the trunk's pose "
-                             "comes from them)")
-    ja = angles.from_c3d(str(src))
-    tg = TG.from_angles(ja, model, rate_hz=rate_hz, cutoff_hz=cutoff_hz)
-    q = np.array(tg.q, dtype=float)
-    k = np.arange(q.shape[0])
-    for j, name in enumerate(TG.Sp.DOFS):
-        ok = np.isfinite(q[:, j])
-        if ok.sum() < 2:
-            raise SynergistError(f"{path}: MyoArm target {name} is defined on {int(ok.sum())} frames")
-        q[:, j] = np.interp(k, k[ok], q[ok, j])
-    base = tg.base if tg.base is not None else B.at_rest(q.shape[0], rate_hz)
-    kin = list(getattr(MSim.info(model), "kinematic", ()))
-    if kin and base.qpos.shape[1] == len(B.BASE_DOFS):  # targets.from_angles appends them with a trunk
-        base = TG.prescribed(base, q, kin, cutoff_hz=cutoff_hz)
-    info = {"source": str(src), "side": tg.side, "rate_hz": float(rate_hz), "notes": list(tg.notes),
-            "source_rate_hz": float(ja.rate_hz)}
-    events = getattr(ja, "events", None) or {}
-    t0 = float(ja.time_s[0]) if len(ja.time_s) else 0.0
-    if "release_s" in events:
-        info["release_s"] = float(events["release_s"]) - t0
-        info["release_frame"] = int(round(info["release_s"] * float(rate_hz)))
-    return q, base, info
+    return motion_targets(model, path, rate_hz, cutoff_hz)
 
 
 def motion_files_myoarm(path, out_dir, n="auto", rule="vaf", restarts=20, seed=0, rate_hz=200.0, cutoff_hz=10.0,
-                        progress=None, **kw):
+                        progress=None, adapt=True, side="auto", **kw):
     """``motion-synergies --model myoarm``: a C3D with markers -> ``out_dir``/synergies.json
     (the ``extract`` format; its muscles are MyoArm's), activations.csv (the feedback pass,
     per muscle), residuals.csv (static optimisation, N m per muscle-driven DoF), myoarm.json
-    (the model build and prescribed DoF) and report.json. Returns the report dict."""
+    (the model build and prescribed DoF) and report.json. Returns the report dict. ``adapt``
+    has no effect (MyoArm keeps its published muscles here); ``side`` the arm (auto, R, L)."""
     import json
     from pathlib import Path
 
     arm = myoarm_model()
     src = Path(path)
-    q, base, info = myoarm_motion(src, arm.model, rate_hz, cutoff_hz)
+    q, base, info = arm.motion(src, rate_hz, cutoff_hz, side=side)
     res = from_motion_myoarm(arm.model, q, rate_hz, base=base, n=n, rule=rule, restarts=restarts, seed=seed,
                              cutoff_hz=cutoff_hz, trial=src.stem, progress=progress, **kw)
     out = Path(out_dir)
@@ -680,3 +658,8 @@ def _sweep(act, n, n_max, rule, restarts, seed, threshold):
     sw = nmf.sweep(np.maximum(act.T, 0.0), n_max, rule=rule, restarts=restarts, seed=seed, threshold=threshold,
                    n=n if rule == "fixed" else None)
     return sw, n_max, rule
+
+
+# the motion pipeline of each arm in sim.arm.ARMS (what differs: the targets, the trunk, which DoF
+# are muscle-driven, the refinement); motion_files picks by the arm's class, never by an if on its name
+_MOTION_FILES = {"thesis": motion_files_thesis, "myoarm": motion_files_myoarm}

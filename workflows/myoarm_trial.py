@@ -23,7 +23,9 @@ import time
 import numpy as np
 
 from ..errors import SynergistError
+from ..sim import keys as K
 from ..sim.myoarm import adapt as MA
+from ..sim.myoarm.arm import MyoArm
 from ..sim.myoarm import moment_arms
 from ..sim.myoarm import optimise as MO
 from ..sim.myoarm import simulate as MS
@@ -51,7 +53,7 @@ def synergies_from(path, n=2, seed=0, restarts=20, channels="EMG"):
 def run(arm, channels, W, C, targets, *, key_step=10, weights=None, rounds=2, adapt_iter=6, opt_iter=10,
         march=True, lookahead=20, threads=2, seed=0, c_start=0.2, map_settings=None, adapt_first=True,
         remarch=False, progress=None, c_max="saturate", march_iter=6, window=4, screen=24, march_passes=2):
-    """Adapt and optimise MyoArm (``arm``: ``sim.arm.load_model("myoarm")``) on one trial.
+    """Adapt and optimise MyoArm (``arm``: a ``sim.myoarm.arm.MyoArm``, ``sim.arm.load_arm("myoarm")``) on one trial.
 
     ``channels`` / ``W`` (channels x N) / ``C`` (N x T at targets.rate_hz, or None for
     constant starting keys ``c_start``); ``targets``: :class:`targets.Targets`;
@@ -65,8 +67,9 @@ def run(arm, channels, W, C, targets, *, key_step=10, weights=None, rounds=2, ad
     per DoF, ``PASSIVE_WEIGHT`` for a DoF no synergy-driven muscle crosses
     (``moment_arms.passive_dofs``: the report's ``passive_dofs``), 0 for a prescribed one.
     Returns a JSON-ready report dict."""
-    if arm.kind != "myoarm":
-        raise SynergistError("myoarm pipeline: the arm must be load_model('myoarm')")
+    if not isinstance(arm, MyoArm):
+        raise SynergistError(f"myoarm pipeline: the arm must be MyoArm (sim.arm.load_arm('myoarm')), "
+                             f"not {type(arm).__name__}")
     t_all = time.perf_counter()
     W = np.asarray(W, dtype=float)
     T = targets.q.shape[0]
@@ -92,9 +95,7 @@ def run(arm, channels, W, C, targets, *, key_step=10, weights=None, rounds=2, ad
         raise SynergistError("myoarm pipeline: fewer than 2 frames with all seven target angles")
     base = targets.base
     if base is not None and base.n_frames != T:
-        from ..sim.myoarm.base import BaseTrajectory
-
-        base = BaseTrajectory(base.rate_hz, base.qpos[:T], base.qvel[:T], base.qacc[:T])
+        base = base.head(T)
     q0 = targets.q[frames[0]]
     qt = targets.q[:T]
     u0 = mmap.excitations(W_n, C_n)
@@ -102,7 +103,7 @@ def run(arm, channels, W, C, targets, *, key_step=10, weights=None, rounds=2, ad
     r2_before = MO.r2_at(q_pub, frames, qt[frames])
     if isinstance(c_max, str) and c_max == "saturate":
         c_max = np.maximum(1.0, 1.0 / np.maximum(W_n.max(axis=0), 1e-6))
-    kf = MO.keys_every(key_step, T)
+    kf = K.key_grid(T, key_step)
     values = C_n[:, kf].copy()
     model = arm.model
     history, ad_first, opt, best = [], None, None, None

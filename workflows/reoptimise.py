@@ -51,6 +51,7 @@ def optimise_throw(desc, W, C_start, target_idx, target_q, rate_hz=100.0, method
     ``desc``). Keys: every ``key_step`` frames (and the last frame); the keyframe method keeps
     the c_i close to the dense ``C_start`` (``C_orig``), as :func:`optimise_coefficients` does.
     """
+    from ..sim import keys as K
     from ..sim.thesis import model as Mo
     from ..sim.thesis import optimise, simulate, stepwise
 
@@ -78,8 +79,7 @@ def optimise_throw(desc, W, C_start, target_idx, target_q, rate_hz=100.0, method
     kw = {k: v for k, v in (("reg_orig", reg_orig), ("reg_effort", reg_effort)) if v is not None}
     settings = optimise.OptimiseSettings(weights=weights, max_iter=max_iter, threads=threads, seed=seed, **kw)
     if "keyframes" in methods:
-        kf = np.arange(0, T, key_step)
-        kf = kf if kf[-1] == T - 1 else np.append(kf, T - 1)
+        kf = K.key_grid(T, key_step)
         res = optimise.optimise_keys(arm, W, kf, C_start[:, kf], idx, tq, settings, rate_hz=rate_hz,
                                      n_frames=T, C_orig=C_start, q0=q0, progress=progress, cancel=cancel)
         table.append({"stage": STAGES["keyframes"], **res.r2_after})

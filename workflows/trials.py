@@ -24,16 +24,11 @@ def read_arm(path=None):
 
 
 def rows_for_muscles(W, names, path):
-    """Reorder W's rows (named by EMG names or m1..m6) into m1..m6 order."""
-    from ..sim.thesis.description import MUSCLE_EMG, MUSCLES
+    """Reorder W's rows (named by EMG names or m1..m6) into m1..m6 order
+    (``sim.thesis.arm.rows_for_muscles``; ``path`` names the file in the error)."""
+    from ..sim.thesis.arm import rows_for_muscles as rows
 
-    by_emg = {v: k for k, v in MUSCLE_EMG.items()}
-    keys = [by_emg.get(n, n) for n in names]
-    missing = [m for m in MUSCLES if m not in keys]
-    if missing:
-        raise SynergistError(f"{path}: synergy rows {names} lack muscle(s) "
-                             f"{', '.join(f'{m} ({MUSCLE_EMG[m]})' for m in missing)}")
-    return W[[keys.index(m) for m in MUSCLES]]
+    return rows(W, names, path)
 
 
 def simulate_trials(desc, W, trials, rate_hz=100.0, threads=2):

@@ -1,10 +1,11 @@
 """Map an armature's right arm to the muscle-driven model, and the one angle convention.
 
-Bone mapping: :func:`detect_arm_bones` finds (upper arm, forearm, hand) in common rigs
+Bone mapping: :func:`detect_arm_bones`, the one rig detector, finds (upper arm, forearm, hand) in common rigs
 (the demo arm / Rigify metarig ``upper_arm.R``..., generated Rigify ``upper_arm_fk.R``... or
 ``DEF-upper_arm.R``...,
 Mixamo ``mixamorig:RightArm``... with any ``prefix:`` namespace, CMU/BVH ``RightArm``...,
-Unreal ``upperarm_r``...); the panel's bone pickers override it.
+Unreal ``upperarm_r``...; a left arm by the mirrored names); the panel's bone pickers override it.
+:func:`detect_arm` adds the clavicle, the chest bone and the finger knuckles (MyoArm, Drive Arm).
 
 Angle convention (the hinge angle of a pose bone, rad). Each mapped bone has a flexion axis
 ``a`` given in the bone's own rest (local) space, default local +X; in Blender that is the
@@ -61,22 +62,111 @@ BoneMap.__doc__ = ("A mapped arm: ``rig`` the armature object, ``bones`` (upper 
                    "the detected rig type (or 'manual').")
 
 
+# The driven bones beyond the three (MyoArm, Drive Arm): candidate names ("prefix:" namespace and
+# case ignored), in priority order.
+CLAVICLE_NAMES = ("shoulder.R", "DEF-shoulder.R", "ORG-shoulder.R", "RightShoulder", "clavicle_r",
+                  "RightCollar", "Clavicle.R", "Shoulder.R", "collar.R")
+CHEST_NAMES = ("chest", "spine.003", "DEF-spine.003", "ORG-spine.003", "Spine2", "Spine3", "spine_03",
+               "Chest", "Spine1", "UpperChest", "spine.002", "Spine")
+INDEX_WORDS = ("index",)
+PINKY_WORDS = ("pinky", "little")
+
+ArmBones = namedtuple("ArmBones", "kind chest clavicle upper_arm forearm hand index pinky")
+ArmBones.__doc__ = ("Driven bone names of a rig's arm (clavicle, chest, index and pinky may "
+                    "be '' when the rig has none) and the detected rig kind.")
+
+
 def _base(name):
     return name.rsplit(":", 1)[-1].lower()
 
 
-def detect_arm_bones(rig):
-    """(kind, (upper arm, forearm, hand) bone names) of the right arm of armature ``rig``."""
-    _check_rig(rig)
+def left_name(name):
+    """The left-side name of a right-side bone name (.R -> .L, Right -> Left, _r -> _l)."""
+    for a, b in ((".R", ".L"), ("_R", "_L"), ("Right", "Left"), ("right", "left")):
+        if a in name:
+            return name.replace(a, b)
+    return name[:-2] + "_l" if name.endswith("_r") else name
+
+
+def detect_arm_bones(rig, side="R"):
+    """(kind, (upper arm, forearm, hand) bone names) of the ``side`` ("R" or "L") arm of armature
+    ``rig``: the one rig detector (RIG_PATTERNS; a left arm by :func:`left_name`)."""
+    if side == "R":
+        _check_rig(rig)
     by_base = {}
     for b in rig.data.bones:
         by_base.setdefault(_base(b.name), b.name)
     for kind, names in RIG_PATTERNS:
-        found = [by_base.get(n.lower()) for n in names]
+        found = [by_base.get((n if side == "R" else left_name(n)).lower()) for n in names]
         if all(found):
             return kind, tuple(found)
+    if side != "R":
+        raise SynergistError(f"armature {rig.name}: no left arm found (looked for e.g. upper_arm.L, "
+                             "mixamorig:LeftArm, LeftArm)")
     raise SynergistError(f"armature {rig.name}: no right arm found (looked for e.g. upper_arm.R, "
                          "DEF-upper_arm.R, mixamorig:RightArm, RightArm); pick the bones in the panel")
+
+
+def has_arm(rig, side):
+    try:
+        detect_arm_bones(rig, side)
+        return True
+    except SynergistError:
+        return False
+
+
+def ancestors(bone):
+    """The parents of ``bone``, nearest first."""
+    out, b = [], bone.parent
+    while b is not None:
+        out.append(b)
+        b = b.parent
+    return out
+
+
+def _knuckle(hand, words):
+    """The shallowest descendant of ``hand`` whose name contains one of ``words``."""
+    best = None
+    stack = [(c, 1) for c in hand.children]
+    while stack:
+        b, depth = stack.pop()
+        if any(w in _base(b.name) for w in words) and (best is None or depth < best[1]):
+            best = (b, depth)
+        stack.extend((c, depth + 1) for c in b.children)
+    return best[0].name if best else ""
+
+
+def detect_arm(rig, bones=None, side="R"):
+    """:data:`ArmBones` of armature ``rig``'s ``side`` ("R" or "L") arm: the three of
+    :func:`bone_map` / :func:`detect_arm_bones`, the clavicle among the upper arm's three nearest
+    parents, the chest (the thorax the angles are relative to; else the bone the arm hangs from)
+    and the finger knuckles; ``bones``: (upper arm, forearm, hand) names from the panel (empty:
+    auto-detect; right arm only)."""
+    if side == "R":
+        bmap = bone_map(rig, bones)
+        kind, names = bmap.kind, bmap.bones
+    else:
+        kind, names = detect_arm_bones(rig, side)
+    data = rig.data.bones
+    upper = data[names[0]]
+    wanted = {(n if side == "R" else left_name(n)).lower() for n in CLAVICLE_NAMES}
+    clav = ""
+    for anc in ancestors(upper)[:3]:
+        if _base(anc.name) in wanted:
+            clav = anc.name
+            break
+    root = data[clav] if clav else upper
+    chest = ""
+    anc = ancestors(root)
+    for name in CHEST_NAMES:
+        hit = [a for a in anc if _base(a.name) == name.lower()]
+        if hit:
+            chest = hit[0].name
+            break
+    if not chest and anc:  # an unnamed parent: the bone the arm hangs from is the thorax
+        chest = anc[0].name
+    hand = data[names[2]]
+    return ArmBones(kind, chest, clav, *names, _knuckle(hand, INDEX_WORDS), _knuckle(hand, PINKY_WORDS))
 
 
 def _check_rig(rig):

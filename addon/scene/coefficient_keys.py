@@ -58,7 +58,7 @@ def read(scene, inp, key_step):
         values = np.stack([fcurves.evaluate(fc, frames) for fc in synergy_curves(obj, action)])
     key_frames = (np.broadcast_to(frames, values.shape) - fs) / per_sample
     if key_step > 0:  # keys every key_step samples (as the CLI's --key-step), from the dense C
-        from ...workflows.experiment import key_frames as every_n
+        from ...sim.keys import key_grid as every_n
 
         kf_s = every_n(inp.C.shape[1], key_step)
         values = inp.C[:, kf_s]

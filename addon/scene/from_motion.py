@@ -1,34 +1,32 @@
 """From Motion (issue 13 item 1): synergies from joint angles alone, into the controls object.
 
-The job steps (addon/jobs.py):
+The job steps (addon/jobs.py), on the Simulation panel's arm (``arms.arm_room``: the room's
+``from_motion`` module gathers its targets and runs its core; no branch on the arm here):
 
-- :func:`gather` (main thread): the joint-angle targets of the active trial
-  (``scene.synergist_sim.motion_source``): the C3D behind the markers (the target Action's
-  ``synergist_file`` written by Drive Arm, the active marker collection's, or the only marker
-  collection's), read in the worker through ``workflows.motion_synergies.thesis_motion``
-  (``analysis.angles``, 200 Hz); or the rig's target Action as hinge angles
-  (``armature.target_angles`` on the simulation frames, addon/scene/armature.py's
-  convention). The arm description (``simulate.description``: the rig's, or the scene's
-  adapted model), the Synergies panel's model order settings, the muscle names of the
-  m1..m6 <- EMG map (so the weights carry the same names as EMG-derived ones);
-- :func:`compute` (worker, bpy-free): ``adapt_to_motion`` (optional) and
-  ``workflows.motion_synergies.from_motion`` (inverse dynamics, static optimisation, NMF,
-  tracking, keyframe refinement) on the thesis arm; the result in the format of
-  ``addon/scene/extract.compute`` (c_i scaled to 0..1, W's columns scaled inversely;
+- :func:`gather` (main thread): the sources of the active trial (:func:`sources`:
+  ``scene.synergist_sim.motion_source``: the C3D behind the markers, i.e. the target Action's
+  ``synergist_file`` written by Drive Arm, the active marker collection's or the only marker
+  collection's; or the rig's target Action), the arm's joint-angle targets from them
+  (addon/scene/arms/thesis/from_motion.py: the markers' or the Action's three hinge angles;
+  addon/scene/arms/myoarm/from_motion.py: the Action's arm poses as ISB angles, MyoArm's seven
+  coordinates in the worker), the Synergies panel's model order settings, and the controls'
+  EMG weights when their muscles are the arm's (to compare);
+- :func:`compute` (worker, bpy-free): the arm's motion synergies (``workflows.motion_synergies``:
+  ``from_motion`` on the thesis arm, ``from_motion_myoarm`` on MyoArm); the result in the
+  format of ``addon/scene/extract.compute`` (c_i scaled to 0..1, W's columns scaled inversely;
   ``scale`` records the factors, W / scale has unit columns);
 - :func:`apply` (main thread): ``extract.apply`` writes it exactly as Extract does (controls
   object, a trial Action "<trial> [motion] synergies", reduced c_i keys, constant weights,
-  backups of a clean earlier Action of the same trial, edited ones never touched); the
-  adapted arm becomes the scene's adapted model (the previous one kept in a Text); the report
-  (r^2 per DoF of the forward simulation, static optimisation residuals, timings, seed) goes
-  into the controls' result (``motion``) and the Text "Synergist From Motion".
+  backups of a clean earlier Action of the same trial, edited ones never touched); the arm's
+  room applies what is its own (the thesis arm: the adapted arm becomes the scene's adapted
+  model, the previous one kept in a Text); the report (r^2 per DoF of the forward simulation,
+  static optimisation residuals, timings, seed) goes into the controls' result (``motion``) and
+  the Text "Synergist From Motion".
 
-MyoArm: not supported (the core's ``from_motion_myoarm`` does not reach the pitches; the CLI
-refuses ``--model myoarm`` as well): a one-line error.
+A failed or cancelled compute changes nothing: only :func:`apply` writes.
 """
 
 import json
-import os
 from collections import namedtuple
 
 import numpy as np
@@ -38,19 +36,28 @@ from ..jobs import as_progress
 from ..props import settings
 
 REPORT_TEXT = "Synergist From Motion"
-PREVIOUS_MODEL_TEXT = "Synergist adapted model before From Motion"
-MARKERS_RATE_HZ = 200.0
 CUTOFF_HZ = 10.0
 
-MotionInputs = namedtuple("MotionInputs", "path q rate_hz frame_start desc adapt refine nmf muscles trial file "
-                                          "character key_tolerance source W_emg")
-MotionInputs.__doc__ = ("path: a C3D (read in the worker) or ''; q (T x 3 rad) the target Action's hinge angles "
-                        "at rate_hz (Hz) or None; frame_start the scene frame of sample 0; desc the arm description; "
-                        "adapt/refine flags; nmf dict (n, rule, n_max, restarts, seed, threshold); muscles the weight "
-                        "names of m1..m6; trial, file name the trial Action; character, key_tolerance as Extract.")
+Sources = namedtuple("Sources", "rig target path coll")
+Sources.__doc__ = "The scene's rig and target Action (or None), the C3D path and marker collection (or None)."
+ArmMotion = namedtuple("ArmMotion", "kind source trial file rate_hz frame_start muscles data")
+ArmMotion.__doc__ = ("An arm room's targets: kind (the arm), source ('markers' / 'action'), trial and file name the "
+                     "trial Action; rate_hz (Hz) and frame_start (the scene frame of sample 0); muscles the weight "
+                     "names (None: the model's, known in the worker); data the room's own plain inputs.")
+MotionInputs = namedtuple("MotionInputs", "motion nmf refine threads character key_tolerance W_emg")
+MotionInputs.__doc__ = ("motion: ArmMotion; nmf dict (n, rule, n_max, restarts, seed, threshold); refine flag; "
+                        "threads of the rollouts; character, key_tolerance as Extract; W_emg the controls' EMG "
+                        "weights or None.")
 
 
-def _trial_name(name):
+def room(of):
+    """``from_motion`` of addon/scene/arms/<arm>/ for the arm of ``of`` (``arms.stages.stage``)."""
+    from .arms.stages import stage
+
+    return stage(of, "from_motion")
+
+
+def trial_name(name):
     for suffix in (" mocap", " arm", " markers"):
         if name.endswith(suffix):
             return name[:-len(suffix)]
@@ -73,8 +80,28 @@ def marker_file(context, target=None):
     return None, None
 
 
-def nmf_settings(ex, n_muscles):
-    """The Synergies panel's model order settings as the core's arguments."""
+def sources(context):
+    """The :data:`Sources` of the active trial for the Motion setting (main thread); the arm's
+    room says what it cannot read."""
+    from . import simulate as simulate_scene
+
+    scene = context.scene
+    s = settings(context).sim
+    rig = target = None
+    try:
+        rig = simulate_scene.find_rig(scene)
+    except SynergistError:
+        if s.motion_source == "ACTION":
+            raise
+    if rig is not None:
+        target = simulate_scene.target_action(scene, rig)
+    path, coll = marker_file(context, target) if s.motion_source in ("AUTO", "MARKERS") else (None, None)
+    return Sources(rig, target, path, coll)
+
+
+def nmf_settings(ex, n_muscles=None):
+    """The Synergies panel's model order settings as the core's arguments (``n_muscles``: the
+    arm's muscles, None when known in the worker only: the core checks N there)."""
     from ..props.enums import NMF_RULE_CODES
 
     if ex.n_override > 0:
@@ -84,77 +111,30 @@ def nmf_settings(ex, n_muscles):
     else:
         n = "auto"
     rule = NMF_RULE_CODES[ex.n_rule]
-    n_max = max(1, min(int(ex.n_max), n_muscles))
+    n_max = max(1, int(ex.n_max) if n_muscles is None else min(int(ex.n_max), n_muscles))
     if n == "auto" and rule == "slope" and n_max < 3:
         raise SynergistError(f"From Motion: rule 'slope change' needs Max N >= 3 (got {n_max})")
-    if n != "auto" and not 1 <= n <= n_muscles:
-        raise SynergistError(f"From Motion: N = {n}: the thesis arm has {n_muscles} muscles")
+    if n != "auto" and n_muscles is not None and not 1 <= n <= n_muscles:
+        raise SynergistError(f"From Motion: N = {n}: the arm has {n_muscles} muscles")
     return {"n": n, "rule": rule, "n_max": n_max, "restarts": int(ex.restarts), "seed": int(ex.seed),
             "threshold": float(ex.vaf_threshold) if rule == "vaf" else None}
 
 
 def gather(context):
     """The From Motion inputs (main thread)."""
-    from . import armature, simulate as simulate_scene
-    from ..props.sim import emg_map
-    from ...sim.thesis import description as sim_desc
+    from . import controls
+    from ..props import preferences
 
-    scene = context.scene
     cfg = settings(context)
     s = cfg.sim
-    if s.model == "myoarm":
-        raise SynergistError("From Motion: MyoArm is not supported yet (the core's motion synergies run on the "
-                             "thesis arm only); set the Arm model to Thesis arm")
-    rig = target = bmap = None
-    try:
-        rig = simulate_scene.find_rig(scene)
-    except SynergistError:
-        if s.motion_source == "ACTION":
-            raise
-    if rig is not None:
-        bmap = simulate_scene.bone_map(scene, rig)
-        target = simulate_scene.target_action(scene, rig)
-    path = coll = None
-    if s.motion_source in ("AUTO", "MARKERS"):
-        path, coll = marker_file(context, target)
-        if path is None and s.motion_source == "MARKERS":
-            raise SynergistError("From Motion: no C3D markers for the active trial (import a C3D's markers, or "
-                                 "make its marker collection active)")
-    q = None
-    fps = scene.render.fps / scene.render.fps_base
-    if path is not None:
-        if not os.path.isfile(path):
-            raise SynergistError(f"{path}: no such C3D file (the markers' recording)")
-        from .arm_pose import _first_frame
-
-        rate, frame_start = MARKERS_RATE_HZ, _first_frame(coll, scene.frame_start)
-        trial = coll.name if coll is not None else os.path.splitext(os.path.basename(path))[0]
-        file = os.path.abspath(path)
-    else:
-        if target is None:
-            raise SynergistError(f"scene {scene.name}: no joint-angle targets for From Motion (pick the rig's "
-                                 "target Action, or import a C3D's markers)")
-        frames = simulate_scene.scene_frames(scene)
-        sim_frames, rate = simulate_scene.simulation_frames(scene, frames)
-        if sim_frames.size < 10:
-            raise SynergistError(f"scene {scene.name}: {sim_frames.size} frames; From Motion needs at least 10")
-        q = armature.target_angles(bmap, target, sim_frames)
-        frame_start, trial, file = float(sim_frames[0]), target.name, f"action:{target.name}"
-    desc = simulate_scene.description(scene, bmap) if bmap is not None else sim_desc.default_description()
-    emap = emg_map(s)
-    muscles = [emap[m] or m for m in sim_desc.MUSCLES]
-    if len(set(muscles)) != len(muscles):
-        raise SynergistError(f"From Motion: the muscle map m1..m6 names a muscle twice ({', '.join(muscles)})")
-    W_emg = _emg_weights(context, muscles)
-    from . import controls
-
+    motion = room(context.scene).gather(context, sources(context))
+    n_muscles = len(motion.muscles) if motion.muscles is not None else None
+    W_emg = _emg_weights(context, motion.muscles) if motion.muscles is not None else None
     existing = controls.find_controls(context)  # the scene's controls object, when there is one
     character = existing.synergist.character if existing is not None and existing.synergist.character else \
         (cfg.extract.character or "Character")
-    return MotionInputs(path or "", q, float(rate), float(frame_start), desc, bool(s.motion_adapt),
-                        bool(s.motion_refine), nmf_settings(cfg.extract, len(muscles)), muscles,
-                        _trial_name(trial), file, character,
-                        float(cfg.extract.key_tolerance), "markers" if path else "action", W_emg)
+    return MotionInputs(motion, nmf_settings(cfg.extract, n_muscles), bool(s.motion_refine),
+                        preferences.worker_threads(), character, float(cfg.extract.key_tolerance), W_emg)
 
 
 def _emg_weights(context, muscles):
@@ -171,48 +151,37 @@ def _emg_weights(context, muscles):
 
 
 def compute(inp, progress=None):
-    """Motion synergies of the inputs (bpy-free); the result in ``extract.compute``'s format
-    plus ``motion`` (the report) and ``desc`` (the arm used). Raises errors.Cancelled."""
+    """Motion synergies of the inputs on their arm (bpy-free); the result in
+    ``extract.compute``'s format plus ``motion`` (the report) and the room's own entries (the
+    thesis arm: ``desc``, the arm used). Raises errors.Cancelled."""
     from ...workflows import motion_synergies as MS
-    from ...sim.thesis import model as sim_model
 
     progress = as_progress(progress)
-    info = {}
-    if inp.path:
-        progress(0.0, f"joint angles of {os.path.basename(inp.path)}")
-        q, info = MS.thesis_motion(inp.path, inp.rate_hz)
-    else:
-        q = np.asarray(inp.q, dtype=float)
-    progress.check()
-    desc, adapted = inp.desc, None
-    if inp.adapt:
-        progress(0.02, "adapting the arm to the motion")
-        desc, adapted = MS.adapt_to_motion(desc, q, inp.rate_hz, cutoff_hz=CUTOFF_HZ)
-    p = inp.nmf
-    res = MS.from_motion(sim_model.build_model(desc), q, inp.rate_hz, n=p["n"], rule=p["rule"], n_max=p["n_max"],
-                         restarts=p["restarts"], seed=p["seed"], threshold=p["threshold"], cutoff_hz=CUTOFF_HZ,
-                         progress=lambda f, m: progress(0.05 + 0.9 * f, m), trial=inp.trial, condition="motion",
-                         refine=inp.refine)
+    m = inp.motion
+    res, extras, own = room(m.kind).compute(m, inp.nmf, inp.refine, inp.threads, progress)
     progress.check()
     W, C = np.asarray(res.W, dtype=float), np.asarray(res.C, dtype=float)
     scale = C.max(axis=1)
     scale = np.where(scale > 0, scale, 1.0)
     motion = res.report()
-    motion.update(source=inp.source, input=inp.path or inp.file.replace("action:", "Action "), recording=info, adapted=adapted,
+    motion.update(source=m.source, input=m.file.replace("action:", "Action "), model=m.kind,
                   muscles_model=list(res.muscles), seed=int(res.seed))
+    motion.update(extras)  # the room's: recording, adapted, input
     if inp.W_emg is not None:  # W from motion against W from EMG, cosine per best-matched synergy
         motion["W_vs_emg_cosine"] = [{"motion": i + 1, "emg": j + 1, "cosine": c}
                                      for i, j, c in MS.match_synergies(W, inp.W_emg)]
     progress(1.0, "done")
-    return {"muscles": list(inp.muscles), "n": int(res.n), "rule": res.rule, "r2": [float(x) for x in res.r2],
-            "vaf": [float(x) for x in res.vaf], "W": W * scale[None, :], "W_unit": W, "scale": scale.tolist(),
-            "trials": [{"trial": inp.trial, "condition": "motion", "subject": "", "file": inp.file,
-                        "rate_hz": float(inp.rate_hz), "C": C / scale[:, None], "frame_start": inp.frame_start}],
-            "seed": int(res.seed), "restarts": int(res.restarts),
-            "settings": json.loads(json.dumps(res.settings, default=lambda o: o.tolist() if hasattr(o, "tolist")
-                                              else str(o))),
-            "warnings": [], "character": inp.character, "key_tolerance": inp.key_tolerance,
-            "motion": motion, "desc": desc}
+    out = {"muscles": list(m.muscles if m.muscles is not None else res.muscles), "n": int(res.n), "rule": res.rule,
+           "r2": [float(x) for x in res.r2], "vaf": [float(x) for x in res.vaf], "W": W * scale[None, :],
+           "W_unit": W, "scale": scale.tolist(),
+           "trials": [{"trial": m.trial, "condition": "motion", "subject": "", "file": m.file,
+                       "rate_hz": float(m.rate_hz), "C": C / scale[:, None], "frame_start": m.frame_start}],
+           "seed": int(res.seed), "restarts": int(res.restarts),
+           "settings": json.loads(json.dumps(res.settings, default=lambda o: o.tolist() if hasattr(o, "tolist")
+                                             else str(o))),
+           "warnings": [], "character": inp.character, "key_tolerance": inp.key_tolerance, "motion": motion}
+    out.update(own)
+    return out
 
 
 def report_text(result):
@@ -233,19 +202,13 @@ def report_text(result):
 
 
 def apply(context, inp, result):
-    """Write the result as Extract does (``extract.apply``), plus the adapted model and the
-    report. Returns the controls object."""
+    """Write the result as Extract does (``extract.apply``), plus what the arm's room applies
+    (the thesis arm: the adapted model) and the report. Returns the controls object."""
     import bpy
 
     from . import controls, extract
 
-    s = settings(context).sim
-    if inp.adapt:
-        new = json.dumps(result["desc"])
-        if s.adapted_desc and s.adapted_desc != new:  # the previous adapted model is kept
-            text = bpy.data.texts.get(PREVIOUS_MODEL_TEXT) or bpy.data.texts.new(PREVIOUS_MODEL_TEXT)
-            text.from_string(s.adapted_desc)
-        s.adapted_desc = new
+    room(inp.motion.kind).apply(context, inp.motion, result)
     obj = extract.apply(context, result)
     summary = controls.get_result(obj)
     summary["motion"] = result["motion"]

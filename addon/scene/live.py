@@ -16,6 +16,7 @@ import bpy
 from bpy.app.handlers import persistent
 
 from . import controls as ctl, simulate as simulate_scene
+from .arms import arm_room
 from ..bridge import fcurves, handlers
 from ...errors import SynergistError
 from ..props import settings
@@ -41,9 +42,7 @@ def fingerprint(controls_obj):
 
 def _static_inputs(scene):
     inp = simulate_scene.gather(scene)
-    if getattr(inp, "kind", "thesis") == "myoarm":  # its model is cached in simulate_myoarm
-        return inp._replace(paths=False), None
-    return inp, simulate_scene.model_for(inp.desc)
+    return arm_room(inp).simulate.static_inputs(inp)  # (inputs, a compiled model or None)
 
 
 def update_now(scene, force=False):
@@ -58,11 +57,7 @@ def update_now(scene, force=False):
         _state["static"], _state["scene"] = _static_inputs(scene), scene.name
     inp, model = _state["static"]
     muscles, W, C = ctl.sample_synergies(controls, inp.sim_frames)
-    if getattr(inp, "kind", "thesis") == "myoarm":
-        inp = inp._replace(W=W, C=C, muscles=list(muscles))
-    else:
-        rows = simulate_scene.muscle_rows(muscles, simulate_scene.emg_map(settings(scene).sim), controls.name)
-        inp = inp._replace(W=W[:, rows, :], C=C)
+    inp = arm_room(inp).simulate.with_synergies(scene, inp, muscles, W, C)
     out = simulate_scene.compute(inp, model=model)
     simulate_scene.apply(scene, inp, out, rebuild=False)
     _state["fingerprint"] = fp

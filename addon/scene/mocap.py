@@ -1,21 +1,27 @@
 """Import motion capture into the scene: BVH / FBX through Blender's own importers, C3D
-markers as animated empties, and arm bones driven from those markers.
+markers as animated empties, and *Drive Arm*, the arm bones driven from those markers (its one
+room: gather -> compute -> apply).
 
 Frame rate: ``rate_mode`` "ADAPT" sets the scene rate to the recording's (one key per sample,
 non-integer rates through ``fps_base``); "RESAMPLE" keeps the scene rate and resamples the data
 onto the scene's frames (linear interpolation; BVH through the importer's time scaling).
 Sample k (time k / rate s) lands on frame ``frame_start + t * fps``.
 
-Marker-only mocap to joint rotations (:func:`drive_arm_from_markers`): the ISB joint angles of
-the trial (``analysis.angles``, as the ``angles`` verb) posed on the rig relative to its chest
-bone and its own rest pose (addon/scene/arm_pose.py). Marker sets without thorax markers (the
-planar demo's four markers) fall back on :func:`drive_arm_from_centres`: joint centres are the
-means of the marker groups found by :func:`joint_markers` (shoulder: acromion; elbow: the
-epicondyles; wrist: the styloids; hand: index/metacarpal), added as animated empties; the arm
-bones get constraints towards them (upper arm COPY_LOCATION to the shoulder, and each bone a
-DAMPED_TRACK of its Y axis to the next centre), then an evaluate-and-key loop bakes the
-constrained pose to rotation keys (``fcurves.write_keys``) and the constraints are removed
-(lab-fixed: no thorax; the Action says so in ``synergist_notes``).
+Drive Arm (:func:`drive_gather` -> :func:`drive_compute` in a worker -> :func:`drive_apply`;
+:func:`drive_arm_from_markers` runs the three): the ISB joint angles of the trial
+(``analysis.angles.from_c3d``, as the ``angles`` verb) resampled onto the marker empties' frames
+and posed on the rig relative to its chest bone and its own rest pose (addon/scene/arm_pose.py),
+baked into "<trial> arm". A left arm's angles (mirrored to read as a right arm's by
+``analysis.angles``) drive the rig's left arm, posed as the mirror image of a right arm
+(``rig_pose.mirrored``); a rig without a left arm gets them on its right arm, and the Action's
+notes say so. Marker sets without thorax markers (the planar demo's four markers) fall back on
+:func:`drive_arm_from_centres`: joint centres are the means of the marker groups found by
+:func:`joint_markers` (shoulder: acromion; elbow: the epicondyles; wrist: the styloids; hand:
+index/metacarpal), added as animated empties; the arm bones get constraints towards them (upper
+arm COPY_LOCATION to the shoulder, and each bone a DAMPED_TRACK of its Y axis to the next
+centre), then an evaluate-and-key loop bakes the constrained pose to rotation keys
+(``fcurves.write_keys``) and the constraints are removed (lab-fixed: no thorax; the Action says
+so in ``synergist_notes``).
 """
 
 import os
@@ -25,10 +31,11 @@ from collections import namedtuple
 import bpy
 import numpy as np
 
-from . import arm_pose, rig as demo_rig
+from . import arm_pose, armature, rig as demo_rig
 from ..bridge import fcurves
 from ...errors import SynergistError
 from ..props import settings
+from ...sim import rig_pose as RP
 
 MARKER_SIZE_M = 0.02
 _UNIT_M = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
@@ -244,8 +251,6 @@ def _collection_tracks(coll):
 
 
 def _arm_bones(rig):
-    from . import armature
-
     _, names = armature.detect_arm_bones(rig)
     return names
 
@@ -260,19 +265,106 @@ def _exclude_others(context, keep):
     return out
 
 
-def drive_arm_from_markers(context, coll, rig=None, action_name=None, out=None):
-    """Bake the ISB joint angles of the markers in ``coll`` onto ``rig`` (made if None) into a
-    new Action "<trial> arm" (addon/scene/arm_pose.py); ``out``: the angles already computed
-    (``arm_pose.drive_compute``, e.g. in Import Mocap's worker), else computed here. Returns (rig, action)."""
-    inp = arm_pose.drive_gather(context, coll, None, rig)
-    if out is None:
-        out = arm_pose.drive_compute(inp)
-    return drive_apply(context, inp, out, action_name)
+# ---------------------------------------------------------------- Drive Arm: gather -> compute -> apply
+
+DriveInputs = namedtuple("DriveInputs", "path rig_name trial coll_name fps frame_start side")
+DriveOutput = namedtuple("DriveOutput", "time_s angles side rate_hz notes")
+
+
+def first_frame(coll, default):
+    """The scene frame of the first marker sample of collection ``coll`` (``default`` without one)."""
+    for obj in coll.objects if coll is not None else ():
+        act = fcurves.active_action(obj)
+        fc = fcurves.find(act, "location", 0, id_data=obj) if act is not None else None
+        if fc is not None and len(fc.keyframe_points):
+            return float(fc.keyframe_points[0].co[0])
+    return float(default)
+
+
+def drive_gather(context, coll=None, filepath=None, rig=None, side="auto"):
+    """Plain inputs of Drive Arm: the C3D path (``filepath`` or the marker collection's
+    ``synergist_file``), the rig (None: a demo arm is made in apply), the frame mapping."""
+    scene = context.scene
+    path = filepath or (coll.get("synergist_file") if coll is not None else None)
+    if not path:
+        raise SynergistError(f"{getattr(coll, 'name', 'markers')}: no C3D file recorded for these markers")
+    if not os.path.isfile(path):
+        raise SynergistError(f"{path}: no such C3D file")
+    if rig is not None:
+        armature.detect_arm(rig)  # a rig without a right arm fails here, before the worker runs
+    trial = coll.name[:-len(" markers")] if coll is not None and coll.name.endswith(" markers") else \
+        os.path.splitext(os.path.basename(path))[0]
+    fps = scene.render.fps / scene.render.fps_base
+    return DriveInputs(path, rig.name if rig is not None else "", trial, coll.name if coll is not None else "",
+                       float(fps), first_frame(coll, scene.frame_start), side)
+
+
+def drive_compute(inp, progress=None):
+    """The ISB angles of the trial (bpy-free; the ``angles`` verb's computation)."""
+    from ..jobs import as_progress
+    from ...analysis import angles as A
+
+    progress = as_progress(progress)
+    progress(0.05, "reading markers and computing ISB angles")
+    import warnings
+
+    from ...analysis import recordings
+    from ...analysis.angles import markersets
+
+    rec = recordings.load_c3d(inp.path)
+    try:
+        markersets.resolve([str(x) for x in rec.point_labels], None, inp.path)
+    except SynergistError as exc:  # no thorax/arm marker set: the joint-centre fallback in apply
+        return DriveOutput(None, None, "", 0.0, [" ".join(str(exc).split())])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", A.AngleWarning)
+        ja = A.from_recording(rec, side=inp.side)
+    progress(0.9, "angles done")
+    filled, n = RP.fill_gaps(ja.angles)
+    notes = [f"side {ja.side} ({ja.marker_set} markers), GH {ja.gh_method}"]
+    if n:
+        notes.append(f"{n} samples in marker gaps interpolated")
+    notes += [str(w.message).split(": ", 1)[-1] for w in caught[:3]]
+    return DriveOutput(ja.time_s - ja.time_s[0], filled, ja.side, ja.rate_hz, notes)
+
+
+def _resample(t_s, x, fps, frame_start):
+    """(frames, x at the frames) for samples at times ``t_s`` onto scene frames (linear)."""
+    if t_s.size < 2:
+        raise SynergistError("drive arm: the trial has fewer than two samples")
+    rate = 1.0 / np.median(np.diff(t_s))
+    if abs(rate - fps) < 1e-6:
+        return frame_start + np.arange(t_s.size, dtype=float), x
+    frames = frame_start + np.arange(int(np.floor(t_s[-1] * fps + 1e-9)) + 1, dtype=float)
+    t = (frames - frame_start) / fps
+    return frames, {k: np.interp(t, t_s, v) for k, v in x.items()}
+
+
+DEMO_LENGTHS_M = {"upper_arm": 0.30, "forearm": 0.26, "hand": 0.08}
+
+
+def _segment_lengths(centres):
+    """{"upper_arm", "forearm", "hand"}: median distances (m) between the joint centres."""
+    seg = {"upper_arm": ("shoulder", "elbow"), "forearm": ("elbow", "wrist"), "hand": ("wrist", "hand")}
+    return {s: float(np.median(np.linalg.norm(centres[b] - centres[a], axis=1))) for s, (a, b) in seg.items()}
+
+
+def _marker_lengths(coll):
+    """The arm's segment lengths from the joint centres of the marker collection ``coll`` (None: none found)."""
+    if coll is None:
+        return None
+    try:
+        labels, pos, _ = _collection_tracks(coll)
+        return _segment_lengths(joint_centres(labels, pos))
+    except SynergistError:
+        return None
 
 
 def drive_apply(context, inp, out, action_name=None):
-    """The apply step of Drive Arm: ``arm_pose.drive_apply`` (ISB angles), or, when the markers
-    have no ISB set (``out.angles`` None), :func:`drive_arm_from_centres` on the collection."""
+    """The apply step of Drive Arm (main thread): pose the rig from the ISB angles and bake them
+    into a new Action "<trial> arm" (assigned to the rig; no rig: a demo arm with the markers'
+    segment lengths, else ``DEMO_LENGTHS_M``). When the markers have no ISB set (``out.angles``
+    None): :func:`drive_arm_from_centres` on the collection. Returns (rig, action)."""
     rig = bpy.data.objects.get(inp.rig_name) if inp.rig_name else None
     coll = bpy.data.collections.get(inp.coll_name) if inp.coll_name else None
     if out.angles is None:
@@ -281,16 +373,43 @@ def drive_apply(context, inp, out, action_name=None):
         rig, action = drive_arm_from_centres(context, coll, rig, action_name)
         action["synergist_notes"] += f"; {out.notes[0]}"
         return rig, action
-    lengths = None
-    if rig is None and coll is not None:
-        try:
-            labels, pos, _ = _collection_tracks(coll)
-            c = joint_centres(labels, pos)
-            seg = {"upper_arm": ("shoulder", "elbow"), "forearm": ("elbow", "wrist"), "hand": ("wrist", "hand")}
-            lengths = {s: float(np.median(np.linalg.norm(c[b] - c[a], axis=1))) for s, (a, b) in seg.items()}
-        except SynergistError:
-            lengths = None
-    return arm_pose.drive_apply(context, inp, out, action_name, lengths)
+    if rig is None:
+        rig = demo_rig.create_arm_rig(f"{inp.trial} arm", _marker_lengths(coll) or DEMO_LENGTHS_M,
+                                      collection=context.scene.collection)
+    side = out.side if out.side == "L" and armature.has_arm(rig, "L") else "R"
+    notes = list(out.notes)
+    if out.side == "L" and side == "R":
+        notes.append(f"left arm recorded, {rig.name} has no left arm: its mirror image drives the right arm")
+    ab = armature.detect_arm(rig, side=side)
+    rest = arm_pose.rest_arm(rig, ab, side)
+    frames, ang = _resample(out.time_s, out.angles, inp.fps, inp.frame_start)
+    local = RP.local_rotations(rest, ang)
+    drv = arm_pose.driven(ab)
+    drv.pop("clavicle", None)  # markers give no clavicle angle: it keeps its rest (or animation)
+    action = arm_pose.new_action(rig, action_name or f"{inp.trial} arm", list(drv.values()))
+    arm_pose.bake(rig, drv, local, frames, action, rest)
+    action["synergist_markers"] = inp.coll_name
+    action["synergist_file"] = inp.path
+    action["synergist_convention"] = RP.CONVENTION
+    action["synergist_rest_pose"] = rest.describe()
+    action["synergist_notes"] = "; ".join(notes + rest.notes)
+    action["synergist_side"] = side
+    rig["synergist_rest_pose"] = rest.describe()
+    fcurves.assign(rig, action)
+    scene = context.scene
+    scene.frame_start = min(scene.frame_start, int(frames[0]))
+    scene.frame_end = max(scene.frame_end, int(np.ceil(frames[-1])))
+    return rig, action
+
+
+def drive_arm_from_markers(context, coll, rig=None, action_name=None, out=None):
+    """Bake the ISB joint angles of the markers in ``coll`` onto ``rig`` (made if None) into a
+    new Action "<trial> arm"; ``out``: the angles already computed (:func:`drive_compute`, e.g.
+    in Import Mocap's worker), else computed here. Returns (rig, action)."""
+    inp = drive_gather(context, coll, None, rig)
+    if out is None:
+        out = drive_compute(inp)
+    return drive_apply(context, inp, out, action_name)
 
 
 def drive_arm_from_centres(context, coll, rig=None, action_name=None):
@@ -305,9 +424,7 @@ def drive_arm_from_centres(context, coll, rig=None, action_name=None):
     labels, pos, frames = _collection_tracks(coll)
     centres = joint_centres(labels, pos)
     trial = coll.name[:-len(" markers")] if coll.name.endswith(" markers") else coll.name
-    seg = {"upper_arm": ("shoulder", "elbow"), "forearm": ("elbow", "wrist"), "hand": ("wrist", "hand")}
-    lengths = {s: float(np.median(np.linalg.norm(centres[b] - centres[a], axis=1)))
-               for s, (a, b) in seg.items()}
+    lengths = _segment_lengths(centres)
     if rig is None:
         rig = demo_rig.create_arm_rig(f"{trial} arm", lengths, shoulder_m=tuple(centres["shoulder"][0]),
                                       collection=scene.collection)
@@ -394,12 +511,12 @@ def load_markers(paths, progress):
 MocapInputs = namedtuple("MocapInputs", "paths drive_arm")
 MocapLoaded = namedtuple("MocapLoaded", "markers angles")
 MocapLoaded.__doc__ = ("markers {path: read_markers(path)} and, with Drive arm, angles {path: "
-                       "arm_pose.DriveOutput} of the C3D files: the Import Mocap job's worker results.")
+                       "DriveOutput} of the C3D files: the Import Mocap job's worker results.")
 
 
 def load_mocap(inputs, progress):
     """The compute step of the Import Mocap job (no bpy): the markers of the C3D files among
-    ``inputs.paths`` and, when ``inputs.drive_arm``, their ISB angles (``arm_pose.drive_compute``),
+    ``inputs.paths`` and, when ``inputs.drive_arm``, their ISB angles (:func:`drive_compute`),
     so the apply step only builds objects and bakes. ``progress`` raises errors.Cancelled."""
     n = 2 if inputs.drive_arm else 1
     markers = load_markers(inputs.paths, lambda f, m: progress(f / n, m))
@@ -407,7 +524,7 @@ def load_mocap(inputs, progress):
     if inputs.drive_arm:
         for k, path in enumerate(markers):
             sub = lambda f, m, k=k: progress(0.5 + 0.5 * (k + f) / max(1, len(markers)), f"{os.path.basename(path)}: {m}")  # noqa: E731
-            angles[path] = arm_pose.drive_compute(arm_pose.DriveInputs(path, "", "", "", 0.0, 1.0, "auto"), sub)
+            angles[path] = drive_compute(DriveInputs(path, "", "", "", 0.0, 1.0, "auto"), sub)
     return MocapLoaded(markers, angles)
 
 

@@ -1,7 +1,9 @@
-"""Optimise the controls' c_i F-curves so the simulated arm matches the rig's keyed rotations.
+"""Optimise the controls' c_i F-curves so the simulated arm matches the rig's keyed poses, through
+the arm's room (``arms.arm_room``: addon/scene/arms/thesis/optimise.py, the three hinge angles;
+addon/scene/arms/myoarm/optimise.py, MyoArm's seven coordinates).
 
-Targets: the frames at which the target Action keys a rotation channel of a mapped bone (only
-keyed frames count), converted to hinge angles with addon/scene/armature.py's convention. Methods:
+Targets: the frames at which the target Action keys a rotation channel of an arm bone (only
+keyed frames count), converted to the arm's angles. Methods (the thesis arm; MyoArm optimises the keys):
 
 - "KEYFRAMES" (``sim.thesis.optimise.optimise_keys``): the values of the c_i keys are the decision
   variables; between keys a curve is the PCHIP interpolant of ``sim/keys.py``, and the new
@@ -11,9 +13,9 @@ keyed frames count), converted to hinge angles with addon/scene/armature.py's co
 - "STEPWISE" (``sim.thesis.stepwise.optimise_stepwise``): the thesis's per-step optimisation and
   activation filter; the dense result is reduced to keys with the scene's key tolerance.
 
-Like simulate_scene: :func:`gather` (main thread), :func:`compute` (bpy-free, worker:
-``workflows.reoptimise.optimise_coefficients``, the computation ``synergist optimise --blend`` runs
-too, after :func:`gather_blend`), :func:`apply` (main thread). Settings: the scene's
+Like simulate_scene: :func:`gather` (main thread), :func:`compute` (bpy-free, worker: the room's;
+the thesis arm's is ``workflows.reoptimise.optimise_coefficients``, the computation ``synergist
+optimise --blend`` runs too, after ``addon/blend_inputs.py: gather_blend``), :func:`apply` (main thread). Settings: the scene's
 Optimisation properties (their defaults are ``defaults.OPTIMISE``); the keyframe method keeps
 the c_i close to the given dense curves (``C_orig`` = the sampled C). The apply step first stashes the previous curves as a new
 backup Action (``addon/scene/backups.py``: fake user, newest first, up to the preferences'
@@ -23,140 +25,47 @@ original vs new c_i picture. :func:`restore_backup` copies a backup's curves bac
 path that always works). A cancelled run applies nothing.
 """
 
-from collections import namedtuple
-
 import numpy as np
 
 import bpy
 
-from . import armature, backups, coefficient_keys, controls as ctl, simulate as simulate_scene
+from . import backups, controls as ctl, simulate as simulate_scene
+from .arms import arm_room
+from .arms.thesis import optimise as thesis
 from ..bridge import fcurves
-from ..props.sim import bone_axes
 from ...errors import SynergistError
-from ..jobs import as_progress
-from ..props import preferences
-from ...sim.thesis import description as sim_desc
 from ...sim import keys as simkeys
 from ..props import settings
 
 PICTURE = "Synergist c_i optimised"
 REPORT_KEY = "synergist_optimise_report"  # JSON of the last MyoArm optimisation, on the controls' Action
 
-OptInputs = namedtuple("OptInputs", "sim method key_frames key_values target_idx target_q weights dofs "
-                                    "action_name frame_start frames_per_sample key_tol max_iter threads "
-                                    "reg_orig reg_effort key_step seed target_name", defaults=(0, 0, ""))
-OptInputs.__doc__ = ("sim: simulate_scene.SimInputs; key_frames / key_values (N x K, sample "
-                     "indices at sim.rate_hz / values 0..1); target_idx (M,) int samples, target_q "
-                     "(M x 3) rad; weights (3,); dofs tuple; action_name the controls Action; "
-                     "frame_start and frames_per_sample map samples to scene frames; max_iter of the keyframe solver; "
-                     "threads of the rollouts (the worker-threads preference); reg_orig / reg_effort the "
-                     "regularisation weights; key_step (0: the curves' own keys); seed (recorded).")
+OptInputs, opt_settings = thesis.OptInputs, thesis.opt_settings  # the thesis arm's, for their callers
 
 
 def gather(scene, method=None, *, key_step=None, max_iter=None, reg_orig=None, reg_effort=None,
            threads=None, seed=None):
-    """Read the optimisation inputs from the scene (main thread). Each keyword left None takes
-    the scene's Optimisation setting (``threads``: the worker-threads preference; ``seed``:
-    ``defaults.OPTIMISE``); the command line passes the options it was given."""
-    from ... import defaults
-
+    """Read the optimisation inputs from the scene (main thread): the simulation inputs, then the
+    arm room's. Each keyword left None takes the scene's Optimisation setting (``threads``: the
+    worker-threads preference; ``seed``: ``defaults.OPTIMISE``); the command line passes the
+    options it was given."""
     s = settings(scene).sim
     key_step = int(s.opt_key_step) if key_step is None else key_step
     if not isinstance(key_step, int) or isinstance(key_step, bool) or key_step < 0:
         raise SynergistError(f"optimise: key step {key_step!r} must be a whole number of frames >= 0 "
                              f"(0: the curves' own keys)")
-    if s.model == "myoarm":  # MyoArm: addon/scene/arms/myoarm/optimise.py
-        from .arms.myoarm import optimise as optimise_myoarm
-
-        return optimise_myoarm.gather(scene, key_step=key_step, max_iter=max_iter, reg_orig=reg_orig,
-                                      reg_effort=reg_effort, threads=threads, seed=seed)
-    inp = simulate_scene.gather(scene)
-    rig = bpy.data.objects[inp.rig_name]
-    action, key_frames, values, fs, per_sample = coefficient_keys.read(scene, inp, key_step)
-    bmap = armature.bone_map(rig, inp.bones, bone_axes(s))
-    target = bpy.data.actions[inp.target_name]
-    kf = armature.keyed_frames(bmap, target)
-    kf = kf[(kf >= inp.frames[0]) & (kf <= inp.frames[-1])]
-    if kf.size < 2:
-        raise SynergistError(f"Action {target.name}: fewer than 2 keyed rotation frames of the arm bones "
-                             f"{', '.join(inp.bones)} in frames {inp.frames[0]:g}-{inp.frames[-1]:g}")
-    idx = np.rint((kf - fs) / per_sample).astype(int)
-    idx, first = np.unique(idx, return_index=True)
-    target_q = armature.target_angles(bmap, target, kf[first])
-    dofs = tuple(d for d, on in zip(sim_desc.DOFS, s.opt_dofs) if on)
-    if not dofs:
-        raise SynergistError("optimise: no DoF selected to match (tick shoulder, elbow or wrist)")
-    # The given keys as they are (no clipping: the optimiser's bounds reach above them)
-    return OptInputs(inp, method or s.opt_method, np.array(key_frames), np.array(values, dtype=float), idx,
-                     target_q, tuple(coefficient_keys.typed(w) for w in s.opt_weights), dofs, action.name, fs, per_sample,
-                     float(settings(scene).extract.key_tolerance),
-                     int(s.opt_max_iter) if max_iter is None else max_iter,
-                     preferences.worker_threads() if threads is None else threads,
-                     coefficient_keys.typed(s.opt_reg_orig) if reg_orig is None else reg_orig,
-                     coefficient_keys.typed(s.opt_reg_effort) if reg_effort is None else reg_effort,
-                     key_step, defaults.OPTIMISE["seed"] if seed is None else seed, target.name)
-
-
-def gather_blend(path, trial=None, method=None, **overrides):
-    """:func:`gather` on the .blend ``path`` ('' = the file Blender has open), for ``synergist
-    optimise --blend``: the controls' active Action against the scene's target Action, as the
-    Optimise button sees them. ``trial`` picks another trial Action of the controls (matched to
-    the Action "<trial> mocap" when there is one, the demo's naming); the file's active Actions
-    and target are put back afterwards. ``overrides``: :func:`gather`'s keywords."""
-    from .. import blend_inputs
-
-    scene = blend_inputs.open_scene(path)
-    if not trial:
-        return gather(scene, method, **overrides)
-    obj = simulate_scene.find_controls(scene)
-    actions = {a.get(ctl.TRIAL_KEY, {}).get("trial", a.name): a for a in ctl.trial_actions(obj)}
-    if trial not in actions:
-        raise SynergistError(f"{path or bpy.data.filepath}: no trial named {trial!r} on {obj.name} "
-                             f"(it has {', '.join(actions) or 'none'})")
-    s = settings(scene).sim
-    saved_action, saved_target = fcurves.active_action(obj), s.target_action
-    try:
-        fcurves.assign(obj, actions[trial])
-        mocap = bpy.data.actions.get(f"{trial} mocap")
-        if mocap is not None:
-            s.target_action = mocap
-        return gather(scene, method, **overrides)
-    finally:
-        if saved_action is not None:
-            fcurves.assign(obj, saved_action)
-        if s.target_action != saved_target:
-            s.target_action = saved_target
+    return arm_room(scene).optimise.gather(scene, simulate_scene.gather(scene), method, key_step=key_step,
+                                           max_iter=max_iter, reg_orig=reg_orig, reg_effort=reg_effort,
+                                           threads=threads, seed=seed)
 
 
 def compute(inp, progress=None, max_iter=None):
-    """Run the optimiser (bpy-free; ``max_iter`` overrides the scene's):
-    ``workflows.reoptimise.optimise_coefficients`` on :func:`gather`'s inputs, the one computation of
-    the Optimise operator and of ``synergist optimise --blend``. Returns its result
-    (``sim.thesis.optimise.OptResult`` / ``sim.thesis.stepwise.StepResult``); raises errors.Cancelled when
-    ``progress`` (a jobs.Progress) is cancelled."""
-    from ...workflows import reoptimise
-
-    if getattr(inp, "kind", "thesis") == "myoarm":
-        from .arms.myoarm import optimise as optimise_myoarm
-
-        return optimise_myoarm.compute(inp, progress, max_iter)
-    progress = as_progress(progress)
-    if inp.method not in ("KEYFRAMES", "STEPWISE"):
-        raise SynergistError(f"optimise: unknown method {inp.method!r} (KEYFRAMES or STEPWISE)")
-    return reoptimise.optimise_coefficients(
-        simulate_scene.model_for(inp.sim.desc), inp.sim.W, inp.sim.C, inp.key_frames, inp.key_values,
-        inp.target_idx, inp.target_q, opt_settings(inp, max_iter), method=inp.method, rate_hz=inp.sim.rate_hz,
-        q0=inp.sim.q0, qd0=inp.sim.qd0, progress=progress, cancel=progress.cancelled)
-
-
-def opt_settings(inp, max_iter=None):
-    """The ``sim.thesis.optimise.OptimiseSettings`` of :func:`gather`'s inputs."""
-    from ...sim.thesis import optimise
-
-    return optimise.OptimiseSettings(weights=inp.weights, dofs=inp.dofs,
-                                     max_iter=inp.max_iter if max_iter is None else int(max_iter),
-                                     threads=inp.threads, reg_orig=inp.reg_orig, reg_effort=inp.reg_effort,
-                                     seed=inp.seed)
+    """Run the arm room's optimiser on :func:`gather`'s inputs (bpy-free; ``max_iter`` overrides the
+    scene's): the one computation of the Optimise operator and of ``synergist optimise --blend``.
+    Returns its result (``sim.thesis.optimise.OptResult`` / ``sim.thesis.stepwise.StepResult``,
+    ``sim.myoarm.optimise.OptResult``); raises errors.Cancelled when ``progress`` (a jobs.Progress)
+    is cancelled."""
+    return arm_room(inp).optimise.compute(inp, progress, max_iter)
 
 
 def make_backup(obj, action):
@@ -224,12 +133,11 @@ def apply(scene, inp, res, undo=True):
         ctl.set_coefficient_keys(obj, action, i + 1, frames[i], values[i])
     # Not ctl.mark_written: the optimised curves count as user edits, so a re-extraction keeps them.
     s = settings(scene).sim
-    shown = sim_desc.DOFS
-    if getattr(inp, "kind", "thesis") == "myoarm":  # the panel's shoulder / elbow / wrist rows; all 7 on the Action
-        from .arms.myoarm import optimise as optimise_myoarm
-
-        shown = optimise_myoarm.SHOWN
-        action[REPORT_KEY] = optimise_myoarm.report(res)
+    room = arm_room(inp)
+    shown = room.optimise.SHOWN  # the panel's shoulder / elbow / wrist rows
+    text = room.optimise.report(res)  # MyoArm: all 7 DoF on the Action
+    if text is not None:
+        action[REPORT_KEY] = text
     elif REPORT_KEY in action.keys():
         del action[REPORT_KEY]
     s.opt_r2_before = [res.r2_before.get(d, float("nan")) for d in shown]

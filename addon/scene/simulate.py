@@ -1,52 +1,34 @@
 """Simulate the scene's character: a(t) = W c(t) from the controls object's F-curves, through
-the MuJoCo arm built from the rig, baked into the Action ``<rig> Synergist sim``.
+the scene's arm model, baked into the Action ``<rig> Synergist sim``.
 
 Three steps so the UI can run the middle one in a worker thread:
 
-- :func:`gather` (main thread, reads bpy): mapping, model description, frames, W(t), C, the
-  target angles (the target Action converted with addon/scene/armature.py's convention);
-- :func:`compute` (bpy-free, any thread): the simulation and r^2 per DoF;
-- :func:`apply` (main thread): the sim Action is a copy of the target Action whose mapped arm
-  bones' rotation curves are replaced by the simulated angles (the rest of the body keeps
-  its animation); the rig shows it. The target Action itself is never modified.
+- :func:`gather` (main thread, reads bpy): the rig, the controls object, the scene frames and
+  the target Action, then the arm's room (``arms.arm_room``: addon/scene/arms/thesis/ or
+  addon/scene/arms/myoarm/) gathers the rest (mapping, model, W(t), C, target angles);
+- :func:`compute` (bpy-free, any thread): the room's simulation and r^2 per DoF;
+- :func:`apply` (main thread): the room's bake into the sim Action, a copy of the target Action
+  whose arm bones' rotation curves are replaced (the rest of the body keeps its animation); the
+  rig shows it. The target Action itself is never modified.
 
 :func:`simulate_scene` runs all three synchronously (headless, tests, the demo).
-Frames: the scene's frame range; when the scene rate is not a whole fraction of the 1 kHz
-physics rate (24, 30 fps) the simulation runs at 100 Hz on fractional frames and the angles
-are interpolated back onto the scene frames.
 """
-
-import json
-import time
-from collections import namedtuple
 
 import numpy as np
 
-import bpy
-
-from . import armature, controls as ctl
+from . import armature
+from .arms import arm_room, common
+from .arms.thesis import simulate as thesis
 from ..bridge import fcurves
-from ..props.sim import bone_axes, bone_names, emg_map
+from ..props.sim import bone_axes, bone_names
 from ...errors import SynergistError
-from ..jobs import as_progress
-from ...sim.thesis import description as sim_desc
-from ...sim.thesis import model as sim_model
-from ...sim.thesis import simulate as sim
 from ..props import settings
 
-SimInputs = namedtuple("SimInputs", "rig_name bones axes desc frames sim_frames rate_hz W C q_target "
-                                    "q0 qd0 target_name controls_name")
-SimInputs.__doc__ = ("Everything the simulation needs, bpy-free: names, the description (dict), "
-                     "scene frames (T,), simulation frames (S,) at rate_hz (Hz), W (S x 6 x N), "
-                     "C (N x S), q_target (T x 3 rad or None), q0 (3,) rad, qd0 (3,) rad/s.")
-SimOutput = namedtuple("SimOutput", "q r2 seconds")
-SimOutput.__doc__ = "q (T x 3) rad at the scene frames; r2 {dof: r^2} or None; seconds (s)."
-
-_MODELS = {}  # description JSON -> compiled MjModel (small cache: live updates reuse it)
-
-
-def sim_action_name(rig):
-    return f"{rig.name} Synergist sim"
+# The thesis arm's helpers, for their callers here (Export MJCF, the demo, From Motion, Throw):
+SimInputs, SimOutput, description, model_for, simulation_frames, muscle_rows, _MODELS = (
+    thesis.SimInputs, thesis.SimOutput, thesis.description, thesis.model_for, thesis.simulation_frames,
+    thesis.muscle_rows, thesis._MODELS)
+sim_action_name = common.sim_action_name
 
 
 def find_rig(scene):
@@ -76,29 +58,6 @@ def bone_map(scene, rig=None):
     return armature.bone_map(rig or find_rig(scene), bone_names(s), bone_axes(s))
 
 
-def description(scene, bmap):
-    """The arm description: the adapted one if the scene holds one, else built from the rig."""
-    s = settings(scene).sim
-    if s.adapted_desc:
-        try:
-            return sim_desc.validate(json.loads(s.adapted_desc))
-        except ValueError as exc:
-            raise SynergistError(f"scene {scene.name}: the stored adapted model is not valid JSON ({exc})") from None
-    desc = armature.description_from_rig(bmap, height_m=s.height_m, mass_kg=s.mass_kg)
-    if s.moment_arms == "WRAPPING":
-        desc = sim_desc.with_moment_arms(desc, "wrapping")
-    return desc
-
-
-def model_for(desc):
-    key = json.dumps(desc, sort_keys=True)
-    if key not in _MODELS:
-        if len(_MODELS) > 8:
-            _MODELS.clear()
-        _MODELS[key] = sim_model.build_model(desc)
-    return _MODELS[key]
-
-
 def target_action(scene, rig):
     """The Action to match: the scene setting, else the rig's active Action (not the sim one)."""
     s = settings(scene).sim
@@ -114,123 +73,24 @@ def scene_frames(scene):
     return np.arange(scene.frame_start, scene.frame_end + 1, dtype=float)
 
 
-def simulation_frames(scene, frames):
-    """(sim frames, rate Hz): the scene frames when the scene rate divides 1 kHz, else 100 Hz."""
-    fps = scene.render.fps / scene.render.fps_base
-    k = 1000.0 / fps
-    if abs(k - round(k)) < 1e-6:
-        return frames, fps
-    n = int(np.floor((frames[-1] - frames[0]) / fps * 100.0)) + 1
-    return frames[0] + np.arange(n) * fps / 100.0, 100.0
-
-
-def muscle_rows(muscles, emap, controls_name):
-    """Row of each model muscle m1..m6 in the controls object's muscle list."""
-    rows = []
-    for m in sim_desc.MUSCLES:
-        emg = emap[m]
-        if emg not in muscles:
-            raise SynergistError(f"{controls_name}: no weights for muscle {emg!r} (mapped to {m}); "
-                                 f"it has {', '.join(muscles)}")
-        rows.append(muscles.index(emg))
-    return rows
-
-
 def gather(scene, rig=None, controls=None):
-    """Read everything :func:`compute` needs from the scene (main thread)."""
-    if settings(scene).sim.model == "myoarm":  # MyoArm: addon/scene/arms/myoarm/simulate.py
-        from .arms.myoarm import simulate as simulate_myoarm
-
-        rig = rig or find_rig(scene)
-        return simulate_myoarm.gather(scene, rig, controls or find_controls(scene), scene_frames(scene),
-                                      target_action(scene, rig))
+    """Read everything :func:`compute` needs from the scene (main thread): the arm's room gathers
+    its own inputs for ``rig``, ``controls``, the scene frames and the target Action."""
     rig = rig or find_rig(scene)
     controls = controls or find_controls(scene)
-    bmap = bone_map(scene, rig)
-    desc = description(scene, bmap)
-    frames = scene_frames(scene)
-    if frames.size < 2:
-        raise SynergistError(f"scene {scene.name}: the frame range {scene.frame_start}-{scene.frame_end} is too short")
-    sim_frames, rate = simulation_frames(scene, frames)
-    muscles, W, C = ctl.sample_synergies(controls, sim_frames)
-    W6 = W[:, muscle_rows(muscles, emg_map(settings(scene).sim), controls.name), :]
-    target = target_action(scene, rig)
-    q_target = q0 = qd0 = None
-    if target is not None:
-        q_target = armature.target_angles(bmap, target, frames)
-        q_first = armature.target_angles(bmap, target, sim_frames[:2])
-        q0 = q_first[0]
-        qd0 = (q_first[1] - q_first[0]) * rate
-    return SimInputs(rig.name, bmap.bones, bmap.axes, desc, frames, sim_frames, rate, W6, C, q_target,
-                     q0, qd0, target.name if target is not None else "", controls.name)
-
-
-def r2_per_dof(q_sim, q_target):
-    """{dof: r^2}: ``sim.thesis.simulate.r2`` (``analysis.metrics``: SS_tot about the target mean; a
-    constant target DoF gives 1.0 when matched exactly, else 0.0)."""
-    return sim.r2(q_sim, q_target)
+    return arm_room(scene).simulate.gather(scene, rig, controls, scene_frames(scene), target_action(scene, rig))
 
 
 def compute(inp, progress=None, model=None):
-    """Simulate ``inp`` (bpy-free). Returns a :data:`SimOutput`; raises errors.Cancelled when
-    ``progress`` (a jobs.Progress) is cancelled."""
-    if getattr(inp, "kind", "thesis") == "myoarm":
-        from .arms.myoarm import simulate as simulate_myoarm
-
-        return simulate_myoarm.compute(inp, progress)
-    t0 = time.perf_counter()
-    progress = as_progress(progress)
-    progress(0.0, "simulating")
-    model = model or model_for(inp.desc)
-    a = sim.activations_from_synergies(inp.W, inp.C)
-    res = sim.simulate(model, a, rate_hz=inp.rate_hz, q0=inp.q0, qd0=inp.qd0)
-    q = res.q
-    if inp.sim_frames is not inp.frames:
-        q = np.column_stack([np.interp(inp.frames, inp.sim_frames, q[:, j]) for j in range(3)])
-    progress(1.0, "done")
-    r2 = r2_per_dof(q, inp.q_target) if inp.q_target is not None else None
-    return SimOutput(q, r2, time.perf_counter() - t0)
-
-
-def _rotation_paths(bone):
-    return [f'pose.bones["{bone}"].{p}' for p in ("rotation_euler", "rotation_quaternion", "rotation_axis_angle")]
-
-
-def _new_sim_action(scene, rig, inp):
-    """A fresh sim Action: a copy of the target (other bones keep their animation) without
-    the mapped bones' rotation curves."""
-    target = bpy.data.actions.get(inp.target_name) if inp.target_name else None
-    return fcurves.fresh_action(sim_action_name(rig), rig, target,
-                                [p for bone in inp.bones for p in _rotation_paths(bone)])
+    """Simulate ``inp`` (bpy-free) with its arm's room; ``model``: a compiled model to reuse (live
+    updates). Raises errors.Cancelled when ``progress`` (a jobs.Progress) is cancelled."""
+    return arm_room(inp).simulate.compute(inp, progress, model)
 
 
 def apply(scene, inp, out, rebuild=True):
-    """Write ``out`` into the sim Action and show it (main thread). ``rebuild`` recreates the
-    Action from the target (False: only rewrite the arm keys, the live fast path)."""
-    if getattr(inp, "kind", "thesis") == "myoarm":
-        from .arms.myoarm import simulate as simulate_myoarm
-
-        return simulate_myoarm.apply(scene, inp, out, rebuild)
-    rig = bpy.data.objects[inp.rig_name]
-    s = settings(scene).sim
-    if inp.target_name and s.target_action is None:
-        s.target_action = bpy.data.actions[inp.target_name]
-    action = s.sim_action if not rebuild else None
-    if action is None or action.name != sim_action_name(rig):
-        action = _new_sim_action(scene, rig, inp)
-    bmap = armature.BoneMap(rig, inp.bones, inp.axes, "")
-    target = bpy.data.actions.get(inp.target_name) if inp.target_name else None
-    armature.bake_angles(bmap, action, inp.frames, out.q, swing_from=target)  # keep the mocap's swing
-    s.sim_action = action
-    if out.r2 is not None:
-        s.r2 = [out.r2[d] for d in sim_desc.DOFS]
-    s.has_result = out.r2 is not None
-    s.sim_seconds = out.seconds
-    if s.show_sim:
-        fcurves.assign(rig, action)
-    elif s.target_action is not None and fcurves.active_action(rig) != s.target_action:
-        fcurves.assign(rig, s.target_action)
-    return action
+    """Bake ``out`` into the sim Action and show it (main thread); returns the Action. ``rebuild``
+    recreates the Action from the target (False: only rewrite the arm keys, the live fast path)."""
+    return arm_room(inp).simulate.apply(scene, inp, out, rebuild)
 
 
 def simulate_scene(scene, rig=None, controls=None):

@@ -3,12 +3,16 @@ and the ball's flight baked from the release.
 
 The job steps (addon/jobs.py):
 
-- :func:`gather` (main thread): the scene's simulation inputs (``simulate.gather``: W, the
-  sampled c_i, the arm description, q0, qd0), the goal from the Optimisation settings
+- :func:`gather` (main thread): the scene's simulation inputs on its arm (``simulate.gather``:
+  W, the sampled c_i and the arm's own inputs), the goal from the Optimisation settings
   (``throw_goal``: the target Empty's world location, a release speed in m/s, or a change in
-  percent of the current one), the release frame (0: the hand-speed peak), the hand bone;
-- :func:`compute` (worker, bpy-free): ``sim.direct.direct`` on the thesis arm
-  (``sim.direct.ThesisArm`` of the scene's model, q0, qd0);
+  percent of the current one), the release frame (0: the hand-speed peak), the hand bone (the
+  arm room's ``hand_bone``);
+- :func:`compute` (worker, bpy-free): ``sim.direct.direct`` on the throw the arm's room binds
+  (``throw_arm`` of addon/scene/arms/<arm>/throw.py, looked up by ``arms.arm_room``: the thesis
+  arm's model, q0, qd0; MyoArm's Simulate model on the rig's thorax, the controls' rows through
+  its muscle map), the target and the result's points moved between the model's world and the
+  scene's by the room's shift (zero for the thesis arm);
 - :func:`apply` (main thread): the controls' trial Action is stashed as a backup Action
   (``backups.stash``), the new c_i keys are written (``controls.set_coefficient_keys``: the
   PCHIP-shaped keys Blender evaluates as the optimiser's curves), the arm is re-simulated and
@@ -22,12 +26,13 @@ The job steps (addon/jobs.py):
   marks the landing point. The report (goal, achieved, errors, landing) is
   ``scene.synergist_sim.throw_report``; the panel draws :func:`report_lines`.
 
-Frames: the arm model is built in world space from the rig (``armature.description_from_rig``),
+Frames: the thesis arm is built in world space from the rig (``armature.description_from_rig``),
 so the model's hand site is the hand bone's tail in the world while the rig moves only on its
-hinges; :func:`apply` measures the rig's hand at release against the model's (``hand_offset_m``
-in the report: a rig whose rest pose is not the model's arm hanging down, or a target Action
-whose other channels move the arm, shows it there, and the baked landing differs from the
-model's by about as much). MyoArm is not supported here yet (one-line error).
+hinges; MyoArm keeps its own segment lengths and poses the rig by rotations. :func:`apply`
+measures the rig's hand at release against the model's (``hand_offset_m`` in the report: a rig
+whose rest pose is not the thesis arm's hanging down, a target Action whose other channels move
+the arm, or MyoArm's segments, show it there, and the baked landing differs from the model's by
+about as much). A failed or cancelled compute changes nothing: only :func:`apply` writes.
 """
 
 import json
@@ -44,12 +49,20 @@ HOLD = "Hold"  # the ball's Child Of constraint on the hand bone
 BALL_KEY = "synergist_ball"  # on the ball object / landing Empty made here: {"rig": name}
 BALL_RADIUS_M = 0.037  # a baseball
 
-ThrowInputs = namedtuple("ThrowInputs", "sim W goal target_m release_sample action_name frame_start "
+ThrowInputs = namedtuple("ThrowInputs", "kind sim W goal target_m release_sample action_name frame_start "
                                         "frames_per_sample hand_bone max_iter threads")
-ThrowInputs.__doc__ = ("sim: simulate.SimInputs; W (6 x N) constant weights; goal dict (kind TARGET / SPEED / "
-                       "PERCENT, value); target_m (3,) m world or None; release_sample (sample index or None); "
+ThrowInputs.__doc__ = ("kind: the arm; sim: its Simulate inputs; W (rows x N) constant weights; goal dict "
+                       "(kind TARGET / SPEED / PERCENT, value); target_m (3,) m world or None; release_sample "
+                       "(sample index or None); "
                        "action_name the controls' trial Action; frame_start and frames_per_sample map samples "
                        "to scene frames; hand_bone name; max_iter, threads of the solver.")
+
+
+def room(of):
+    """``throw`` of addon/scene/arms/<arm>/ for the arm of ``of`` (``arms.stages.stage``)."""
+    from .arms.stages import stage
+
+    return stage(of, "throw")
 
 
 def gather(scene):
@@ -61,9 +74,7 @@ def gather(scene):
     from ..props import preferences
 
     s = settings(scene).sim
-    if s.model == "myoarm":
-        raise SynergistError(f"{THROW_OP}: MyoArm is not supported in the scene yet (its bake poses the rig by "
-                             "rotations, so the rig's hand is not the model's); set the Arm model to Thesis arm")
+    kind = s.model
     inp = simulate_scene.gather(scene)
     obj = bpy.data.objects[inp.controls_name]
     action = fcurves.active_action(obj)
@@ -93,43 +104,48 @@ def gather(scene):
         if not 1 <= rel < inp.C.shape[1]:
             raise SynergistError(f"{THROW_OP}: release frame {s.throw_release_frame} is outside the simulated "
                                  f"frames {scene.frame_start + per_sample:g}-{inp.sim_frames[-1]:g}")
-    return ThrowInputs(inp, W[0], goal, target, rel, action.name, fs, per_sample, inp.bones[2],
-                       int(s.throw_max_iter), preferences.worker_threads())
+    return ThrowInputs(kind, inp, W[0], goal, target, rel, action.name, fs, per_sample,
+                       room(kind).hand_bone(inp), int(s.throw_max_iter), preferences.worker_threads())
 
 
-def goals_of(inp):
-    """The ``sim.direct.Goals`` of :func:`gather`'s inputs."""
+def goals_of(inp, shift=(0.0, 0.0, 0.0)):
+    """The ``sim.direct.Goals`` of :func:`gather`'s inputs; a target in the model's world (scene =
+    model + ``shift``, m)."""
     from ...sim import direct
 
     g = inp.goal
     if g["kind"] == "TARGET":
-        return direct.Goals(target_m=tuple(float(x) for x in g["value"]), release_frame=inp.release_sample)
+        return direct.Goals(target_m=tuple(float(x) for x in np.asarray(g["value"], dtype=float) - shift),
+                            release_frame=inp.release_sample)
     if g["kind"] == "SPEED":
         return direct.Goals(release_speed_m_s=float(g["value"]), release_frame=inp.release_sample)
     return direct.Goals(release_speed_factor=1.0 + float(g["value"]) / 100.0, release_frame=inp.release_sample)
 
 
-def arm_of(inp):
-    """``sim.direct.ThesisArm`` of the scene's arm (the simulation's model, q0, qd0)."""
-    from . import simulate as simulate_scene
-    from ...sim import direct
-
-    sim = inp.sim
-    return direct.ThesisArm(simulate_scene.model_for(sim.desc), sim.rate_hz, q0=sim.q0, qd0=sim.qd0,
-                            threads=inp.threads)
-
-
 def compute(inp, progress=None):
-    """``sim.direct.direct`` on the scene's arm (bpy-free); returns its DirectResult. Raises
-    errors.Cancelled when ``progress`` is cancelled."""
+    """``sim.direct.direct`` on the throw of the scene's arm (bpy-free); returns its DirectResult.
+    Raises errors.Cancelled when ``progress`` is cancelled."""
     from ...sim import direct
 
     progress = as_progress(progress)
     progress(0.0, "directing the throw")
-    res = direct.direct(arm_of(inp), inp.W, inp.sim.C, goals_of(inp),
+    arm, W, shift = room(inp.kind).throw_arm(inp.sim, inp.W, inp.threads)
+    progress.check()
+    res = direct.direct(arm, W, inp.sim.C, goals_of(inp, shift),
                         direct.DirectSettings(max_iter=inp.max_iter, threads=inp.threads),
                         progress=progress, cancel=progress.cancelled)
     progress(1.0, "done")
+    return in_scene(res, shift)
+
+
+def in_scene(res, shift):
+    """``res`` with its points (release position, landing; goal, original and achieved) moved from
+    the model's world into the scene's: scene = model + ``shift`` (3,) m."""
+    shift = np.asarray(shift, dtype=float)
+    for d in (res.goal, res.original, res.achieved):
+        for key in ("release_position_m", "landing_m"):
+            if key in d:
+                d[key] = [float(x) for x in np.asarray(d[key], dtype=float) + shift]
     return res
 
 

@@ -6,5 +6,7 @@ turns a recorded thorax pose into the base's prescribed trajectory; :mod:`.simul
 excitations through ``mujoco.rollout``; :mod:`.muscle_map` maps EMG channels onto MyoArm
 muscles; :mod:`.targets` turns ISB angles from markers into MoBL-ARMS targets and the
 trunk; :mod:`.adapt` fits bounded per-group scalings; :mod:`.optimise` fits the c_i keys
-to the targets of all seven arm DoF; :mod:`.pipeline` runs a whole trial. bpy-free.
+to the targets of all seven arm DoF; :mod:`.motion` its inverse dynamics and tracking;
+:mod:`.arm` is :class:`~.arm.MyoArm`, all of it behind ``sim.arm.Arm``
+(``workflows.myoarm_trial`` runs a whole trial). bpy-free.
 """

@@ -35,8 +35,10 @@ from dataclasses import dataclass, field
 import mujoco.minimize as mjmin
 import numpy as np
 
+from ...analysis import metrics
 from ...errors import Cancelled, SynergistError
 from .. import keys as K
+from .. import solver
 from . import simulate as MS
 from .spec import DOFS
 
@@ -73,19 +75,10 @@ class OptResult:
                  "r2_after": self.r2_after.get(d)} for d in DOFS]
 
 
-class _Converged(Exception):
-    def __init__(self, x):
-        super().__init__("converged")
-        self.x = x
-
-
 def r2_at(q, idx, tq):
-    out = {}
-    for b, name in enumerate(DOFS):
-        y = tq[:, b]
-        ss_tot = float(np.sum((y - y.mean()) ** 2))
-        out[name] = 1.0 - float(np.sum((q[idx, b] - y) ** 2)) / ss_tot if ss_tot > 1e-12 else float("nan")
-    return out
+    """r^2 per DoF (``analysis.metrics.r2``) of q (T x 7) at the target frames ``idx`` against
+    ``tq`` (len(idx) x 7)."""
+    return metrics.r2_columns(np.asarray(q, dtype=float)[np.asarray(idx)], tq, DOFS)
 
 
 class KeyProblem:
@@ -335,12 +328,6 @@ class KeyProblem:
         return np.concatenate([state[:, None], out[:, np.arange(1, Ts) * self.n_sub - 1]], axis=1)
 
 
-def keys_every(step, n_frames):
-    """Key frames every ``step`` frames, the last frame included."""
-    f = np.arange(0, n_frames, max(1, int(step)))
-    return f if f[-1] == n_frames - 1 else np.append(f, n_frames - 1)
-
-
 def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, rate_hz=100.0, n_frames=None,
                   weights=None, reg_orig=REG_ORIG, reg_effort=REG_EFFORT, C_orig=None, q0=None, base=None,
                   max_iter=15, ftol=1e-3, atol=1e-5, refresh=3, threads=2, groups=4, seed=0,
@@ -408,16 +395,15 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
             progress(min(1.0, iters[0] / max(max_iter, 1)), f"iteration {iters[0]}: objective {float(trace[-1].objective):.4g}")
         if cancel is not None and cancel():
             raise Cancelled()
-        obj = [float(t.objective) for t in trace[-3:]]
-        if len(obj) == 3 and all(a - b <= max(ftol * a, 0.5 * atol) for a, b in zip(obj[:-1], obj[1:])):
-            raise _Converged(np.asarray(trace[-1].candidate).ravel().copy())
+        if solver.stalled(trace, ftol, 0.5 * atol):
+            solver.stop(trace)
 
     try:
         x, _ = mjmin.least_squares(x_start, prob.residual, bounds=[prob.lower, prob.upper], jacobian=jacobian,
                                    max_iter=max_iter, verbose=mjmin.Verbosity.SILENT, iter_callback=on_iter,
                                    xtol=1e-6, gtol=1e-10)
         message = f"{iters[0]} iterations (max_iter {max_iter})"
-    except _Converged as done:
+    except solver.Converged as done:
         x, message = done.x, f"converged after {iters[0]} iterations"
     if prob.objective(x) > prob.objective(x_start):
         x = x_start

@@ -19,6 +19,7 @@ from collections import namedtuple
 import mujoco
 import numpy as np
 
+from ...analysis import metrics
 from ...errors import SynergistError
 from ..thesis import simulate as thesis_sim  # the model-generic helpers: rollout_pool, steps_per_sample
 from . import spec as Sp
@@ -225,13 +226,10 @@ def simulate_batch(model, u, rate_hz=100.0, q0=None, qd0=None, base=None, thread
 
 
 def r2(q_sim, q_target, dofs=Sp.DOFS):
-    """r^2 per DoF (1 - SS_err / SS_tot about the target's mean) of (T x 7) angles; a DoF whose
-    target is constant (SS_tot <= 1e-12 rad^2, e.g. clipped at a joint limit) gets NaN."""
+    """r^2 per DoF of (T x 7) angles: ``analysis.metrics.r2`` (SS_tot about the target's mean; a
+    DoF whose target is constant, e.g. clipped at a joint limit, gets 1.0 when matched exactly,
+    else 0.0)."""
     a, b = np.asarray(q_sim, dtype=float), np.asarray(q_target, dtype=float)
     if a.shape != b.shape or a.ndim != 2 or a.shape[1] != len(dofs):
         raise SynergistError(f"r2: simulated {a.shape} and target {b.shape} angles must both be T x {len(dofs)}")
-    out = {}
-    for i, name in enumerate(dofs):
-        ss_tot = float(np.sum((b[:, i] - b[:, i].mean()) ** 2))
-        out[name] = 1.0 - float(np.sum((a[:, i] - b[:, i]) ** 2)) / ss_tot if ss_tot > 1e-12 else float("nan")
-    return out
+    return metrics.r2_columns(a, b, list(dofs))

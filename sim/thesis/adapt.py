@@ -43,6 +43,7 @@ import mujoco
 import mujoco.minimize
 import numpy as np
 
+from ...analysis import metrics
 from ...errors import SynergistError
 from . import description as D
 from . import model as Mo
@@ -257,14 +258,14 @@ def adapt(desc, W, C, q_target, rate_hz=100.0, starts=4, seed=0, dofs=D.DOFS, th
     for d in dofs:
         problem = _DofProblem(out, d, a, q_target, rate_hz, threads)
         x0 = np.clip(problem.x_of(out), problem.lo, problem.hi)  # a start outside its range moves onto it
-        ss_tot = float(np.sum((q_target[:, problem.b] - q_target[:, problem.b].mean()) ** 2))
-        ss_tot = ss_tot if ss_tot > 0 else 1.0
-        r2_iso = lambda x: 1.0 - float(np.sum(problem.residual(x[:, None]) ** 2)) / ss_tot  # noqa: E731
+        y = q_target[:, problem.b]
+        r2_iso = lambda cost: metrics.r2_from_sse(cost, y)  # noqa: E731 - the DoF's isolated r^2
         best_x, best_cost, tried, solver = x0, np.inf, 0, []
-        r2_iso_before = r2_iso(x0)
+        cost_before = float(np.sum(problem.residual(x0[:, None]) ** 2))
+        r2_iso_before = r2_iso(cost_before)
         inits = [] if r2_iso_before >= tol_r2 else _starts(problem, x0, starts, scatter, rng)
         if not inits:  # already good enough: keep the given parameters
-            best_cost = (1.0 - r2_iso_before) * ss_tot
+            best_cost = cost_before
         for x_init in inits:
             tried += 1
             log = io.StringIO()
@@ -275,10 +276,10 @@ def adapt(desc, W, C, q_target, rate_hz=100.0, starts=4, seed=0, dofs=D.DOFS, th
             solver.append({"cost_rad2": cost, **_stop(log.getvalue())})
             if cost < best_cost:
                 best_x, best_cost = x, cost
-            if 1.0 - best_cost / ss_tot >= tol_r2:
+            if r2_iso(best_cost) >= tol_r2:
                 break
         problem.write(out, best_x)
-        per_dof[d] = {"r2_isolated_before": r2_iso_before, "r2_isolated_after": 1.0 - best_cost / ss_tot,
+        per_dof[d] = {"r2_isolated_before": r2_iso_before, "r2_isolated_after": r2_iso(best_cost),
                       "cost_rad2": best_cost, "starts": tried, "rollouts": problem.evaluations,
                       "solver": solver,
                       "params": {"rest_angle_rad": float(best_x[6]),

@@ -214,6 +214,15 @@ def _fail(field, value, what):
     raise SynergistError(f"arm description: {field} = {shown} {what}")
 
 
+def _tables(items, field):
+    """(``field[i]``, item, its checked name) for each entry of a list that must hold tables."""
+    for i, item in enumerate(items):
+        f = f"{field}[{i}]"
+        if not isinstance(item, dict):
+            _fail(f, item, "is not a table")
+        yield f, item, _name(item.get("name"), f"{f}.name")
+
+
 def _entry(parent, key, field, kind=dict):
     if not isinstance(parent, dict) or key not in parent:
         raise SynergistError(f"arm description: {field} is missing")
@@ -289,11 +298,8 @@ def validate(desc):
     dofs = _entry(desc, "dofs", "dofs", list)
     muscles = _entry(desc, "muscles", "muscles", list)
     seg_names = []
-    for i, seg in enumerate(segments):
-        f = f"segments[{i}]"
-        if not isinstance(seg, dict):
-            _fail(f, seg, "is not a table")
-        seg_names.append(_name(seg.get("name"), f"{f}.name"))
+    for f, seg, name in _tables(segments, "segments"):
+        seg_names.append(name)
         length = _num(seg.get("length_m"), f"{f}.length_m", 0.0, 5.0, lo_open=True, unit="m")
         _num(seg.get("mass_kg"), f"{f}.mass_kg", 0.0, 500.0, lo_open=True, unit="kg")
         _num(seg.get("com_m"), f"{f}.com_m", 0.0, length, unit="m")
@@ -303,11 +309,8 @@ def validate(desc):
     if len(segments) != len(DOFS) or len(set(seg_names)) != len(seg_names):
         _fail("segments", seg_names, f"must be {len(DOFS)} segments with distinct names")
     dof_names = []
-    for i, d in enumerate(dofs):
-        f = f"dofs[{i}]"
-        if not isinstance(d, dict):
-            _fail(f, d, "is not a table")
-        dof_names.append(_name(d.get("name"), f"{f}.name"))
+    for i, (f, d, name) in enumerate(_tables(dofs, "dofs")):
+        dof_names.append(name)
         if i < len(seg_names) and d.get("segment", seg_names[i]) != seg_names[i]:
             _fail(f"{f}.segment", d.get("segment"), f"must be {seg_names[i]} (the DoFs follow the segments)")
         _axis(d.get("axis"), f"{f}.axis")
@@ -317,11 +320,7 @@ def validate(desc):
         _num(d.get("damping_Nms_rad", 0.0), f"{f}.damping_Nms_rad", 0.0, 1e4, unit="N m s/rad")
     if tuple(dof_names) != DOFS:
         raise SynergistError(f"arm description: DoFs {dof_names} must be {list(DOFS)}")
-    names = []
-    for i, m in enumerate(muscles):
-        if not isinstance(m, dict):
-            _fail(f"muscles[{i}]", m, "is not a table")
-        names.append(_name(m.get("name"), f"muscles[{i}].name"))
+    names = [name for _, _, name in _tables(muscles, "muscles")]
     if tuple(names) != MUSCLES:
         raise SynergistError(f"arm description: muscles {names} must be {list(MUSCLES)}")
     for i, m in enumerate(muscles):

@@ -39,6 +39,7 @@ from ...analysis import metrics
 from ... import defaults
 from ...errors import Cancelled, SynergistError
 from .. import keys as K
+from .. import solver
 from . import sensitivity
 from . import simulate as S
 from .description import DOFS, MUSCLES
@@ -116,14 +117,6 @@ class OptimiseSettings:
                 raise SynergistError(f"optimise: {name} = {val!r} must be a finite number >= 0")
         if not isinstance(self.threads, (int, np.integer)) or self.threads < 1:
             raise SynergistError(f"optimise: threads = {self.threads!r} must be a positive integer")
-
-
-class _Converged(Exception):
-    """Raised by the iteration callback when the objective has stopped decreasing."""
-
-    def __init__(self, x):
-        super().__init__("converged")
-        self.x = x
 
 
 def frames_from_times(times_s, rate_hz=100.0):
@@ -359,9 +352,8 @@ def optimise_keys(model, W, key_frames, key_values, target_idx, target_q, settin
                      f"iteration {iters[0]}: objective {float(trace[-1].objective):.4g}")
         if cancel is not None and cancel():
             raise Cancelled()
-        obj = [float(t.objective) for t in trace[-3:]]
-        if len(obj) == 3 and all(a - b <= max(ftol * a, 0.5 * atol) for a, b in zip(obj[:-1], obj[1:])):
-            raise _Converged(np.asarray(trace[-1].candidate).ravel().copy())
+        if solver.stalled(trace, ftol, 0.5 * atol):
+            solver.stop(trace)
 
     def finish(x, cancelled, message):
         ev = prob.evaluate(x)
@@ -392,7 +384,7 @@ def optimise_keys(model, W, key_frames, key_values, target_idx, target_q, settin
                                        eps=1e-6, max_iter=int(max_iter),
                                        verbose=mjmin.Verbosity.FINAL, output=log, iter_callback=on_iter,
                                        xtol=1e-6, gtol=1e-10)
-    except _Converged as done:
+    except solver.Converged as done:
         x, message = done.x, f"converged after {iters[0]} iterations"
     else:
         why = re.search(r"Terminated after \d+ iterations: ([^.]*)", log.getvalue())

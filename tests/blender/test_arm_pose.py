@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from synergist.addon.bridge import fcurves
-from synergist.addon.scene import arm_pose, mocap, rig as demo_rig
+from synergist.addon.scene import arm_pose, armature, mocap, rig as demo_rig
 from synergist.sim import rig_pose as RP
 
 from rigs import make_mixamo
@@ -35,7 +35,7 @@ def baked_elbow(rig, frames):
     """Elbow flexion (deg) from the evaluated world matrices: the angle between the upper arm
     and forearm bones' long axes (no frame convention involved), and the ISB flexion of the
     evaluated pose through the rig's rest frames."""
-    ab = arm_pose.detect(rig)
+    ab = armature.detect_arm(rig)
     dg = bpy.context.evaluated_depsgraph_get()
     scene = bpy.context.scene
     long_axis = []
@@ -140,7 +140,7 @@ def test_any_rig_takes_the_angles_as_blender_evaluates_them(empty_scene, kind):
            "cmu": lambda: rigs.make_rig(rigs.CMU, "CMU", rotation_mode="ZXY"),
            "mixamo": make_mixamo,
            "demo": lambda: demo_rig.create_arm_rig("Demo", {"upper_arm": 0.3, "forearm": 0.27, "hand": 0.08})}[kind]()
-    ab = arm_pose.detect(rig)
+    ab = armature.detect_arm(rig)
     want_clav = {"rigify": "shoulder.R", "cmu": "RightShoulder", "mixamo": "mixamorig:RightShoulder", "demo": ""}
     want_chest = {"rigify": "spine.003", "cmu": "Spine1", "mixamo": "mixamorig:Spine2", "demo": ""}
     assert (ab.clavicle, ab.chest) == (want_clav[kind], want_chest[kind])
@@ -175,7 +175,7 @@ def test_left_handed_pitch_drives_the_left_arm(empty_scene, tmp_path):
     assert action["synergist_side"] == "L"
     keyed = {fc.data_path.split('"')[1] for fc in fcurves.all_fcurves(action, rig)}
     assert keyed == {"mixamorig:LeftArm", "mixamorig:LeftForeArm", "mixamorig:LeftHand"}
-    ab = arm_pose.detect(rig, side="L")
+    ab = armature.detect_arm(rig, side="L")
     rest = arm_pose.rest_arm(rig, ab, "L")
     assert rest.pose_kind == "T-pose"
     frames = 1.0 + np.arange(0, t_ref.size, 10)
@@ -201,7 +201,7 @@ def test_import_mocap_with_drive_arm_computes_the_angles_in_the_worker(empty_sce
     out = loaded.angles[str(REAL)]
     assert out.angles is not None and out.side == "R" and out.angles["elbow_flexion"].size > 100
     assert str(REAL) in loaded.markers and progress == sorted(progress) and progress[-1] > 0.5
-    monkeypatch.setattr(arm_pose, "drive_compute", lambda *a, **k: pytest.fail("angles computed on the main thread"))
+    monkeypatch.setattr(mocap, "drive_compute", lambda *a, **k: pytest.fail("angles computed on the main thread"))
     made = mocap.import_files(bpy.context, [str(REAL)], "ADAPT", True, rig, loaded=loaded.markers,
                               angles=loaded.angles)
     action = fcurves.active_action(rig)

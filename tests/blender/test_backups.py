@@ -343,7 +343,7 @@ def test_adapt_stashes_the_sim_action_it_replaces():
     before = {(fc.data_path, fc.array_index): fcurves.read_curve(fc) for fc in fcurves.all_fcurves(sim_action, rig)}
     zero = {d: 0.0 for d in sim_desc.DOFS}
     res = SimpleNamespace(desc=simulate.gather(scene).desc, r2_before=zero, r2_after=zero)
-    adapt.apply(scene, SimpleNamespace(sim=None), res)
+    adapt.apply(scene, SimpleNamespace(sim=None, kind="thesis"), res)
     (b,) = backups.backups(name)
     assert backups.info(b)["operation"] == "Adapt" and bpy.data.actions[name] != b
     kept = {(fc.data_path, fc.array_index): fcurves.read_curve(fc) for fc in fcurves.all_fcurves(b, rig)}

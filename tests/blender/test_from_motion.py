@@ -1,6 +1,6 @@
 """From Motion in real bpy (issue 13 item 1): synergies from joint angles alone (no EMG), written
 into the controls object exactly as Extract writes them, with the report; a cancelled job changes
-nothing; MyoArm is refused with one line."""
+nothing; on MyoArm (issue 17) from the target Action's arm poses, replayed by MyoArm's Simulate."""
 
 import json
 from pathlib import Path
@@ -9,14 +9,14 @@ import bpy
 import numpy as np
 import pytest
 
-from synergist.addon import jobs
 from synergist.addon.bridge import fcurves
 from synergist.operators import from_motion as from_motion_op
 from synergist.addon.scene import controls as ctl, from_motion
 
+from myoarm_clip import fast_myoarm, myoarm_clip_scene  # noqa: F401  (fixture)
 from test_simulate_blender import build_demo_scene
 from test_throw_to_target import assert_same, curves_snapshot
-from ui_driver import cancel_while_running
+from ui_driver import cancel_while_running, compute_stops_when_cancelled
 
 PITCH = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real-throws" / \
     "000870_003252_74_195_002_FF_808.c3d"
@@ -129,22 +129,32 @@ def test_from_motion_of_imported_c3d_markers(empty_scene):
     action = fcurves.active_action(obj)
     assert action.name == "pitch [motion] synergies" and ctl.n_of(obj) == 3
     C, rate, _ = ctl.get_dense(action)
-    assert rate == from_motion.MARKERS_RATE_HZ and C.shape[0] == 3 and np.all(np.isfinite(C))
+    assert rate == from_motion.room("thesis").MARKERS_RATE_HZ and C.shape[0] == 3 and np.all(np.isfinite(C))
     W = weights(obj, action) / np.array(ctl.get_result(obj)["scale"])[None, :]
     assert np.linalg.norm(W, axis=0) == pytest.approx([1.0] * 3, abs=1e-5)
 
 
-def test_cancelled_from_motion_changes_nothing(monkeypatch):
+def _thesis_scene():
     scene, rig, obj, mocap, q = build_demo_scene(tol=0.01)
     quick(scene)
+    return scene, obj
+
+
+def _myoarm_scene():
+    scene, rig, obj, act, clip, q = myoarm_clip_scene()
+    quick(scene, n=2)
+    return scene, obj
+
+
+@pytest.mark.parametrize("arm", ["thesis", "myoarm"])
+def test_cancelled_from_motion_changes_nothing(monkeypatch, fast_myoarm, arm):
+    scene, obj = {"thesis": _thesis_scene, "myoarm": _myoarm_scene}[arm]()
     state = lambda: ({a.name for a in bpy.data.actions}, {t.name for t in bpy.data.texts},
-                     scene.synergist_sim.adapted_desc, obj.get(ctl.RESULT_KEY), fcurves.active_action(obj).name)
+                     scene.synergist_sim.adapted_desc, obj.get(ctl.RESULT_KEY), fcurves.active_action(obj).name,
+                     ctl.muscles_of(obj))
     before = state()
     inp = from_motion.gather(bpy.context)
-    cancelled = jobs.Progress()
-    cancelled.cancel()
-    with pytest.raises(jobs.Cancelled):
-        from_motion.compute(inp, cancelled)
+    compute_stops_when_cancelled(from_motion.compute, inp)
     cancel_while_running(monkeypatch, from_motion_op.SYNERGIST_OT_from_motion, from_motion.compute, join_s=20.0)
     assert state() == before
 
@@ -156,7 +166,10 @@ def test_from_motion_refuses_bad_input(empty_scene):
     with pytest.raises(RuntimeError, match="no C3D markers"):
         bpy.ops.synergist.from_motion()
     empty_scene.synergist_sim.model = "myoarm"
-    with pytest.raises(RuntimeError, match="MyoArm is not supported"):
+    with pytest.raises(RuntimeError, match="From Motion on MyoArm reads the rig's target Action"):
+        bpy.ops.synergist.from_motion()
+    empty_scene.synergist_sim.motion_source = "ACTION"
+    with pytest.raises(RuntimeError, match="pick the armature"):
         bpy.ops.synergist.from_motion()
 
 
@@ -167,3 +180,56 @@ def test_synergies_panel_has_the_from_motion_button():
     scene, rig, obj, mocap, q = build_demo_scene(tol=0.01)
     rec = draw_panel(SYNERGIST_PT_synergies)
     assert {"synergist.extract", "synergist.from_motion"} <= set(rec.names("operator"))
+
+
+def test_from_motion_on_myoarm_writes_its_synergies_and_simulate_replays_them(fast_myoarm):
+    """MyoArm (issue 17): From Motion of the target Action's arm poses (ISB angles -> MyoArm's seven
+    coordinates) on the model Simulate bakes; N by the rule (VAF, MyoArm's, at 91 %: the clip's VAF
+    is 0.902-0.903 at N = 3 and 0.919-0.920 at N = 4 on bpy 4.2-5.0), one weight curve per MyoArm
+    muscle; Simulate then replays the clip (the elbow moves 130 deg in it, the wrist 50 deg)."""
+    import time
+
+    from synergist.addon.scene import simulate as simulate_scene
+    from synergist.analysis import metrics
+
+    scene, rig, planted, planted_act, clip, q_clip = myoarm_clip_scene()
+    bpy.data.objects.remove(planted)  # From Motion makes the controls
+    ex = scene.synergist
+    ex.n_mode, ex.n_rule, ex.vaf_threshold, ex.restarts = "AUTO", "VAF", 0.91, 2
+    scene.synergist_sim.motion_refine = True
+    clip_keys = fcurves.keys_fingerprint(fcurves.all_fcurves(clip, rig))
+    t0 = time.perf_counter()
+    assert bpy.ops.synergist.from_motion() == {"FINISHED"}
+    seconds = time.perf_counter() - t0
+    obj = ctl.find_controls(bpy.context)
+    summary = ctl.get_result(obj)
+    m = summary["motion"]
+    print("from motion (myoarm)", f"{seconds:.1f} s", {k: round(v, 3) for k, v in m["r2_sim"].items()})
+    assert m["model"] == "myoarm" and m["source"] == "action" and m["input"] == "Action clip"
+    assert fcurves.keys_fingerprint(fcurves.all_fcurves(clip, rig)) == clip_keys  # the target is untouched
+    muscles = list(fast_myoarm.muscles)
+    n = summary["n"]
+    assert summary["rule"] == "vaf" and summary["vaf"][n - 1] >= 0.91 > summary["vaf"][n - 2]
+    assert n == 4 and ctl.n_of(obj) == n and ctl.muscles_of(obj) == muscles
+    action = fcurves.active_action(obj)
+    assert action.name == "clip [motion] synergies"
+    C, rate, f0 = ctl.get_dense(action)
+    assert C.shape == (n, q_clip.shape[0]) and rate == 100.0 and f0 == 1.0
+    assert np.all(np.isfinite(C)) and C.max(axis=1) == pytest.approx([1.0] * n)
+    W = weights(obj, action)
+    assert W.shape == (len(muscles), n) and W.min() >= 0.0
+    np.testing.assert_allclose(W / np.array(summary["scale"])[None, :], summary["W_unit"], atol=1e-5)
+    # refinement weighs the DoF that move: the elbow and wrist flexion (the shoulder's elevation stays put)
+    assert m["recording"]["refine_weights"] == {"shoulder_elv": 0.0, "elbow_flexion": 1.0, "flexion": 0.1}
+    assert set(m["r2_sim"]) == set(fast_myoarm.dofs)
+    assert "elbow_flexion" in bpy.data.texts[from_motion.REPORT_TEXT].as_string()
+    # Simulate (MyoArm, from its reference pose, on the rig's thorax) replays the clip.
+    _, out = simulate_scene.simulate_scene(scene)
+    r2 = dict(zip(fast_myoarm.dofs, metrics.r2(out.q, q_clip, axis=0)))
+    print("simulate after from motion (myoarm)", {k: round(float(v), 3) for k, v in r2.items()})
+    # both from MyoArm's reference pose; Simulate reads the reduced c_i keys (tolerance 0.01), the report the
+    # dense C. Measured (elbow / wrist flexion): Simulate 0.999 / 0.995 (bpy 5.0), 0.993 / 0.73 (4.2, 4.5)
+    assert r2["elbow_flexion"] > 0.95 and r2["flexion"] > 0.6
+    for dof in ("elbow_flexion", "flexion"):
+        assert r2[dof] == pytest.approx(m["r2_sim"][dof], abs=0.02)
+

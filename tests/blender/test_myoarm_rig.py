@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from synergist.addon.bridge import fcurves
-from synergist.addon.scene import arm_pose, rig as demo_rig, simulate as simulate_scene
+from synergist.addon.scene import arm_pose, armature, rig as demo_rig, simulate as simulate_scene
 from synergist.addon.scene.arms.myoarm import simulate as simulate_myoarm
 from synergist.sim import rig_pose as RP
 
@@ -74,7 +74,7 @@ def test_myoarm_bakes_a_3d_arm(empty_scene, which):
     sim = scene.synergist_sim
     sim.model, sim.muscle_paths = "myoarm", True
     frames = np.arange(1, T + 1, dtype=float)
-    ab = arm_pose.detect(rig)
+    ab = armature.detect_arm(rig)
     drv = set(arm_pose.driven(ab).values())
     others = [n for n in others if n not in drv]
     keep = [n for n in others if not any(a.name in drv for a in rig.data.bones[n].parent_recursive)]
@@ -214,7 +214,7 @@ def test_optimise_with_myoarm_recovers_the_keyed_arm(empty_scene):
     rig, controls, act = _myoarm_scene(scene)
     target_sim, _ = simulate_scene.simulate_scene(scene)
     target = fcurves.new_action("arm keys")  # the animator's keys: the baked poses every 5 frames
-    ab = arm_pose.detect(rig)
+    ab = armature.detect_arm(rig)
     for fc in fcurves.all_fcurves(target_sim, rig):
         f, v = fcurves.read_keys(fc)
         keep = (np.arange(f.size) % 5 == 0) | (np.arange(f.size) == f.size - 1)

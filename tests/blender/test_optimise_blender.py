@@ -13,6 +13,7 @@ from synergist.addon import jobs
 from synergist.demo import data as demo_data
 from synergist.demo import targets as demo_targets
 from synergist.sim.keys import curve_from_keys, reduce_keys
+from ui_driver import compute_stops_when_cancelled
 
 from planted_controls import key_planted_controls
 
@@ -125,10 +126,7 @@ def test_cancelled_optimisation_leaves_curves_untouched():
     names = {a.name for a in bpy.data.actions}
     inp = optimise_scene.gather(scene)
     # Cancelled inside the optimiser: errors.Cancelled, no result to apply.
-    cancelled = jobs.Progress()
-    cancelled.cancel()
-    with pytest.raises(jobs.Cancelled):
-        optimise_scene.compute(inp, cancelled)
+    compute_stops_when_cancelled(optimise_scene.compute, inp)
     # The background Job path: start, press Esc; the job ends Cancelled with no result.
     gate = threading.Event()
 

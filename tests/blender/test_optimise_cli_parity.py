@@ -106,3 +106,59 @@ def test_cli_blend_picks_a_trial_and_refuses_demo_settings_and_unknown_trials(tm
         assert cli.main(["optimise", "--blend", str(path)] + extra) == 1
         err = capsys.readouterr().err.strip()
         assert words in err and "\n" not in err, err
+
+
+def test_myoarm_operator_and_cli_blend_give_the_same_result(empty_scene, tmp_path, capsys):
+    """The same with MyoArm selected (the scene's Arm model): Blender's Optimise and ``synergist
+    optimise --blend FILE --model myoarm`` give the same r^2 per DoF (all seven, the table Optimise
+    writes on the controls' Action) and the same keys. A short clip (0.4 s), MyoArm's own bake
+    keyed every 8 frames as the target, c_1 halved, keys every 10 samples, one solver iteration."""
+    from synergist.addon.scene import optimise, simulate as simulate_scene
+
+    from test_myoarm_rig import _myoarm_scene
+
+    scene = empty_scene
+    rig, obj, act = _myoarm_scene(scene)
+    scene.frame_end = 40
+    target_sim, _ = simulate_scene.simulate_scene(scene)
+    target = fcurves.new_action("arm keys")
+    for fc in fcurves.all_fcurves(target_sim, rig):
+        f, v = fcurves.read_keys(fc)
+        keep = (np.arange(f.size) % 8 == 0) | (np.arange(f.size) == f.size - 1)
+        fcurves.write_keys(fcurves.ensure(target, fc.data_path, fc.array_index, id_data=rig), f[keep], v[keep])
+    s = scene.synergist_sim
+    s.target_action, s.opt_max_iter, s.opt_key_step = target, 1, 10
+    c1 = fcurves.find(act, ctl.path(ctl.synergy_prop(1)), id_data=obj)
+    for kp in c1.keyframe_points:
+        kp.co.y *= 0.5
+    c1.update()
+    path = tmp_path / "myoarm.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+
+    assert bpy.ops.synergist.optimise() == {"FINISHED"}
+    blender = {r["dof"]: r for r in json.loads(act[optimise.REPORT_KEY])["table"]}
+    shown = list(s.opt_r2_after)
+    keys_blender = _keys(obj, act, 2)
+    assert len(blender) == 7 and blender["elbow_flexion"]["r2_after"] > blender["elbow_flexion"]["r2_before"]
+
+    out = tmp_path / "opt.json"
+    assert cli.main(["optimise", "--blend", str(path), "--model", "myoarm", "--out", str(out)]) == 0
+    rep = json.loads(out.read_text())
+    assert rep["model"] == "myoarm" and rep["target_action"] == "arm keys" and rep["settings"]["max_iter"] == 1
+    kf = rep["keyframes"]
+    rows = {r["dof"]: r for r in kf["table"]}
+    assert set(rows) == set(blender) and kf["iterations"] >= 1
+    for d, r in blender.items():
+        for k in ("weight", "r2_before", "r2_after"):
+            assert rows[d][k] == pytest.approx(r[k], abs=1e-6, nan_ok=True), (d, k)
+    assert [kf["r2_after"][d] for d in ("shoulder_elv", "elbow_flexion", "flexion")] == pytest.approx(
+        shown, abs=1e-6, nan_ok=True)  # the panel's three rows (float32)
+    values_cli = np.asarray(kf["key_values"], float)
+    for i, (frames, values) in enumerate(keys_blender):
+        np.testing.assert_allclose(frames, 1.0 + np.asarray(kf["key_frames"], float)[i], atol=1e-6)
+        np.testing.assert_allclose(values, values_cli[i], atol=1e-6)
+    assert "keyframes:" in capsys.readouterr().out
+    # MyoArm optimises the keys: the thesis arm's per-step method is refused in one line
+    assert cli.main(["optimise", "--blend", str(path), "--method", "stepwise"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert "MyoArm optimises the c_i keys" in err and "\n" not in err, err

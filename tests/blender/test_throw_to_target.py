@@ -1,6 +1,7 @@
 """Throw to Target in real bpy (issue 13 item 2): new c_i keys for a target Empty or a release
 speed, the arm re-simulated and baked, the ball held by the hand until release and then flying
-to where the report says it lands; old curves in a backup; a cancelled job changes nothing."""
+to where the report says it lands; old curves in a backup; a cancelled job changes nothing; on
+MyoArm too (issue 17)."""
 
 import json
 
@@ -14,8 +15,9 @@ from synergist.operators import throw as throw_op
 from synergist.addon.scene import backups, throw
 from synergist.sim import direct
 
+from myoarm_clip import fast_myoarm, myoarm_clip_scene  # noqa: F401  (fixture)
 from test_simulate_blender import build_demo_scene
-from ui_driver import StandIn, UIContext, cancel_while_running, event, run_modal
+from ui_driver import StandIn, UIContext, cancel_while_running, compute_stops_when_cancelled, event, run_modal
 
 
 def curves_snapshot(obj, action):
@@ -49,8 +51,8 @@ def scene_with_target(dx=0.1, z=0.3):
     fcurves.remove(mocap, fc, rig)
 
     sim = simulate_scene.gather(scene)
-    arm = direct.ThesisArm(simulate_scene.model_for(sim.desc), sim.rate_hz, q0=sim.q0, qd0=sim.qd0)
-    first = direct.original_release(arm, sim.W[0], sim.C, land_z_m=z)
+    arm, W, _ = throw.room("thesis").throw_arm(sim, sim.W[0], 2)
+    first = direct.original_release(arm, W, sim.C, land_z_m=z)
     empty = bpy.data.objects.new("Target", None)
     scene.collection.objects.link(empty)
     empty.location = (first["landing_m"][0] + dx, first["landing_m"][1], z)
@@ -134,16 +136,25 @@ def test_release_speed_goal_in_percent_and_the_modal_path(monkeypatch):
     assert [backups.info(b)["of"] for b in backups.backups(first_action)] == [first_action]
 
 
-def test_cancelled_throw_changes_nothing(monkeypatch):
+def _thesis_throw_scene():
     scene, rig, obj, act, empty, first = scene_with_target()
+    return scene, obj, act
+
+
+def _myoarm_throw_scene():
+    scene, rig, obj, act, clip, q = myoarm_clip_scene()
+    scene.synergist_sim.throw_goal = "PERCENT"
+    return scene, obj, act
+
+
+@pytest.mark.parametrize("arm", ["thesis", "myoarm"])
+def test_cancelled_throw_changes_nothing(monkeypatch, fast_myoarm, arm):
+    scene, obj, act = {"thesis": _thesis_throw_scene, "myoarm": _myoarm_throw_scene}[arm]()
     before = curves_snapshot(obj, act)
     objects = {o.name for o in bpy.data.objects}
     actions = {a.name for a in bpy.data.actions}
     inp = throw.gather(scene)
-    cancelled = jobs.Progress()
-    cancelled.cancel()
-    with pytest.raises(jobs.Cancelled):
-        throw.compute(inp, cancelled)
+    compute_stops_when_cancelled(throw.compute, inp)
     # Esc while the worker runs: the job ends Cancelled and nothing is applied.
     cancel_while_running(monkeypatch, throw_op.SYNERGIST_OT_throw_to_target, throw.compute, join_s=10.0)
     assert {o.name for o in bpy.data.objects} == objects and {a.name for a in bpy.data.actions} == actions
@@ -158,9 +169,6 @@ def test_throw_refuses_bad_input():
     assert not throw_op.SYNERGIST_OT_throw_to_target.poll(bpy.context)  # no target Empty yet
     s.throw_goal, s.throw_release_frame = "SPEED", 5000
     with pytest.raises(RuntimeError, match="release frame 5000 is outside"):
-        bpy.ops.synergist.throw_to_target()
-    s.throw_release_frame, s.model = 0, "myoarm"
-    with pytest.raises(RuntimeError, match="MyoArm is not supported"):
         bpy.ops.synergist.throw_to_target()
     assert s.throw_report == ""
 
@@ -179,3 +187,63 @@ def test_throw_panel_shows_goal_and_achieved():
     labels = [c[2].get("text", "") for c in rec.calls if c[0] == "label"]
     assert any(t.startswith("target ") and "error" in t for t in labels)
     assert any(t.startswith("landing ") and t.endswith(" m") for t in labels)
+
+
+def test_throw_on_myoarm_meets_a_release_speed_goal(fast_myoarm):
+    """MyoArm (issue 17): +10 % release speed on the clip's throw (the c_i keys of the last 0.3 s
+    before the hand-speed peak re-optimised through sim/direct.py on the scene's MyoArm), the arm
+    re-simulated and baked, the ball leaving the rig's hand with the model's release velocity."""
+    scene, rig, obj, act, clip, q_clip = myoarm_clip_scene()
+    s = scene.synergist_sim
+    s.throw_goal, s.throw_speed_percent = "PERCENT", 10.0
+    before = curves_snapshot(obj, act)
+    assert bpy.ops.synergist.throw_to_target() == {"FINISHED"}
+    rep = json.loads(s.throw_report)
+    print("throw (myoarm)", rep["original"]["release_speed_m_s"], rep["achieved"]["release_speed_m_s"],
+          rep["errors"], rep["message"], f"{rep['seconds']:.2f} s", "hand offset", rep["hand_offset_m"])
+    assert rep["goal"]["release_speed_m_s"] == pytest.approx(1.10 * rep["original"]["release_speed_m_s"])
+    assert abs(rep["errors"]["release_speed_relative"]) < 0.02
+    # the old keys in a backup, the new ones on the controls, the arm re-simulated and shown
+    found = backups.backups(act.name)
+    assert len(found) == 1 and backups.info(found[0])["operation"] == "Throw to Target"
+    assert_same(before, curves_snapshot(obj, found[0]))
+    with pytest.raises(AssertionError):
+        assert_same(before, curves_snapshot(obj, act))
+    assert s.sim_action is not None and s.sim_action["synergist_model"] == "myoarm"
+    assert fcurves.active_action(rig) == s.sim_action
+    # the ball: in the rig's hand at release, then free, landing where the report says
+    ball = bpy.data.objects[rep["ball"]]
+    hand_bone = throw.room("myoarm").hand_bone(throw.gather(scene).sim)
+    f_rel = rep["release_scene_frame"]
+    hand = throw.evaluated_world(scene, f_rel, rig, hand_bone)
+    assert np.linalg.norm(throw.evaluated_world(scene, f_rel, ball) - hand) < 1e-3
+    at_land = throw.evaluated_world(scene, rep["landing_scene_frame"], ball)
+    assert np.linalg.norm(at_land - np.array(rep["landing_m"])) < 0.05
+    assert rep["hand_offset_m"] == pytest.approx(
+        np.linalg.norm(hand - np.array(rep["achieved"]["release_position_m"])), abs=1e-6)
+
+
+
+def test_throw_on_myoarm_aims_at_a_target_in_the_scene(fast_myoarm):
+    """MyoArm: a target Empty 0.1 m beyond the clip's landing (z = 0.3 m); the model's world is the
+    scene's shifted by the trunk's start (``scene_shift``), so the goal and the report are in the
+    scene's coordinates. The model's ball lands on the target; the baked one leaves the rig's hand
+    (``hand_offset_m`` from the model's: MyoArm's own segment lengths) and lands off by about as much."""
+    scene, rig, obj, act, clip, q_clip = myoarm_clip_scene()
+    s = scene.synergist_sim
+    s.throw_goal = "PERCENT"
+    inp = throw.gather(scene)
+    arm, W, shift = throw.room("myoarm").throw_arm(inp.sim, inp.W, 2)
+    first = direct.original_release(arm, W, inp.sim.C, land_z_m=0.3)
+    land = np.asarray(first["landing_m"]) + shift
+    empty = bpy.data.objects.new("Target", None)
+    scene.collection.objects.link(empty)
+    empty.location = (land[0] + 0.1, land[1], 0.3)
+    s.throw_goal, s.throw_target = "TARGET", empty
+    rep = throw.throw_scene(scene)
+    print("throw to target (myoarm)", rep["errors"], rep["message"], f"{rep['seconds']:.2f} s",
+          "scene error", rep["landing_scene_error_m"], "hand offset", rep["hand_offset_m"])
+    assert rep["goal"]["landing_m"] == pytest.approx(list(empty.location))
+    assert rep["errors"]["landing_m"] < 0.1
+    # measured: model 2e-5 m, scene 0.089 m with the rig's hand 0.10 m off the model's at release
+    assert rep["hand_offset_m"] < 0.15 and rep["landing_scene_error_m"] < 0.15

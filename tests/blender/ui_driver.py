@@ -126,6 +126,19 @@ def run_modal(op, context, timeout_s=30.0, step_s=0.02):
     raise AssertionError(f"{op._cls.__name__}: still running after {timeout_s} s")
 
 
+def compute_stops_when_cancelled(compute, inputs):
+    """A stage's bpy-free ``compute`` handed an already cancelled progress raises
+    ``errors.Cancelled`` (and so returns no result to apply)."""
+    import pytest
+
+    from synergist.addon import jobs
+
+    cancelled = jobs.Progress()
+    cancelled.cancel()
+    with pytest.raises(jobs.Cancelled):
+        compute(inputs, cancelled)
+
+
 def cancel_while_running(monkeypatch, op_cls, compute, join_s=20.0):
     """Start ``op_cls`` as the UI does, with its worker held inside ``compute`` (the stage's
     bpy-free compute), press Esc, then let the worker go: returns the finished job, which must

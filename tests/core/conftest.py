@@ -1,7 +1,12 @@
-"""Shared fixtures of the core tests (bpy-free)."""
+"""Shared fixtures of the core tests (bpy-free); helper modules of this folder (``perturb``) import by name."""
+
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 RATE_HZ = 100.0
 W_PLANTED = np.array([[0.90, 0.15], [0.10, 0.55], [0.15, 0.85], [0.80, 0.15], [0.70, 0.10], [0.10, 0.75]])

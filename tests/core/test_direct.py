@@ -6,6 +6,7 @@ import pytest
 from synergist.errors import Cancelled, SynergistError
 from synergist.sim import ballistics, direct
 from synergist.sim.thesis import description, model, simulate
+from synergist.sim.thesis.arm import ThesisArm
 
 RATE_HZ = 100.0
 W_PLANTED = np.array([[0.90, 0.15], [0.10, 0.55], [0.15, 0.85], [0.80, 0.15], [0.70, 0.10], [0.10, 0.75]])
@@ -21,7 +22,7 @@ def throw():
     C = np.stack([c1, c2])
     arm = model.build_model(description.default_description())
     q0 = simulate.equilibrium(arm, simulate.activations_from_synergies(W, C)[0])
-    return direct.ThesisArm(arm, RATE_HZ, q0=q0), W, C
+    return direct.Throw(ThesisArm(arm), RATE_HZ, q0=q0), W, C
 
 
 def test_hand_kinematics_follow_the_segments(throw):

@@ -1,5 +1,9 @@
 """analysis/metrics.py: the one r^2, VAF and cross-correlation, and that every caller uses it."""
 
+import ast
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -72,3 +76,106 @@ def test_one_lag_sign_everywhere():
     k = 3
     assert r[list(lags).index(k)] == pytest.approx(
         np.sum(early[:-k] * late[k:]) / np.sqrt(np.sum(early ** 2) * np.sum(late ** 2)))
+
+
+# --- no second r^2: a scan of the source for 1 - SSE / SST written anywhere but metrics.py ---
+
+ROOT = Path(__file__).resolve().parents[2]
+SCANNED = ("sim", "workflows", "analysis", "addon", "cli", "operators", "panels", "demo")
+METRICS = ROOT / "analysis" / "metrics.py"
+# names that say "a sum of squares" (sse, ss_tot, sst, ss, ss_res, var, cost, ...)
+_SUMSQ_NAME = re.compile(r"(^|_)(ss\w*|sum_?sq\w*|var|variance|cost|energy)($|_)", re.IGNORECASE)
+_SUMSQ_CALLS = {"sum", "nansum", "var", "nanvar", "dot", "vdot", "inner", "square", "norm", "einsum"}
+
+
+def _sum_of_squares(node):
+    """Whether an expression involves a sum of squares: a square (``** 2``, ``x * x``), a
+    sum / var / dot / norm call, or a name that says so."""
+    for n in ast.walk(node):
+        if isinstance(n, ast.BinOp) and isinstance(n.op, ast.Pow) and \
+                isinstance(n.right, ast.Constant) and n.right.value == 2:
+            return True
+        if isinstance(n, ast.BinOp) and isinstance(n.op, ast.Mult) and ast.dump(n.left) == ast.dump(n.right):
+            return True
+        if isinstance(n, ast.Call):
+            f = n.func
+            if (f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", "")) in _SUMSQ_CALLS:
+                return True
+        if isinstance(n, ast.Name) and _SUMSQ_NAME.search(n.id) or \
+                isinstance(n, ast.Attribute) and _SUMSQ_NAME.search(n.attr):
+            return True
+    return False
+
+
+def _unwrap(node):
+    """The expression inside ``float(...)`` / ``np.float64(...)`` wrappers."""
+    while isinstance(node, ast.Call) and len(node.args) == 1 and \
+            (getattr(node.func, "id", None) or getattr(node.func, "attr", None)) in ("float", "float64", "asarray"):
+        node = node.args[0]
+    return node
+
+
+def _r2_formulas(source, filename="<src>"):
+    """Line numbers of r^2 / VAF formulas in ``source``: ``1 - A / B`` (also ``1.0 - float(A) / B``)
+    with a sum of squares in A or B, and ``(B - A) / B`` over a sum of squares B."""
+    found = []
+    for n in ast.walk(ast.parse(source, filename=filename)):
+        if not (isinstance(n, ast.BinOp) and (isinstance(n.op, ast.Sub) or isinstance(n.op, ast.Div))):
+            continue
+        if isinstance(n.op, ast.Sub) and isinstance(n.left, ast.Constant) and n.left.value == 1:
+            div = _unwrap(n.right)
+            if isinstance(div, ast.BinOp) and isinstance(div.op, ast.Div) and \
+                    (_sum_of_squares(div.left) or _sum_of_squares(div.right)):
+                found.append(n.lineno)
+        elif isinstance(n.op, ast.Div) and isinstance(n.left, ast.BinOp) and isinstance(n.left.op, ast.Sub) \
+                and ast.dump(n.left.left) == ast.dump(n.right) and _sum_of_squares(n.right):
+            found.append(n.lineno)
+    return found
+
+
+def test_the_scan_sees_r2_formulas():
+    """The scan below can fail: it finds the formulas the code held before issue 17 and
+    metrics.py's own, and passes calls into metrics."""
+    old = [
+        "out[name] = 1.0 - float(np.sum((a[:, i] - b[:, i]) ** 2)) / ss_tot if ss_tot > 1e-12 else float('nan')",
+        "out[name] = 1.0 - float(np.sum((q[:, j] - ref[:, j]) ** 2)) / ss if ss > 0 else 1.0",
+        "r2_iso = lambda x: 1.0 - float(np.sum(problem.residual(x[:, None]) ** 2)) / ss_tot",
+        "ok = 1.0 - best_cost / ss_tot >= tol_r2",
+        "r = 1 - np.sum(e * e) / np.sum(d * d)",
+        "r = 1 - np.var(pred - y) / np.var(y)",
+        "r = (sst - sse) / sst",
+        "r = 1 - ((p - y) ** 2).sum() / ((y - y.mean()) ** 2).sum()",
+    ]
+    for line in old:
+        assert _r2_formulas(line), line
+    assert _r2_formulas(METRICS.read_text())  # metrics.py's own, the one allowed
+    for line in ("r = metrics.r2(p, y)", "g = 1 - 0.5 * ((1 - l) / (1 - a)) ** 2", "f = 1.0 - gamma",
+                 "s = (tau_act * (1 - ea) - tau_ne * (1 - en)) / (tau_act - tau_ne)", "x = 1 - k / n"):
+        assert not _r2_formulas(line), line
+
+
+def test_no_r2_outside_metrics():
+    """Every r^2 (and VAF) comes from analysis/metrics.py: no 1 - SSE / SST elsewhere."""
+    files = [p for d in SCANNED for p in sorted((ROOT / d).rglob("*.py")) if p != METRICS]
+    assert len(files) > 100 and ROOT / "sim" / "cmc.py" in files
+    offenders = [f"{p.relative_to(ROOT)}:{line}" for p in files
+                 for line in _r2_formulas(p.read_text(), str(p))]
+    assert offenders == [], "r^2 written outside analysis/metrics.py (call metrics.r2 / r2_columns / r2_from_sse)"
+
+
+def test_constant_target_is_the_same_on_every_arm():
+    """The MyoArm and the feedback pass use the one rule (they returned NaN or 1.0 before)."""
+    from synergist.sim import cmc
+    from synergist.sim.myoarm import optimise as myo_optimise, simulate as myo_simulate
+    from synergist.sim.myoarm.spec import DOFS
+
+    q = np.column_stack([np.linspace(0, 1, 6) * (k + 1) for k in range(len(DOFS))])
+    q[:, 2] = 0.3  # a DoF held still in the target
+    sim = q + 0.001 * (np.arange(len(DOFS)) == 2)
+    want = {d: (0.0 if i == 2 else 1.0) for i, d in enumerate(DOFS)}
+    assert myo_simulate.r2(sim, q) == want
+    assert myo_optimise.r2_at(sim, np.arange(6), q) == want
+    assert cmc._r2(sim, q, DOFS) == want
+    assert cmc._r2(q, q, DOFS) == {d: 1.0 for d in DOFS}
+    assert metrics.r2_from_sse(0.0, q[:, 2]) == 1.0 and metrics.r2_from_sse(1e-9, q[:, 2]) == 0.0
+    assert metrics.r2_from_sse(float(np.sum((sim[:, 0] - q[:, 0]) ** 2)), q[:, 0]) == metrics.r2(sim[:, 0], q[:, 0])

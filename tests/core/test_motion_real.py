@@ -11,6 +11,7 @@ import pytest
 from synergist.analysis import emg, pipeline
 from synergist.workflows import motion_synergies as MS
 from synergist.sim.thesis import description, model
+from synergist.sim.thesis.arm import ThesisArm
 from synergist.sim import direct, inverse
 
 DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data"
@@ -45,7 +46,7 @@ def test_pitch_synergies_from_markers_reproduce_shoulder_and_elbow(pitch):
 def test_directing_the_pitch(pitch):
     arm, _, info, res, _ = pitch
     inv = inverse.inverse_dynamics(arm, res.q_target, RATE_HZ)
-    throw = direct.ThesisArm(arm, RATE_HZ, q0=res.q_target[0], qd0=inv.qd[0])
+    throw = direct.Throw(ThesisArm(arm), RATE_HZ, q0=res.q_target[0], qd0=inv.qd[0])
     faster = direct.direct(throw, res.W, res.C, direct.Goals(release_speed_factor=1.10,
                                                              release_frame=info["release_frame"]))
     assert abs(faster.errors["release_speed_relative"]) < 0.02, faster.errors

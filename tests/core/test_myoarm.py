@@ -143,18 +143,18 @@ def test_thorax_pose_to_base_and_back(fast):
 
 
 def test_load_model_interface(fast):
-    arm = models.load_model("myoarm", **{"girdle": "locked", "hand_muscles": "none", "timestep_s": 0.005})
+    arm = models.load_arm("myoarm", **{"girdle": "locked", "hand_muscles": "none", "timestep_s": 0.005})
     assert arm.model is fast and arm.dofs == Sp.DOFS and arm.summary()["model"] == "myoarm"
-    thesis = models.load_model("thesis")
+    thesis = models.load_arm("thesis")
     assert thesis.dofs == ("shoulder", "elbow", "wrist") and thesis.muscles[0] == "m1"
     u = np.full((11, 6), 0.1)
     assert thesis.simulate(u).q.shape == (11, 3)
     assert thesis.published()["m1"]["F0_N"] == pytest.approx(1142.6)
     assert arm.published()["DELT1"]["F0_N"] == pytest.approx(1051.85, abs=0.01)
     with pytest.raises(SynergistError, match="choose one of"):
-        models.load_model("opensim")
+        models.load_arm("opensim")
     with pytest.raises(SynergistError, match="myoarm"):
-        models.load_model("myoarm", fingers=True)
+        models.load_arm("myoarm", fingers=True)
     # the thesis arm rides on a moving trunk too (sim/base.py; tests/core/test_trunk.py)
     lift = Ba.BaseTrajectory(100.0, np.c_[np.zeros((11, 2)), 2.0 * (np.arange(11) / 100.0) ** 2, np.zeros((11, 3))],
                              np.c_[np.zeros((11, 2)), 4.0 * np.arange(11) / 100.0, np.zeros((11, 3))],

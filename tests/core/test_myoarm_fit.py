@@ -31,7 +31,7 @@ def setup():
 
 
 def planted(model, mm, W, T=101, step=10):
-    kf = MO.keys_every(step, T)
+    kf = K.key_grid(T, step)
     t = np.arange(T) / 100.0
     true = np.vstack([0.25 + 0.2 * np.sin(2 * np.pi * t[kf]), 0.2 + 0.15 * np.cos(2 * np.pi * t[kf] / 0.7)])
     C = np.vstack([K.curve_from_keys(kf, true[i], np.arange(T)) for i in range(2)])
@@ -136,7 +136,7 @@ def test_screened_march_leaves_a_joint_limit_the_local_solve_cannot():
     model = Sp.build(FAST)[0]
     mm = MM.build(["TrpLg", "Bic"], MS.info(model).muscle_names)
     W, T = np.eye(2), 81
-    kf = MO.keys_every(10, T)
+    kf = K.key_grid(T, 10)
     t = np.arange(T) / 100.0
     true = np.vstack([0.1 + 0.05 * np.sin(2 * np.pi * t[kf]), 0.3 + 0.1 * np.cos(2 * np.pi * t[kf])])
     C = np.vstack([K.curve_from_keys(kf, true[i], np.arange(T)) for i in range(2)])

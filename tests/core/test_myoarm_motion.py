@@ -15,9 +15,9 @@ FAST = dict(girdle="locked", hand_muscles="none", timestep_s=0.005)
 
 
 def _planted(rate_hz, **options):
-    from synergist.sim.arm import load_model
+    from synergist.sim.myoarm.arm import MyoArm
 
-    m = load_model("myoarm", **options).model
+    m = MyoArm.from_spec(**options).model  # over the spec's own defaults (published 2 ms step)
     n = len(MSim.info(m).muscles)
     rng = np.random.default_rng(0)
     T = 50

@@ -15,22 +15,12 @@ from synergist.demo import targets as demo_targets
 from synergist.sim.thesis import sensitivity, simulate, stepwise
 from synergist.sim import xcorr
 
+from perturb import every, perturbed
+
 RATE_HZ = 100.0
 
 
 # fixtures `arm` (the default arm) and `throw` (the planted 7 m demo throw): conftest.py
-
-
-def perturbed(C, seed=1):
-    """Coefficients 80 ms late, rescaled and noisy: far from the planted ones."""
-    rng = np.random.default_rng(seed)
-    out = np.roll(C, 8, axis=1) * np.array([[0.8], [1.25]]) + 0.03 * rng.standard_normal(C.shape)
-    return np.clip(out, 0.0, 1.0)
-
-
-def every(n, T):
-    f = np.arange(0, T, n)
-    return f if f[-1] == T - 1 else np.append(f, T - 1)
 
 
 # --- keys ---------------------------------------------------------------------------------

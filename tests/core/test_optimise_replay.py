@@ -15,21 +15,12 @@ import pytest
 
 from synergist.sim.thesis import description, model, optimise, simulate
 
+from perturb import every, perturbed
+
 RATE_HZ = 100.0
 
 
 # arm, throw: tests/core/conftest.py
-
-
-def perturbed(C, seed):
-    rng = np.random.default_rng(seed)
-    out = np.roll(C, 8, axis=1) * np.array([[0.8], [1.25]]) + 0.03 * rng.standard_normal(C.shape)
-    return np.clip(out, 0.0, 1.0)
-
-
-def every(n, T):
-    f = np.arange(0, T, n)
-    return f if f[-1] == T - 1 else np.append(f, T - 1)
 
 
 def replay(arm, W, res, C=None):

@@ -168,13 +168,13 @@ def test_bad_trunk_input(fixed, riding):
     with pytest.raises(SynergistError, match="finite"):
         S.simulate(riding, u, base=nan)
     with pytest.raises(SynergistError, match="base"):
-        models.load_model("thesis", base="on")
+        models.load_arm("thesis", base="on")
     with pytest.raises(SynergistError, match="differ in size"):
         S.simulate_batch(riding, np.stack([u, u]), base=tr, models=[fixed, fixed])
 
 
 def test_thesis_interface_rides_on_a_given_trunk():
-    arm = models.load_model("thesis")
+    arm = models.load_arm("thesis")
     T = 31
     t = np.arange(T) / 100.0
     tr = trajectory(np.c_[np.zeros((T, 3)), 4.0 * t ** 2, np.zeros((T, 2))])  # yaw spin-up
@@ -183,7 +183,7 @@ def test_thesis_interface_rides_on_a_given_trunk():
     assert arm.model.nq == 3 and arm.base_model.nq == 9  # the fixed model stays; the riding one is built
     assert q.shape == (T, 3) and np.abs(q - arm.simulate(u).q).max() > 1e-3
     np.testing.assert_array_equal(arm.simulate_batch(np.stack([u]), base=tr)[0], q)
-    assert models.load_model("thesis", base=True).summary()["options"] == {"base": True}
+    assert models.load_arm("thesis", base=True).summary()["options"] == {"base": True}
 
 
 def test_real_pitch_rides_on_the_recorded_thorax():
@@ -192,8 +192,8 @@ def test_real_pitch_rides_on_the_recorded_thorax():
     if not PITCH.exists():
         pytest.fail(f"shared test data missing: {PITCH}")  # never skipped silently
     ja = angles.from_c3d(PITCH)
-    arm = models.load_model("thesis")
-    tr = arm.trunk_from_angles(ja, 100.0)
+    arm = models.load_arm("thesis")
+    tr = arm.trunk(ja, 100.0)
     assert tr.n_frames == 208 and np.ptp(tr.qpos[:, 3]) > np.radians(90)  # the trunk turns through > 90 deg
     q_target, _ = angles.thesis_targets(ja)
     q0 = np.asarray(q_target, dtype=float)[:, 0]

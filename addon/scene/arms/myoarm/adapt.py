@@ -1,6 +1,6 @@
 """Adapt MyoArm's muscles to the keyed arm poses (``settings.model = "myoarm"``).
 
-addon/scene/adapt.py dispatches here. The bounded group scalings of ``sim.myoarm.adapt``
+addon/scene/adapt.py looks this room up. The bounded group scalings of ``sim.myoarm.adapt``
 (F0 x 0.5-2, l_o x 0.8-1.2 of the published values, per muscle group) are fitted so that the
 synergies' a = W c, on the model Simulate bakes and from the same start and trunk, reproduce
 the target Action's keyed arm poses (the targets and DoF weights of Optimise:
@@ -8,11 +8,12 @@ the target Action's keyed arm poses (the targets and DoF weights of Optimise:
 
 - :func:`gather` (main thread), :func:`compute` (bpy-free; progress per solver iteration,
   Esc cancels before the next batch of rollouts; always from the published muscles),
-- :func:`apply` (main thread): the scalings as JSON in ``myoarm_scalings`` (what
+- :func:`store` (main thread): the scalings as JSON in ``myoarm_scalings`` (what
   ``simulate_myoarm.arm`` builds the adapted model from, so Simulate, Live and Optimise use
-  it), r^2 of the panel's shoulder / elbow / wrist rows, a backup of the sim Action, the
-  re-simulation, and the full report (every fitted value beside the published one, bounds
-  hit, r^2 of all seven DoF) on the new sim Action. *Reset Muscles* clears the scalings.
+  it), r^2 of the panel's shoulder / elbow / wrist rows; addon/scene/adapt.py then backs up the
+  sim Action and re-simulates, and :func:`note` writes the full report (every fitted value
+  beside the published one, bounds hit, r^2 of all seven DoF) on the new sim Action. *Reset
+  Muscles* clears the scalings.
 """
 
 import json
@@ -20,7 +21,6 @@ from collections import namedtuple
 
 import numpy as np
 
-from ... import backups, simulate as simulate_scene
 from . import optimise as optimise_myoarm
 from ....props import preferences, settings
 
@@ -32,9 +32,10 @@ AdaptMyoInputs.__doc__ = ("sim: simulate_myoarm.MyoInputs; target_idx (M,) sampl
                           "rad}; weights {MyoArm dof: w}; max_iter, threads, seed (recorded).")
 
 
-def gather(scene):
+def gather(scene, inp, dofs=None):
+    """Adaptation inputs from MyoArm's simulation inputs ``inp`` (main thread): all seven DoF, weighed
+    by the Optimisation panel's rows (``dofs``, the thesis arm's per-DoF passes, is not used)."""
     s = settings(scene).sim
-    inp = simulate_scene.gather(scene)
     idx, ang = optimise_myoarm.targets(scene, inp)
     return AdaptMyoInputs("myoarm", inp, idx, ang, optimise_myoarm.dof_weights(s), MAX_ITER,
                           preferences.worker_threads(), int(s.adapt_seed))
@@ -59,17 +60,17 @@ def compute(inp, progress=None, max_iter=None):
                     cancel=progress.cancelled)
 
 
-def apply(scene, inp, res):
-    """Store the scalings, re-simulate (the previous sim Action backed up); returns the sim Action."""
+def store(scene, inp, res):
+    """Keep the fitted scalings and the panel rows' r^2 before/after in the scene (main thread)."""
     s = settings(scene).sim
     s.myoarm_scalings = json.dumps({g: [f, l] for g, (f, l) in res.scalings.items()})
     s.adapt_r2_before = [res.r2_before.get(d, float("nan")) for d in optimise_myoarm.SHOWN]
     s.adapt_r2_after = [res.r2_after.get(d, float("nan")) for d in optimise_myoarm.SHOWN]
-    if s.sim_action is not None:
-        backups.stash(s.sim_action, "Adapt", "OBJECT")
-    action, _ = simulate_scene.simulate_scene(scene)
+
+
+def note(action, res):
+    """The full report of the fit on the re-simulated sim ``action``."""
     action[REPORT_KEY] = json.dumps({"model": "myoarm", "r2_before": res.r2_before, "r2_after": res.r2_after,
                                      "cost_before": res.cost_before, "cost_after": res.cost_after,
                                      "parameters": res.report, "iterations": res.iterations,
                                      "seconds": res.seconds, "seed": res.seed}, indent=1)
-    return action

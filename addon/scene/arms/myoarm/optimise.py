@@ -1,9 +1,9 @@
 """Optimise the c_i F-curves with MyoArm (``settings.model = "myoarm"``): the simulated arm's
 seven coordinates should hit the arm poses keyed in the target Action.
 
-Like addon/scene/optimise.py (which dispatches here), in three job steps:
+Like addon/scene/optimise.py (which looks this room up), in three job steps:
 
-- :func:`gather` (main thread): MyoArm's simulation inputs (``simulate_myoarm.gather``: rig
+- :func:`gather` (main thread): from MyoArm's simulation inputs (``simulate_myoarm.gather``: rig
   bones and rest pose, W(t), C, the chest's motion), the c_i keys (``coefficient_keys.read``)
   and the targets: the frames at which the target Action keys a rotation of a driven arm bone
   (clavicle, upper arm, forearm, hand), the rig evaluated there with the target Action
@@ -27,7 +27,7 @@ import numpy as np
 
 import bpy
 
-from ... import arm_pose, coefficient_keys, simulate as simulate_scene
+from ... import arm_pose, coefficient_keys
 from . import simulate as simulate_myoarm
 from ....bridge import fcurves
 from ....props import preferences, settings
@@ -118,12 +118,13 @@ def model_inputs(inp, weights):
     return a, mm, base, {d: w * (PASSIVE_WEIGHT if d in passive else 1.0) for d, w in weights.items()}, passive
 
 
-def gather(scene, *, key_step=None, max_iter=None, reg_orig=None, reg_effort=None, threads=None, seed=None):
-    """Read MyoArm's optimisation inputs from the scene (main thread); keywords as optimise.gather."""
+def gather(scene, inp, method=None, *, key_step, max_iter=None, reg_orig=None, reg_effort=None, threads=None,
+           seed=None):
+    """MyoArm's optimisation inputs from its simulation inputs ``inp`` (main thread); keywords as
+    optimise.gather (``method``: always the keyframe method)."""
     from ..... import defaults
 
     s = settings(scene).sim
-    inp = simulate_scene.gather(scene)
     action, key_frames, values, fs, per_sample = coefficient_keys.read(scene, inp, key_step)
     idx, ang = targets(scene, inp)
     weights = dof_weights(s)
@@ -143,6 +144,8 @@ def compute(inp, progress=None, max_iter=None):
     from ....jobs import as_progress
     from .....sim.myoarm import optimise as MO, targets as Tg
 
+    if inp.method != "KEYFRAMES":
+        raise SynergistError(f"optimise: MyoArm optimises the c_i keys (method KEYFRAMES, not {inp.method})")
     progress = as_progress(progress)
     progress(0.0, "MyoArm: building the model")
     a, mm, base, weights, passive = model_inputs(inp.sim, inp.weights)
@@ -166,3 +169,23 @@ def report(res):
     return json.dumps({"model": "myoarm", "table": res.table(), "passive_dofs": list(getattr(res, "passive", ())),
                        "iterations": res.iterations, "seconds": res.seconds, "seed": res.seed,
                        "message": res.message}, indent=1)
+
+
+def blend_report(inp, results, **extra):
+    """The JSON of ``synergist optimise --blend`` on a MyoArm scene: :func:`gather`'s inputs and
+    ``results`` {"keyframes": :func:`compute`'s}; the "keyframes" entry holds :func:`report`'s
+    table (every DoF's weight and r^2 before/after, as Optimise writes it on the controls'
+    Action), r^2 per DoF and the new keys (samples, values)."""
+    res = results["keyframes"]
+    C = np.asarray(inp.sim.C, dtype=float)
+    out = {"model": "myoarm", "seed": int(inp.seed), "rate_hz": float(inp.sim.rate_hz), "n_synergies": int(C.shape[0]),
+           "n_frames": int(C.shape[1]), "n_targets": int(np.size(inp.target_idx)),
+           "settings": {"weights": dict(inp.weights), "reg_orig": inp.reg_orig, "reg_effort": inp.reg_effort,
+                        "max_iter": inp.max_iter, "threads": inp.threads, "lookahead": LOOKAHEAD, "screen": SCREEN,
+                        "start": "the scene's coefficients (not perturbed)"},
+           "keyframes": {**json.loads(report(res)), "r2_before": dict(res.r2_before), "r2_after": dict(res.r2_after),
+                         "objective_before": float(res.objective_before), "objective_after": float(res.objective_after),
+                         "key_frames": np.asarray(res.key_frames).tolist(),
+                         "key_values": np.asarray(res.key_values).tolist()}}
+    out.update(extra)
+    return out

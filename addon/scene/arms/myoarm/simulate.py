@@ -1,9 +1,9 @@
 """Simulate the character with MyoArm (``settings.model = "myoarm"``): a = W c(t) -> MyoArm's published
-muscles (``sim.arm.load_model("myoarm")``: 50 with the fingers locked) -> its 7 arm coordinates and the coupled
+muscles (``sim.arm.load_arm("myoarm")``: ``defaults.MYOARM_BUILD``) -> its 7 arm coordinates and the coupled
 shoulder girdle -> full 3D rotations of the rig's clavicle, upper arm, forearm and hand
 (``sim/rig_pose.py``: MoBL coordinates -> ISB angles -> bone-local rotations from the rig's own
 rest pose), baked into ``<rig> Synergist sim`` like the thesis arm's simulate
-(addon/scene/simulate.py dispatches here).
+(addon/scene/simulate.py looks this room up).
 
 - :func:`gather` (main thread): the rig's driven bones and rest pose (``arm_pose``), frames,
   W(t), C, the muscle names of the controls object, and the chest bone's evaluated pose at
@@ -36,7 +36,8 @@ import numpy as np
 
 import bpy
 
-from ... import arm_pose, controls as ctl
+from ... import arm_pose, armature, controls as ctl
+from .. import common
 from ....bridge import fcurves
 from ....props import settings
 from .....errors import SynergistError
@@ -45,7 +46,7 @@ from .....sim import rig_pose as RP
 MyoInputs = namedtuple("MyoInputs", "kind rig_name bones rest frames sim_frames rate_hz muscles W C "
                                     "target_name controls_name paths chest_world chest_arm scalings",
                        defaults=("",))
-MyoInputs.__doc__ = ("Plain inputs of a MyoArm bake: the rig's bones (arm_pose.ArmBones) and rest pose "
+MyoInputs.__doc__ = ("Plain inputs of a MyoArm bake: the rig's bones (armature.ArmBones) and rest pose "
                      "(rig_pose.RestArm), scene frames (T,), simulation frames (S,) at rate_hz, the controls' "
                      "muscle names, W (S x muscles x N), C (N x S), the chest bone's world matrices at the "
                      "simulation frames (S x 4 x 4; the rig object's without a chest bone) and its armature-space "
@@ -63,21 +64,20 @@ def arm(scalings=""):
     """The MyoArm model (built once: fingers locked, contacts off, girdle coupled), with the
     muscle-group scalings of ``scalings`` (Adapt's JSON, :func:`scalings_of`) when given."""
     if "arm" not in _ARM:
-        from .....sim.arm import load_model
+        from .....sim.arm import load_arm
 
-        _ARM["arm"] = load_model("myoarm")
+        _ARM["arm"] = load_arm("myoarm")  # defaults.MYOARM_BUILD, as the command line
     if not scalings:
         return _ARM["arm"]
     hit = _ARM.get("adapted")
     if hit is None or hit[0] != scalings:
         import copy
-        import dataclasses
 
         from .....sim.myoarm import adapt as MA
 
         base = _ARM["arm"]
         model = MA.apply(copy.copy(base.model), scalings_of(scalings), MA.published(base.model))
-        _ARM["adapted"] = hit = (scalings, dataclasses.replace(base, model=model))
+        _ARM["adapted"] = hit = (scalings, type(base)(model, base.options, base.removed))
     return hit[1]
 
 
@@ -99,21 +99,13 @@ def scalings_of(text):
     return out
 
 
-def sim_action_name(rig):
-    return f"{rig.name} Synergist sim"
-
-
 def paths_collection_name(rig_name):
     return f"{rig_name} muscle paths"
 
 
 def simulation_frames(scene, frames, timestep_s=0.002):
-    fps = scene.render.fps / scene.render.fps_base
-    k = 1.0 / (fps * timestep_s)
-    if abs(k - round(k)) < 1e-6 and round(k) >= 1:
-        return frames, fps
-    n = int(np.floor((frames[-1] - frames[0]) / fps * 100.0)) + 1
-    return frames[0] + np.arange(n) * fps / 100.0, 100.0
+    """(sim frames, rate Hz): the scene frames when the scene rate divides the 500 Hz physics rate, else 100 Hz."""
+    return common.simulation_frames(scene, frames, timestep_s)
 
 
 def gather(scene, rig, controls, frames, target):
@@ -122,7 +114,7 @@ def gather(scene, rig, controls, frames, target):
     from ....props.sim import bone_names
 
     s = settings(scene).sim
-    ab = arm_pose.detect(rig, bone_names(s))
+    ab = armature.detect_arm(rig, bone_names(s))
     rest = arm_pose.rest_arm(rig, ab)
     if frames.size < 2:
         raise SynergistError(f"scene {scene.name}: the frame range {scene.frame_start}-{scene.frame_end} is too short")
@@ -139,6 +131,17 @@ def gather(scene, rig, controls, frames, target):
     return MyoInputs("myoarm", rig.name, ab, rest, frames, sim_frames, rate, list(muscles), W, C,
                      target.name if target is not None else "", controls.name, bool(s.muscle_paths),
                      world, chest_arm, s.myoarm_scalings)
+
+
+def static_inputs(inp):
+    """(inputs, None) that live updates keep between edits: no muscle paths (Simulate redraws them);
+    the model is cached here (:func:`arm`)."""
+    return inp._replace(paths=False), None
+
+
+def with_synergies(scene, inp, muscles, W, C):
+    """``inp`` with newly sampled W (S x muscles x N), C and the controls' muscle names (live updates)."""
+    return inp._replace(W=W, C=C, muscles=list(muscles))
 
 
 def _rest_qpos(model, rest):
@@ -273,7 +276,7 @@ def compute(inp, progress=None, model=None):
 
 def _new_sim_action(rig, inp, names):
     target = bpy.data.actions.get(inp.target_name) if inp.target_name else None
-    return fcurves.fresh_action(sim_action_name(rig), rig, target,
+    return fcurves.fresh_action(common.sim_action_name(rig), rig, target,
                                 set().union(*(arm_pose._transform_paths(n) for n in names)))
 
 
@@ -322,11 +325,10 @@ def apply(scene, inp, out, rebuild=True):
     """Bake ``out`` into the sim Action (and the muscle paths); returns the Action."""
     rig = bpy.data.objects[inp.rig_name]
     s = settings(scene).sim
-    if inp.target_name and s.target_action is None:
-        s.target_action = bpy.data.actions[inp.target_name]
+    common.keep_target(s, inp.target_name)
     drv = arm_pose.driven(inp.bones)
     action = s.sim_action if not rebuild else None
-    if action is None or action.name != sim_action_name(rig):
+    if action is None or action.name != common.sim_action_name(rig):
         action = _new_sim_action(rig, inp, list(drv.values()))
     arm_pose.bake(rig, drv, out.local, inp.frames, action, inp.rest)
     action["synergist_model"] = "myoarm"
@@ -339,8 +341,5 @@ def apply(scene, inp, out, rebuild=True):
         draw_paths(scene, rig, inp.frames, out.paths)
     elif rebuild:
         remove_paths(rig.name)
-    if s.show_sim:
-        fcurves.assign(rig, action)
-    elif s.target_action is not None and fcurves.active_action(rig) != s.target_action:
-        fcurves.assign(rig, s.target_action)
+    common.show(rig, s, action)
     return action
