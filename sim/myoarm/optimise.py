@@ -30,7 +30,6 @@ Deterministic: no random numbers; the seed is only recorded.
 """
 
 import time
-from dataclasses import dataclass, field
 
 import mujoco.minimize as mjmin
 import numpy as np
@@ -38,7 +37,8 @@ import numpy as np
 from ...analysis import metrics
 from ...errors import Cancelled, SynergistError
 from .. import keys as K
-from .. import solver
+from .. import rollout, solver
+from ..results import OptResult
 from . import simulate as MS
 from .spec import DOFS
 
@@ -49,30 +49,6 @@ REG_EFFORT = 1e-4
 # degrees rather than by an r^2 whose denominator is near zero and would outweigh the rest.
 MIN_SPREAD_RAD = float(np.radians(2.0))
 FD_STEP = 1e-3
-
-
-@dataclass
-class OptResult:
-    key_frames: np.ndarray
-    key_values: np.ndarray
-    C: np.ndarray
-    q: np.ndarray                # T x 7 rad with the optimised keys
-    q_before: np.ndarray         # T x 7 rad with the initial keys
-    r2_before: dict              # per DoF at the target frames
-    r2_after: dict
-    objective_before: float
-    objective_after: float
-    seconds: float
-    iterations: int
-    rollouts: float              # whole-throw equivalents
-    seed: int
-    message: str = ""
-    weights: dict = field(default_factory=dict)
-
-    def table(self):
-        """Table 4.2-style rows: one per DoF, r^2 before and after, and its weight."""
-        return [{"dof": d, "weight": self.weights.get(d, 0.0), "r2_before": self.r2_before.get(d),
-                 "r2_after": self.r2_after.get(d)} for d in DOFS]
 
 
 def r2_at(q, idx, tq):
@@ -219,7 +195,7 @@ class KeyProblem:
                 None, s * self.n_sub:(self.T - 1) * self.n_sub]
         nstep = (Ts - 1) * self.n_sub
         out = np.empty((B, nstep, inf.nstate))
-        pool = MS.thesis_sim.rollout_pool(self.threads)
+        pool = rollout.rollout_pool(self.threads)
         state0 = np.repeat(ev["states"][s][None], B, axis=0)
         pool.rollout([self.model] * B, inf.data(self.threads), state0, ctrl, nstep=nstep, state=out,
                      skip_checks=True, chunk_size=max(1, B // (2 * self.threads)))
@@ -322,7 +298,7 @@ class KeyProblem:
         nstep = (Ts - 1) * self.n_sub
         out = np.empty((B, nstep, inf.nstate))
         threads = self.threads if B > 1 else 0
-        MS.thesis_sim.rollout_pool(threads).rollout(
+        rollout.rollout_pool(threads).rollout(
             [self.model] * B, inf.data(max(threads, 1)), state, ctrl, nstep=nstep,
             state=out, skip_checks=True, chunk_size=max(1, B // (2 * max(threads, 1))) if B > 1 else None)
         return np.concatenate([state[:, None], out[:, np.arange(1, Ts) * self.n_sub - 1]], axis=1)
@@ -413,7 +389,9 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
     ev = prob.evaluate(x)
     if progress is not None:
         progress(1.0, "done")
-    return OptResult(prob.frames.copy(), ev["v"].copy(), ev["C"].copy(), ev["q"].copy(), q_before,
-                     r2_at(q_before, prob.idx, prob.tq), r2_at(ev["q"], prob.idx, prob.tq), float(r0 @ r0),
-                     float(ev["r"] @ ev["r"]), time.perf_counter() - t0, iters[0], prob.rollouts, int(seed),
-                     message, prob.weights)
+    return OptResult(key_frames=prob.frames.copy(), key_values=ev["v"].copy(), C=ev["C"].copy(),
+                     q=ev["q"].copy(), q_before=q_before, r2_before=r2_at(q_before, prob.idx, prob.tq),
+                     r2_after=r2_at(ev["q"], prob.idx, prob.tq), objective_before=float(r0 @ r0),
+                     objective_after=float(ev["r"] @ ev["r"]), seconds=time.perf_counter() - t0,
+                     iterations=iters[0], rollouts=prob.rollouts, seed=int(seed), message=message,
+                     weights=prob.weights)

@@ -4,7 +4,7 @@ Excitations are sampled at ``rate_hz`` and held (zero-order hold) over the physi
 in ``sim/thesis/simulate.py`` for the thesis arm; the angles come back at the sample times
 t_k = k / rate_hz (q[0] the initial pose). Activations start settled at the first
 excitations. All stepping runs inside ``mujoco.rollout`` (persistent thread pools from
-``sim.thesis.simulate.rollout_pool``), one ``MjData`` per thread.
+``sim.rollout.rollout_pool``), one ``MjData`` per thread.
 
 The seven outputs are the MoBL-ARMS coordinates :data:`spec.DOFS` (rad). With the coupled
 girdle, the ten clavicle/scapula joints follow ``shoulder_elv`` through the model's equality
@@ -14,19 +14,15 @@ trunk; without one the trunk stays at rest (the model's ``base_*`` controls then
 """
 
 import time
-from collections import namedtuple
 
 import mujoco
 import numpy as np
 
 from ...analysis import metrics
 from ...errors import SynergistError
-from ..thesis import simulate as thesis_sim  # the model-generic helpers: rollout_pool, steps_per_sample
+from .. import rollout as R
+from ..results import SimResult  # noqa: F401  (the one result of both arms)
 from . import spec as Sp
-
-SimResult = namedtuple("SimResult", "t q seconds act")
-SimResult.__doc__ = ("t (T,) s; q (T x 7) rad, the arm DoF of spec.DOFS at t; seconds: rollout wall time (s); "
-                     "act (T x muscles) activations at t.")
 
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
@@ -98,7 +94,7 @@ def info(model):
 
 
 def steps_per_sample(model, rate_hz):
-    return thesis_sim.steps_per_sample(model, rate_hz, what="myoarm simulation")
+    return R.steps_per_sample(model, rate_hz, what="myoarm simulation")
 
 
 def _check_excitations(inf, u):
@@ -187,7 +183,7 @@ def run(model, u, rate_hz=100.0, q0=None, qd0=None, base=None, threads=2, models
     nstep = (T - 1) * n_sub
     out = np.empty((B, nstep, inf.nstate))
     nthread = threads if B > 1 else 0
-    pool = thesis_sim.rollout_pool(nthread)
+    pool = R.rollout_pool(nthread)
     start = time.perf_counter()
     pool.rollout(models if models is not None else [model] * B, inf.data(max(nthread, 1)), state0, ctrl,
                  nstep=nstep, state=out, skip_checks=True,

@@ -30,7 +30,7 @@ ever). The tunables are one :class:`OptimiseSettings` (shared by the CLI and Ble
 import io
 import re
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import mujoco.minimize as mjmin
 import numpy as np
@@ -40,6 +40,7 @@ from ... import defaults
 from ...errors import Cancelled, SynergistError
 from .. import keys as K
 from .. import solver
+from ..results import OptResult  # noqa: F401  (the one result of both arms)
 from . import sensitivity
 from . import simulate as S
 from .description import DOFS, MUSCLES
@@ -47,33 +48,6 @@ from .description import DOFS, MUSCLES
 REG_ORIG = defaults.OPTIMISE["reg_orig"]      # keep-close-to-the-original-c_i weight (defaults.py)
 REG_EFFORT = defaults.OPTIMISE["reg_effort"]  # effort weight (defaults.py)
 MIN_SPREAD_RAD = 1e-3  # floor of the per-DoF target spread s_b (rad)
-
-
-@dataclass
-class OptResult:
-    """Result of :func:`optimise_keys`. Angles in rad, times in s, r^2 per DoF name."""
-
-    key_frames: np.ndarray      # N x K frames (sample indices at rate_hz)
-    key_values: np.ndarray      # N x K values in [0, c_max_i] (c_max_i >= 1: may exceed 1, see c_max)
-    C: np.ndarray               # N x T dense coefficients from the keys, in [0, c_max_i]; never clip them
-    q: np.ndarray               # T x 3 simulated joint angles (rad): exactly
-                                # sim.thesis.simulate.simulate(model, activations_from_synergies(W, C), rate_hz, q0, qd0).q
-    r2_before: dict             # r^2 per DoF at the target frames, initial keys
-    r2_after: dict              # r^2 per DoF at the target frames, optimised keys
-    objective_before: float
-    objective_after: float
-    seconds: float              # wall time (s)
-    iterations: int
-    rollouts: float             # whole-throw simulations spent (linearisations included)
-    seed: int
-    cancelled: bool = False     # always False: a cancelled run raises errors.Cancelled (kept for old callers)
-    message: str = ""
-    r2_dense_before: dict = field(default_factory=dict)  # vs q_reference, every frame
-    r2_dense_after: dict = field(default_factory=dict)
-    settings: object = None     # the OptimiseSettings used
-    q0: np.ndarray = None       # (3,) rad, the initial pose the throw was simulated from (the default resolved)
-    qd0: np.ndarray = None      # (3,) rad/s, the initial rates
-    c_max: np.ndarray = None    # (N,) upper bounds of the c_i: 1 / max_j W_ji, at least 1 and the given keys' max
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,6 @@ hinges (relative to the thorax); :func:`states` / :func:`base_positions` give th
 """
 
 import time
-from collections import namedtuple
 
 import mujoco
 import mujoco.rollout
@@ -24,22 +23,11 @@ import numpy as np
 from ...analysis import metrics
 from ...errors import SynergistError
 from .. import base as B
+from ..results import SimResult  # noqa: F401  (the one result of both arms)
+from ..rollout import rollout_pool, steps_per_sample  # noqa: F401  (generic to both arms)
 from .description import DOFS, MUSCLES
 
-SimResult = namedtuple("SimResult", "t q seconds act")
-SimResult.__doc__ = ("t (T,) s sample times; q (T x 3) rad shoulder, elbow, wrist at t; "
-                     "seconds: wall time of the rollout (s); act (T x 6) muscle activations at t.")
-
-_ROLLOUTS = {}  # nthread -> persistent mujoco.rollout.Rollout
 _INFO = []  # [(model, info)] small cache of per-model metadata and MjData pools
-
-
-def rollout_pool(nthread):
-    """The persistent ``mujoco.rollout.Rollout`` with ``nthread`` threads (0: calling thread)."""
-    pool = _ROLLOUTS.get(nthread)
-    if pool is None:
-        pool = _ROLLOUTS[nthread] = mujoco.rollout.Rollout(nthread=nthread)
-    return pool
 
 
 def model_info(model):
@@ -102,20 +90,7 @@ def activations_from_synergies(W, C):
     return np.clip(a, 0.0, 1.0)
 
 
-def steps_per_sample(model, rate_hz, what="simulation"):
-    """Physics steps per sample of ``rate_hz`` (Hz); a rate that is not a whole fraction of the
-    physics rate is a one-line error naming ``what``."""
-    if not (isinstance(rate_hz, (int, float)) and np.isfinite(rate_hz) and rate_hz > 0):
-        raise SynergistError(f"{what}: rate_hz = {rate_hz!r} must be a positive number")
-    k = 1.0 / (rate_hz * model.opt.timestep)
-    n = int(round(k))
-    if n < 1 or abs(k - n) > 1e-6:
-        raise SynergistError(f"{what}: rate {rate_hz} Hz is not a whole fraction of the "
-                             f"{1.0 / model.opt.timestep:g} Hz physics rate")
-    return n
 
-
-_steps_per_sample = steps_per_sample
 
 
 def _controls(model, info, ctrl, n_sub, kinematic, nbatch, rate_hz, base=None):
@@ -197,7 +172,7 @@ def _initial_state(model, info, q0, qd0, act0, servo_start, nbatch, base=None):
 
 def _run(model, ctrl_b, rate_hz, q0, qd0, threads, kinematic, models=None, base=None, full_state=False):
     info = model_info(model)
-    n_sub = _steps_per_sample(model, rate_hz)
+    n_sub = steps_per_sample(model, rate_hz)
     B, T = ctrl_b.shape[0], ctrl_b.shape[1]
     controls, servo_start = _controls(model, info, ctrl_b, n_sub, kinematic, B, rate_hz, base)
     act0 = np.clip(ctrl_b[:, 0, :], 0.0, 1.0)  # start with settled activations
