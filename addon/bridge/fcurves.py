@@ -376,6 +376,25 @@ def read_modifiers(fcurve):
     return out
 
 
+def _write_control_points(points, values):
+    """Envelope control points ``values`` [(frame, min, max)] into the empty ``points``.
+
+    Only ``add(frame)`` and ``foreach_set``: writing ``min`` / ``max`` / ``frame`` of a point
+    by attribute runs an RNA update that treats the 16-byte point as a whole modifier and reads
+    past it (a native crash, seen on bpy 5.0.1 and 5.2.3)."""
+    rows = sorted((float(f), float(lo), float(hi)) for f, lo, hi in values)
+    for frame, _, _ in rows:
+        points.add(frame)
+    n = len(points)
+    got = np.empty(n, dtype=np.float32)
+    points.foreach_get("frame", got)
+    by_frame = {np.float32(f): (lo, hi) for f, lo, hi in rows}  # add() keeps one point per frame
+    lo = np.array([by_frame[f][0] for f in got], dtype=np.float32)
+    hi = np.array([by_frame[f][1] for f in got], dtype=np.float32)
+    points.foreach_set("min", lo)
+    points.foreach_set("max", hi)
+
+
 def write_modifiers(fcurve, modifiers):
     """Replace the modifier stack of ``fcurve`` with ``modifiers`` (from :func:`read_modifiers`)."""
     for mod in list(fcurve.modifiers):
@@ -390,9 +409,7 @@ def write_modifiers(fcurve, modifiers):
                     continue
                 if k == "control_points":
                     if not len(mod.control_points):
-                        for frame, lo, hi in v:
-                            cp = mod.control_points.add(frame)
-                            cp.min, cp.max = lo, hi
+                        _write_control_points(mod.control_points, v)
                     continue
                 setattr(mod, k, v)
     return fcurve

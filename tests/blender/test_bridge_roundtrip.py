@@ -130,8 +130,9 @@ def test_copy_keys_is_exact_with_modifiers(ob, fc):
     noise = fc.modifiers.new("NOISE")
     noise.strength, noise.phase = 0.25, 2.5
     env = fc.modifiers.new("ENVELOPE")
-    point = env.control_points.add(10.0)
-    point.min, point.max = -0.25, 0.5
+    env.control_points.add(10.0)  # min / max by foreach_set: by attribute they crash Blender (test_envelope_stress.py)
+    env.control_points.foreach_set("min", [-0.25])
+    env.control_points.foreach_set("max", [0.5])
     gen = fc.modifiers.new("GENERATOR")
     gen.poly_order, gen.use_restricted_range, gen.frame_start, gen.frame_end = 2, True, 5.0, 30.0
     gen.coefficients[2] = 0.125
