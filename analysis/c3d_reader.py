@@ -180,6 +180,14 @@ def _read(path, handle, size, progress):
         raise SynergistError(f"{path}: corrupt C3D file: unknown processor type {processor} "
                              "(84 Intel, 85 DEC, 86 MIPS)")
     param_end = start + 512 * max(1, n_param_blocks)
+    # A parameter block count that runs into the data (seen in BTK's samples, e.g.
+    # ADemo1_rewrite_c3d_pc_float.c3d: 34 claimed, the data at block 9): the reference readers
+    # (the c3d package, BTK, ezc3d) stop the parameters at the header's data start; so do we,
+    # once the data start is checked against the file size and the frame count below.
+    claimed_blocks = None
+    header_data_block = int.from_bytes(head[16:18], "big" if processor == 86 else "little")
+    if param_block < header_data_block and start < (header_data_block - 1) * 512 < param_end:
+        claimed_blocks, param_end = n_param_blocks, (header_data_block - 1) * 512
     if param_end > size:
         raise SynergistError(f"{path}: corrupt C3D file: the parameter section ends at byte {param_end}, "
                              f"after the end of the file ({size} bytes)")
@@ -241,6 +249,14 @@ def _read(path, handle, size, progress):
     held = (size - offset) // frame_bytes
     counts = _claimed_counts(reader, first_frame)
     n = _frames_to_read(path, handle, size, offset, frame_bytes, held, counts)
+    if claimed_blocks is not None:
+        if not counts or held < max(counts.values()) or size - offset - n * frame_bytes >= 512 + frame_bytes:
+            raise SynergistError(f"{path}: corrupt C3D file: the parameter section claims {claimed_blocks} blocks "
+                                 f"(to block {param_block + claimed_blocks - 1}), past the data start (block "
+                                 f"{data_block}), and the data there do not match the frame count")
+        warnings.warn(f"{path}: the parameter section claims {claimed_blocks} blocks, past the data start "
+                      f"(block {data_block}) that the file size and the {n} frames agree with: parameters "
+                      f"read up to block {data_block - 1}", C3DWarning, stacklevel=3)
     try:
         points, analog = _decode(reader, handle, offset, n, n_points, n_analog, per_frame, scale, progress)
     except (SynergistError, Cancelled):

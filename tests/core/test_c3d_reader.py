@@ -120,6 +120,51 @@ def test_real_throws_nul_padded_metres_and_force_plates():
         assert rec.analog_units[:4] == ["N", "N", "N", "N m"]
 
 
+def _claim_param_blocks(src, blocks, dst):
+    """A copy of ``src`` whose parameter section claims ``blocks`` blocks (the BTK sample
+    ADemo1_rewrite_c3d_pc_float.c3d claims 34 with its data at block 9)."""
+    raw = bytearray(src.read_bytes())
+    raw[(raw[0] - 1) * 512 + 2] = blocks
+    dst.write_bytes(bytes(raw))
+    return dst
+
+
+@pytest.mark.parametrize("path", ALL_C3D, ids=lambda p: p.name)
+def test_a_parameter_count_past_the_data_start_reads_like_the_reference_readers(tmp_path, path):
+    import c3d
+
+    raw = path.read_bytes()
+    data_block = c3d.Reader(io.BytesIO(raw)).header.data_block
+    blocks = (data_block - raw[0]) + 25  # well past the data start
+    bad = _claim_param_blocks(path, blocks, tmp_path / path.name)
+    with pytest.warns(c3d_reader.C3DWarning, match=rf"claims {blocks} blocks, past the data start \(block {data_block}\)"):
+        rec = recordings.load_c3d(bad)
+    ref = recordings.load_c3d(path)
+    np.testing.assert_array_equal(np.nan_to_num(rec.points, nan=-1.0), np.nan_to_num(ref.points, nan=-1.0))
+    np.testing.assert_array_equal(rec.analog, ref.analog)
+    assert rec.point_labels == ref.point_labels and rec.analog_labels == ref.analog_labels
+    assert sum(1 for _ in c3d.Reader(open(bad, "rb")).read_frames()) == rec.points.shape[0]  # the package agrees
+
+
+def test_a_parameter_count_past_the_data_start_is_refused_when_the_data_disagree(tmp_path):
+    src = DATA / "real-throws" / "001002_003132_72_216_001_FF_924.c3d"
+    bad = bytearray(_claim_param_blocks(src, 34, tmp_path / "a.c3d").read_bytes())
+    (tmp_path / "b.c3d").write_bytes(bytes(bad[:-4 * 512]))  # frames missing at the end
+    with pytest.raises(SynergistError, match=r"b\.c3d: .*(claims 34 blocks|truncated)"):
+        recordings.load_c3d(tmp_path / "b.c3d")
+
+
+def test_the_btk_style_file_extracts(tmp_path, capfd):
+    from synergist import cli
+
+    bad = _claim_param_blocks(DATA / "real" / "markers_analogs.c3d", 40, tmp_path / "btk_style.c3d")
+    rc = cli.main(["extract", str(bad), "--n", "2", "--restarts", "2", "--out", str(tmp_path / "out")])
+    assert rc == 0 and (tmp_path / "out" / "synergies.json").is_file()
+    cap = capfd.readouterr()
+    err = cap.out + cap.err
+    assert f"synergist extract: warning: {bad}: the parameter section claims 40 blocks" in err
+
+
 # ----------------------------------------------------------------------------- real quirks
 def test_frame_counts_that_disagree_read_what_the_file_holds(tmp_path):
     raw = write_c3d(n_frames=375)
