@@ -6,12 +6,14 @@
 and ``run(args) -> int``; it is imported only when used. A verb only parses its arguments,
 calls the core (``analysis``, ``sim``, ``demo``; ``addon.blend_inputs`` for ``--blend``)
 and prints; to add one, write ``cli/<verb>.py`` and add a line to :data:`VERBS` and ``_HELP``.
-Exit code 0 on success; on failure one line on stderr (a traceback only with ``--debug``).
+Exit code 0 on success; on failure one line on stderr (a traceback only with ``--debug``); a
+warning is one line on stderr, ``synergist VERB: warning: FILE: ...``.
 """
 
 import argparse
 import importlib
 import sys
+import warnings
 
 from ..errors import SynergistError
 
@@ -82,7 +84,9 @@ def main(argv=None):
         module.add_arguments(vparser)
         args = vparser.parse_args(argv[1:])
         args.debug = debug
-        return int(module.run(args) or 0)
+        with warnings.catch_warnings():
+            warnings.showwarning = _one_line_warning(name)
+            return int(module.run(args) or 0)
     except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
         return int(exc.code or 0)
     except KeyboardInterrupt:
@@ -99,6 +103,16 @@ def main(argv=None):
         print(f"synergist {name}: internal error: {type(exc).__name__}: {_one_line(exc)} "
               "(run with --debug for the traceback)", file=sys.stderr)
         return 3
+
+
+def _one_line_warning(verb):
+    """A ``warnings.showwarning`` that prints ``synergist VERB: warning: MESSAGE`` as one line on
+    stderr (the message names its file; no source line, no install path)."""
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        print(f"synergist {verb}: warning: {' '.join(str(message).split())}", file=file or sys.stderr)
+
+    return show
 
 
 def _one_line(exc):

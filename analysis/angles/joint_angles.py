@@ -183,6 +183,11 @@ def compute(points, labels, rate_hz, *, units="m", side="auto", markers=None,
                 speeds[s] = (np.nan, 0)
     if side == "AUTO":
         side = max(avail, key=lambda s: (np.nan_to_num(speeds[s][0], nan=-1.0)))
+        for s, (found, miss) in markersets.incomplete_arms(labels, set_name).items():
+            # no silent switch: an arm that lost a marker (a corrupted label) cannot be chosen
+            warnings.warn(f"{where}: the {s} arm's markers are incomplete ({', '.join(miss)} missing; "
+                          f"{', '.join(found)} found): --side auto took the {side} arm, the only complete one; "
+                          f"give --side {s} and a marker map if the {s} arm throws", AngleWarning, stacklevel=2)
     wanted = list(mapping["thorax"].values())
     for lab in mapping[side].values():
         wanted += lab if isinstance(lab, list) else [lab]

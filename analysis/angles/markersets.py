@@ -168,6 +168,22 @@ def apply_map(labels, user, where="marker map"):
     return out
 
 
+def incomplete_arms(labels, set_name):
+    """{side: (found roles, missing roles)} of the arms of the known set ``set_name`` that the
+    labels name only in part (at least one arm role found, one missing); {} for other sets."""
+    spec = KNOWN_SETS.get(set_name)
+    out = {}
+    for side in SIDES if spec else ():
+        if side not in spec:
+            continue
+        arm, miss = _match_group(labels, spec[side])
+        miss = [m for m in miss if m in ARM_ROLES]
+        found = [r for r in arm if r in ARM_ROLES]
+        if miss and found:
+            out[side] = (found, miss)
+    return out
+
+
 def resolve(labels, markers=None, where="markers"):
     """(set name, map) for ``labels``: a known set, or ``markers`` (dict, or a .json/.toml path)."""
     if markers is None:

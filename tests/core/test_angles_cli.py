@@ -44,3 +44,18 @@ def test_angles_verb_errors_are_one_line(tmp_path, capsys):
     assert main(["angles", str(tmp_path / "x.csv"), "--out", str(tmp_path)]) == 1
     assert "reads a .c3d file" in capsys.readouterr().err
     assert main(["angles", str(PITCH), "--side", "X"]) == 2
+
+
+def test_warnings_are_one_line_naming_the_file(tmp_path):
+    """A Python warning on the command line is one line, ``synergist VERB: warning: FILE: ...``:
+    no source line, no install path (run in a child process, as a user would)."""
+    import subprocess
+    import sys
+
+    c3d = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real" / "markers_analogs.c3d"
+    p = subprocess.run([sys.executable, "-m", "synergist", "angles", str(c3d), "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert lines and all(ln.startswith(f"synergist angles: warning: {c3d}: ") for ln in lines), lines
+    assert not any("warnings.warn" in ln or "site-packages" in ln or ".py:" in ln for ln in lines), lines

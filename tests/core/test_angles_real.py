@@ -91,3 +91,28 @@ def test_upper_limb_trial_set_recognised_and_functional_centre_used():
     assert off.gh_method == "offset"
     # the two centres move the elevation by a few degrees only
     assert np.nanmedian(np.abs(off.deg("shoulder_elevation") - ja.deg("shoulder_elevation"))) < 10
+
+
+def test_a_corrupted_shoulder_label_is_no_silent_switch_of_the_throwing_arm():
+    """One corrupted label (LSHO) on the left-handed pitch: --side auto cannot pick the left arm
+    any more; it says so, naming the file, the missing role and what to do, instead of switching."""
+    from synergist.analysis import recordings
+
+    path = THROWS / PITCHES[1][0]
+    _need(path)
+    rec = recordings.load_c3d(path)
+    labels = [("LSHX" if lab == "LSHO" else lab) for lab in rec.point_labels]
+    assert labels != list(rec.point_labels)
+    with pytest.warns(A.AngleWarning, match=r"924\.c3d: the L arm's markers are incomplete \(SHO missing.*"
+                                             r"--side auto took the R arm.*give --side L"):
+        ja = A.compute(rec.points, labels, rec.point_rate, units=rec.point_units, source=str(path))
+    assert ja.side == "R"
+    with warnings.catch_warnings():  # the intact file: the left arm, and no such warning
+        warnings.simplefilter("error", A.AngleWarning)
+        try:
+            ok = A.compute(rec.points, list(rec.point_labels), rec.point_rate, units=rec.point_units,
+                           source=str(path))
+        except A.AngleWarning as w:
+            assert "incomplete" not in str(w), w
+        else:
+            assert ok.side == "L"
