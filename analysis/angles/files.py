@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .poi import points_of_interest
+
 from ...errors import SynergistError
 from .joint_angles import CONVENTIONS, DOFS, ISB_DOFS, PLAUSIBLE_DEG, THROW_DOFS
 
@@ -59,6 +61,7 @@ def summary(ja):
         "max_deg": {k: v["max_deg"] for k, v in stats.items()},
         "min_deg": {k: v["min_deg"] for k, v in stats.items()},
         "events": dict(ja.events),
+        "poi": points_of_interest(ja),
         "event_notes": dict(ja.event_notes),
         "long_gaps": [{"marker": m, "start_s": a, "stop_s": b} for m, a, b in ja.gaps],
         "units": "angles in degrees, time in s",

@@ -116,3 +116,29 @@ def test_a_corrupted_shoulder_label_is_no_silent_switch_of_the_throwing_arm():
             assert "incomplete" not in str(w), w
         else:
             assert ok.side == "L"
+
+
+@pytest.mark.parametrize("name,side,elbow_ref,er_ref", PITCHES)
+def test_angles_json_points_of_interest_match_the_dataset(tmp_path, name, side, elbow_ref, er_ref):
+    """angles.json's ``poi``: the throwing-phase elbow peak within 3 deg of the dataset's value
+    (the whole-clip maximum catches the wind-up), layback within 5 deg, the velocities of a pitch."""
+    import json
+
+    from synergist.cli import main
+
+    path = THROWS / name
+    _need(path)
+    assert main(["angles", str(path), "--out", str(tmp_path)]) == 0
+    poi = json.loads((tmp_path / "angles.json").read_text())["poi"]
+    lo, hi = poi["windows"]["throwing_phase_s"]
+    assert hi == pytest.approx(poi["release_s"]) and hi - lo == pytest.approx(0.3)
+    assert abs(poi["peak_elbow_flexion_deg"] - elbow_ref) <= 3.0, poi["peak_elbow_flexion_deg"]
+    assert abs(poi["peak_shoulder_external_rotation_deg"] - er_ref) <= 5.0, poi["peak_shoulder_external_rotation_deg"]
+    assert lo <= poi["mer_s"] <= hi and poi["foot_plant_s"] < poi["mer_s"]
+    # adult pitchers: elbow extension 2,000-3,500 deg/s, internal rotation 4,000-8,000 deg/s
+    assert 2000 < poi["peak_elbow_extension_velocity_deg_s"] < 3600
+    assert 4000 < poi["peak_shoulder_internal_rotation_velocity_deg_s"] < 8000
+    assert 500 < poi["peak_torso_rotation_velocity_deg_s"] < 1600
+    for block in ("at_foot_plant", "at_release", "at_mer"):
+        assert set(poi[block]) == {f"{d}_deg" for d in ("elbow_flexion", "forearm_pronation", "shoulder_abduction",
+                                                        "shoulder_horizontal_abduction", "shoulder_external_rotation")}
