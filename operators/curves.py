@@ -116,6 +116,8 @@ class SYNERGIST_OT_reduce_keys(jobs.Operator, bpy.types.Operator):
         counts = reduce_keys(context, obj, actions, settings(context).extract.key_tolerance)
         first = next(iter(counts.values()))
         self.report({"INFO"}, f"{len(counts)} Action(s) re-keyed; keys per synergy {first}")
+        if backups.last_pruned:
+            self.report({"WARNING"}, backups.prune_notice(actions[-1].name, backups.last_pruned, backups.limit(context)))
 
 
 class SYNERGIST_OT_reset_weights(jobs.Operator, bpy.types.Operator):

@@ -4,10 +4,14 @@ Every operation that replaces curves (Optimise, re-extraction, Reduce Keys, Cons
 Adapt's re-simulation of the sim Action, and Restore itself) first calls :func:`stash`: the
 Action is copied whole into a new backup Action, with a fake user so it survives saving,
 named "<action> | <operation> <YYYY-MM-DD HH:MM:SS>" and marked with :data:`BACKUP_KEY`
-(``{"of", "operation", "time", "seq", "id_type"}``). The newest backups come first
-(:func:`backups`, ordered by ``seq``, a counter that only grows). Each backed-up Action keeps
-at most :func:`limit` backups (add-on preference ``backup_limit``, default 10); older ones are
-removed, and only Actions that carry :data:`BACKUP_KEY` are ever removed.
+(``{"of", "operation", "time", "seq", "id_type", "name", "digest"}``). The newest backups come
+first (:func:`backups`, ordered by ``seq``, a counter that only grows). Each backed-up Action
+keeps at most :func:`limit` backups (add-on preference ``backup_limit``, default 10); older ones
+are removed, and only a backup that is still exactly what Synergist wrote (:func:`pristine`: its
+recorded name and a digest of its F-curves) is ever removed. A copy of a backup (Blender's
+duplicate keeps the record, under another name) is the user's own Action, not a backup; a
+backup the user edited or renamed is never removed. Every removal is said in one line
+(:data:`last_pruned`, the operators' report and the console), with how to keep a backup.
 
 :func:`restore` copies a backup's F-curves back into the Action it was taken from, exactly
 (keys, handles, every enum, extrapolation, modifiers), after stashing the current curves.
@@ -34,8 +38,40 @@ def limit(context=None):
     return int(getattr(prefs, "backup_limit", DEFAULT_LIMIT)) if prefs is not None else DEFAULT_LIMIT
 
 
+last_pruned = []  # the backup names the last stash removed (for the operator's report)
+
+
 def is_backup(action):
-    return action is not None and BACKUP_KEY in action.keys()
+    """A Synergist backup: it carries :data:`BACKUP_KEY` under the name it was made with (a copy
+    of a backup, named ``... .001`` by Blender, is the user's own Action)."""
+    if action is None or BACKUP_KEY not in action.keys():
+        return False
+    name = action[BACKUP_KEY].get("name")
+    return name is None or name == action.name
+
+
+def digest(action, id_type="OBJECT"):
+    """A hash of ``action``'s F-curves (paths, indices, every key attribute, modifiers)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for fc in sorted(fcurves.all_fcurves(action, _Owner(id_type)), key=lambda f: (f.data_path, f.array_index)):
+        c = fcurves.read_curve(fc)
+        h.update(f"{fc.data_path}[{fc.array_index}]".encode())
+        for k, v in sorted(vars(c).items()):
+            h.update(k.encode())
+            h.update(v.tobytes() if hasattr(v, "tobytes") else repr(v).encode())
+    return h.hexdigest()
+
+
+def pristine(action):
+    """Whether backup ``action`` is still exactly what Synergist wrote (its name and digest as
+    recorded); only such a backup may be pruned. Backups from before the record: pristine."""
+    if not is_backup(action):
+        return False
+    rec = action[BACKUP_KEY]
+    want = rec.get("digest")
+    return want is None or digest(action, rec.get("id_type", "OBJECT")) == want
 
 
 def info(action):
@@ -76,10 +112,20 @@ def stash(action, operation, id_type="OBJECT", keep=None, context=None):
             del backup[key]
     backup.name = _name(action.name, operation, stamp)
     backup[BACKUP_KEY] = {"of": action.name, "operation": operation, "time": stamp, "seq": seq,
-                          "id_type": id_type}
+                          "id_type": id_type, "name": backup.name, "digest": digest(backup, id_type)}
     backup.use_fake_user = True
-    prune(action.name, limit(context), keep=tuple(keep or ()) + (backup.name,))
+    n = limit(context)
+    last_pruned[:] = prune(action.name, n, keep=tuple(keep or ()) + (backup.name,))
+    if last_pruned:
+        print(f"Synergist: {prune_notice(action.name, last_pruned, n)}")
     return backup
+
+
+def prune_notice(of, removed, count):
+    """The one line that says which backups a stash removed and how to keep one."""
+    shown = ", ".join(removed[:3]) + (f" and {len(removed) - 3} more" if len(removed) > 3 else "")
+    return (f"removed {len(removed)} older backup(s) of {of} ({shown}): {count} are kept per Action "
+            "(Preferences > Add-ons > Synergist > Backups kept); duplicate or edit a backup to keep it for good")
 
 
 def prune(of, count, keep=()):
@@ -87,7 +133,7 @@ def prune(of, count, keep=()):
     (Synergist backups only; the names in ``keep`` stay). Returns the removed names."""
     removed = []
     for a in backups(of)[max(int(count), 1):]:
-        if a.name in keep or not is_backup(a):
+        if a.name in keep or not pristine(a):  # a backup the user edited or renamed is theirs
             continue
         removed.append(a.name)
         bpy.data.actions.remove(a)
@@ -111,7 +157,8 @@ def restore(backup, id_data=None, context=None):
     target = bpy.data.actions.get(meta["of"])
     if target is None or is_backup(target):
         target = backup.copy()
-        del target[BACKUP_KEY]
+        if BACKUP_KEY in target.keys():
+            del target[BACKUP_KEY]
         target.name = meta["of"]
         target.use_fake_user = True
         return target, None

@@ -89,6 +89,70 @@ def test_limit_removes_only_older_synergist_backups(keyed, monkeypatch):
     assert bpy.data.actions.get(look_alike.name) is look_alike
 
 
+def _fill_limit(action, ob, n=12, operation="Optimise"):
+    """``n`` more stashes; their seq numbers (names repeat within a second once one is removed)."""
+    return [backups.info(backups.stash(action, operation, ob.id_type))["seq"] for _ in range(n)]
+
+
+def _seqs():
+    return {int(a[backups.BACKUP_KEY]["seq"]) for a in bpy.data.actions if backups.BACKUP_KEY in a.keys()}
+
+
+def test_a_duplicate_of_a_backup_is_the_users_and_never_pruned(keyed):
+    """Key-loss path 1: Blender's duplicate of a backup keeps the backup record; the limit used
+    to delete that copy. The copy is the user's own Action now (not listed, never pruned)."""
+    ob, action, fc = keyed
+    first = backups.stash(action, "Optimise", ob.id_type)
+    first_name, first_seq = first.name, backups.info(first)["seq"]
+    mine = first.copy()  # what Shift+D / "Duplicate Action" does: the custom properties come along
+    assert backups.BACKUP_KEY in mine.keys() and mine.name != first_name
+    assert not backups.is_backup(mine) and mine not in backups.backups(action.name)
+    _fill_limit(action, ob)
+    assert mine.name in {a.name for a in bpy.data.actions} and mine[backups.BACKUP_KEY]["name"] == first_name
+    holders = [a.name for a in bpy.data.actions
+               if backups.BACKUP_KEY in a.keys() and int(a[backups.BACKUP_KEY]["seq"]) == first_seq]
+    assert holders == [mine.name]  # the pristine original went; only the user's copy holds its record
+
+
+def test_a_backup_the_user_edited_is_never_pruned(keyed):
+    """Key-loss path 2: a backup edited in place (its keys moved by hand) is the user's work."""
+    ob, action, fc = keyed
+    edited = backups.stash(action, "Optimise", ob.id_type)
+    edited_name = edited.name
+    assert backups.pristine(edited)
+    efc = next(iter(fcurves.all_fcurves(edited, ob)))
+    fcurves.write_keys(efc, [1, 10, 20], [0.0, 0.7, 0.25])  # the user's hand edit in the backup
+    assert not backups.pristine(edited) and backups.is_backup(edited)  # still offered by Restore
+    seqs = _fill_limit(action, ob)
+    assert bpy.data.actions.get(edited_name) is edited
+    assert len([a for a in backups.backups(action.name) if backups.pristine(a)]) == 10
+    assert seqs[0] not in _seqs() and seqs[-1] in _seqs()
+
+
+def test_a_pruned_hand_edit_is_said_in_one_line_with_how_to_keep_it(keyed, capsys):
+    """Key-loss path 3: a hand edit that an operation replaced lives on only in its backup; after
+    the limit's worth of curve-replacing operations (e.g. Reduce Keys x10) that backup goes, and
+    the user is told which backups went and how to keep one (before: removed without a word)."""
+    ob, action, fc = keyed
+    fcurves.write_keys(fc, [1, 10, 20], [0.0, 0.9, 0.25])  # the hand edit
+    hand = backups.stash(action, "Optimise", ob.id_type).name  # Optimise replaces it: the edit is in `hand`
+    fcurves.write_keys(fc, [1, 10, 20], [0.0, 0.5, 0.25])
+    for _ in range(10):
+        backups.stash(action, "Reduce Keys", ob.id_type)
+    assert hand not in {a.name for a in bpy.data.actions} and backups.last_pruned == [hand]
+    line = backups.prune_notice(action.name, backups.last_pruned, backups.limit())
+    assert "\n" not in line and hand in line and "duplicate or edit a backup to keep it" in line
+    assert f"Synergist: {line}" in capsys.readouterr().out
+    # and the way out works: a duplicate made before the limit is reached stays
+    fcurves.write_keys(fc, [1, 10, 20], [0.0, 0.8, 0.25])
+    hand2 = backups.stash(action, "Optimise", ob.id_type)
+    kept = hand2.copy()
+    for _ in range(10):
+        backups.stash(action, "Reduce Keys", ob.id_type)
+    assert bpy.data.actions.get(kept.name) is kept
+    assert next(iter(fcurves.all_fcurves(kept, ob))).keyframe_points[1].co[1] == pytest.approx(0.8, abs=1e-6)
+
+
 def test_restore_stashes_first_and_survives_save_and_reload(keyed, tmp_path):
     ob, action, fc = keyed
     original = state(ob, action)
