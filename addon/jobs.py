@@ -141,6 +141,44 @@ def guarded(op, fn, *args):
         return False, report_error(op, exc)
 
 
+# -- transactions: an apply that fails midway leaves the scene as it was ---------------------------
+
+# the data-block collections an apply may add to (removed again on a rollback)
+_ID_COLLECTIONS = ("actions", "objects", "meshes", "curves", "texts", "images", "collections", "materials")
+
+
+def _undo_push(message):
+    try:
+        return bpy.ops.ed.undo_push(message=message) == {"FINISHED"}
+    except RuntimeError:  # no undo stack (undo disabled, no window manager)
+        return False
+
+
+def transaction(title):
+    """Begin an apply: an undo step "Before <title>" (the state a rollback returns to) and the
+    names of the data-blocks there are now. Returns the mark :func:`rollback` takes."""
+    pushed = _undo_push(f"Before {title}")
+    names = {c: {i.name for i in getattr(bpy.data, c)} for c in _ID_COLLECTIONS}
+    return {"title": title, "undo": pushed, "names": names}
+
+
+def rollback(mark):
+    """Undo what an apply wrote before it failed: back to the mark's undo step (memfile undo, works
+    in background bpy too), else remove the data-blocks it created (edits of existing ones stay:
+    there was no undo stack)."""
+    if mark["undo"] and _undo_push(f"{mark['title']} failed"):
+        try:
+            if bpy.ops.ed.undo() == {"FINISHED"}:
+                return True
+        except RuntimeError:
+            pass
+    for c, before in mark["names"].items():
+        coll = getattr(bpy.data, c)
+        for name in [i.name for i in coll if i.name not in before]:
+            coll.remove(coll[name])
+    return False
+
+
 # -- the running job: one at a time, status on the WindowManager --------------------------------
 
 _running = {"title": "", "owner": None}
@@ -237,8 +275,19 @@ class JobOperator:
         return False
 
     def _apply_or_report(self, context, inputs, result):
-        ok, ret = guarded(self, self.apply, context, inputs, result)
-        return (ret or {"FINISHED"}) if ok else ret
+        """Apply inside a transaction (:func:`transaction`): an apply that fails is rolled back.
+        The undo step of a success: the modal path's is Blender's own (bl_options UNDO), the
+        synchronous ``execute`` pushes one."""
+        mark = transaction(self.job_title)
+        try:
+            ok, ret = guarded(self, self.apply, context, inputs, result)
+        except BaseException:
+            rollback(mark)
+            raise
+        if not ok:
+            rollback(mark)
+            return ret
+        return ret or {"FINISHED"}
 
     def execute(self, context):
         if self.modal_from_execute and _interactive(context):
@@ -253,7 +302,12 @@ class JobOperator:
             ok, result = guarded(self, job.run_sync)
         except Cancelled:
             return {"CANCELLED"}
-        return self._apply_or_report(context, inputs, result) if ok else result
+        if not ok:
+            return result
+        ret = self._apply_or_report(context, inputs, result)
+        if "FINISHED" in ret:  # bpy.ops from a script (and background bpy) pushes no step of its own
+            _undo_push(self.job_title)
+        return ret
 
     def invoke(self, context, event):
         if not _interactive(context):

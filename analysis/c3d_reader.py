@@ -406,8 +406,10 @@ def _decode(reader, handle, offset, n, n_points, n_analog, per_frame, scale, pro
             raw_p = np.ascontiguousarray(rows[:, :p_bytes])
             if is_float:
                 w = floats(raw_p).reshape(k, n_points, 4)
-                xyz = w[..., :3].astype(np.float64)
-                with np.errstate(invalid="ignore"):  # as the package: the 4th word cast to int32
+                # a signalling NaN cast to float64 raises "invalid" (it stays NaN and is marked bad
+                # below); as the package, the 4th word cast to int32
+                with np.errstate(invalid="ignore"):
+                    xyz = w[..., :3].astype(np.float64)
                     residual = w[..., 3].astype(np.int32)
                 bad = (residual < 0) | ~np.isfinite(w).all(axis=2)
             else:
@@ -419,8 +421,9 @@ def _decode(reader, handle, offset, n, n_points, n_analog, per_frame, scale, pro
         if n_analog:
             raw_a = np.ascontiguousarray(rows[:, p_bytes:])
             a = floats(raw_a) if is_float else raw_a.view(a_type)
-            a = a.reshape(k * per_frame, n_analog).T.astype(np.float64)
-            analog[:, first * per_frame:(first + k) * per_frame] = (a - zero) * gain
+            with np.errstate(invalid="ignore", over="ignore"):  # NaN / huge samples stay NaN / inf
+                a = a.reshape(k * per_frame, n_analog).T.astype(np.float64)
+                analog[:, first * per_frame:(first + k) * per_frame] = (a - zero) * gain
         if progress is not None:
             progress((first + k) / n)
     return points, analog

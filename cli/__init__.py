@@ -29,6 +29,7 @@ VERBS = {
     "motion-synergies": "motion_synergies",
     "direct": "direct",
     "study": "study",
+    "batch": "batch",
 }
 
 _HELP = {
@@ -42,6 +43,7 @@ _HELP = {
     "motion-synergies": "synergies from motion alone (inverse dynamics + static optimisation + NMF), no EMG",
     "direct": "direct the throw: re-optimise the c_i keys for a release speed or a target point",
     "study": "multi-subject study (Chapter 3): release features, synergies per condition, common strategy",
+    "batch": "run a dataset (files, folders, a study manifest) through a chain of verbs on Dask, resumable",
 }
 
 

@@ -5,9 +5,14 @@ INPUT (a C3D with markers or an angles.csv: the first pose and the release time)
 ``--release-speed +10%``, ``--target X Y Z`` (m, where the drag-free ball must land),
 ``--release-height H`` (m). Writes ``--out`` R.json with ``goal``, ``achieved``
 (``release_speed_m_s``, ``release_height_m``, ``release_direction``, ``landing_m``),
-``errors``, the new C and keys; ``--synergies-out`` a synergies.json with the new C.
+``errors``, ``reached`` (every goal within its tolerance; exit code 4 when not, with the goal, what
+was achieved and what held the throw back: keys at their bounds, saturated muscles), the new C and
+keys; ``--synergies-out`` a synergies.json with the new C. Goals outside physical ranges are
+refused up front: release speed 0-60 m/s (or at most +400 %), height -1..4 m, targets within 200 m.
 The core is ``workflows.direct_files`` -> ``sim.direct``.
 """
+
+import sys
 
 from ..workflows import direct_files
 from ..errors import SynergistError
@@ -47,4 +52,7 @@ def run(args):
     for key, value in rep["errors"].items():
         print(f"error {key} {value:.4g}")
     print(f"release frame {rep['release_frame']}; {rep['message']}; seconds {rep['seconds']:.2f}; wrote {args.out}")
+    if not rep["reached"]:
+        print(f"synergist direct: {rep['message']}", file=sys.stderr)
+        return 4  # as optimise's no progress: the report is written, the goal is not met
     return 0

@@ -140,7 +140,9 @@ def _build_of(path):
     try:
         from ..sim.myoarm.arm import MyoArm
 
-        opts = json.loads(Path(path).read_text())["motion"]["model"]
+        from ..analysis.json_file import read_json
+
+        opts = read_json(path, "synergies")["motion"]["model"]
         if opts.get("model") != MyoArm.kind:  # synergies of another arm: no build to take over
             return ""
         opts = opts["options"]
@@ -149,7 +151,7 @@ def _build_of(path):
         if opts.get("kinematic"):
             text.append("kinematic=" + "+".join(opts["kinematic"]))
         return ",".join(text)
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+    except (SynergistError, OSError, ValueError, KeyError, TypeError, AttributeError):
         return ""  # _drive reports what is wrong with the file
 
 
@@ -163,13 +165,17 @@ def _drive(args, targets):
         return ch, W, C, f"EMG of {args.emg}: {args.n} synergies"
     if not getattr(args, "synergies", None):
         raise SynergistError("--model myoarm: drive the arm with --emg FILE or --synergies FILE")
+    from ..analysis import bounded_input as B
+    from ..analysis.json_file import read_json
+
+    syn = read_json(args.synergies, "synergies")  # bounded: size, nesting, number length
     try:
-        syn = json.loads(Path(args.synergies).read_text())
         ch, W = list(syn["muscles"]), np.asarray(syn["W"], dtype=float)
         trial = syn["trials"][0] if syn.get("trials") else None
         C = np.asarray(trial["C"], dtype=float) if trial else None
-        rate = float(trial.get("rate", targets.rate_hz)) if trial else targets.rate_hz
-        t0 = float(trial.get("t0_s", 0.0)) if trial else 0.0
+        rate = B.number(trial.get("rate", targets.rate_hz), f"{args.synergies}: trials[0].rate",
+                        kind="rate_hz") if trial else targets.rate_hz
+        t0 = B.number(trial.get("t0_s", 0.0), f"{args.synergies}: trials[0].t0_s", kind="time_s") if trial else 0.0
     except (OSError, ValueError, KeyError, IndexError, TypeError, AttributeError) as exc:
         raise SynergistError(f"{args.synergies}: not a synergies JSON with muscles, W, trials[C] "
                              f"({' '.join(str(exc).split())})") from None
@@ -196,18 +202,24 @@ def run(args, verb):
 
     if not getattr(args, "targets", None) or Path(args.targets).suffix.lower() != ".c3d":
         raise SynergistError(f"{verb} --model myoarm: give the markers' C3D with --targets FILE.c3d")
+    map_file = getattr(args, "muscle_map", None)
+    if map_file:  # a bad map file is refused before the arm is built or the targets read
+        from ..sim.myoarm import muscle_map as MM
+
+        MM.load_settings(map_file)
     build = args.myoarm or ""
     made_with = _build_of(getattr(args, "synergies", None)) if not build else ""
     if made_with:  # MyoArm's own synergies: run them on the build they were made on
         print(f"note: --myoarm {made_with} (the build {args.synergies} was made with; give --myoarm to override)")
         build = made_with
-    arm = load_arm("myoarm", **_options(build))
+    options = _options(build)
+    # the targets are read before the arm is built (seconds, hundreds of MB): a bad file fails first
     ja = angles.from_c3d(args.targets, side=getattr(args, "side", "auto") or "auto",
                          markers=getattr(args, "markers", None))
+    arm = load_arm("myoarm", **options)
     tg = Tg.from_angles(ja, arm.model)
     ch, W, C, drive_note = _drive(args, tg)
     weights = _weights(args.dof_weights)
-    map_file = getattr(args, "muscle_map", None)
     report = {"verb": verb, "targets": str(args.targets), "drive": drive_note, "seed": args.seed}
     kin = tuple(arm.options.get("kinematic") or ())
     report["kinematic_dofs"] = list(kin)

@@ -4,14 +4,17 @@ Writes DIR/study.json (per subject r2/VAF vs N, W_s, release features and rank-s
 coefficients per condition with energy and cross-correlations; the common strategy by NMF on
 all trials (W_All) and by k-means++ / hierarchical clustering of the subjects' synergies
 (W_kmeans, silhouette per k, dendrogram)) and the PNG plots. ``--demo N`` runs a synthetic
-study of N subjects instead of a manifest (``demo.study``).
+study of N subjects instead of a manifest (``demo.study``). MANIFEST may be a batch's
+``DIR/batch.json`` (``synergist batch`` over a study manifest): the study then runs on the
+batch's results, each trial's activations.csv (or synergies.json) and hand marker
+(``workflows.batch_study``).
 """
 
 HELP = "multi-subject study (Chapter 3): release features, synergies per condition, common strategy"
 
 
 def add_arguments(parser):
-    parser.add_argument("manifest", nargs="?", help="study manifest (.csv or .toml)")
+    parser.add_argument("manifest", nargs="?", help="study manifest (.csv or .toml), or a batch's DIR/batch.json")
     parser.add_argument("--out", required=True, help="output folder (study.json and PNG plots)")
     parser.add_argument("--n", type=int, default=None, help="number of synergies (default: by rule)")
     parser.add_argument("--n-max", type=int, default=None, help="largest N of the sweep (default min(D-1, 5))")
@@ -35,7 +38,12 @@ def run(args):
     if args.demo:
         st, _ = demo_study.make_study(n_subjects=args.demo, seed=args.seed)
     elif args.manifest:
-        st = study.read_manifest(args.manifest)
+        from ..workflows import batch_study
+
+        if batch_study.is_batch_index(args.manifest):
+            st = batch_study.study_from_batch(args.manifest)
+        else:
+            st = study.read_manifest(args.manifest)
     else:
         raise SynergistError("give a MANIFEST (.csv or .toml) or --demo SUBJECTS")
     executor = args.executor

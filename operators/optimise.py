@@ -31,7 +31,8 @@ class SYNERGIST_OT_optimise(jobs.JobOperator, bpy.types.Operator):
         self.report({"INFO"}, "Optimised in {:.1f} s (previous curves in {}); r² {}".format(
             result.seconds, backup.name,
             ", ".join(f"{d} {result.r2_before[d]:.3f} -> {result.r2_after[d]:.3f}"
-                      for d in (DOFS if DOFS[0] in result.r2_after else result.r2_after))))
+                      for d in (DOFS if DOFS[0] in result.r2_after else result.r2_after))) +
+            (f"; re-keyed: {inputs.note}" if getattr(inputs, "note", "") else ""))
 
 
 # Restore (synergist.restore_backup) lives in operators/backups.py.

@@ -6,9 +6,11 @@ Also: fill the bone pickers from auto-detection, and switch the rig between targ
 """
 
 import bpy
+import numpy as np
 
 from ..addon import jobs
 from ..addon.props import settings
+from ..addon.props.sim import set_bone_axes
 from ..addon.scene import armature, simulate
 from ..sim.thesis.description import DOFS
 from . import common
@@ -44,7 +46,8 @@ class SYNERGIST_OT_simulate(jobs.JobOperator, bpy.types.Operator):
 
 
 class SYNERGIST_OT_detect_bones(jobs.Operator, bpy.types.Operator):
-    """Fill the arm bone pickers from the rig's bone names (Rigify, Mixamo, BVH, demo arm)"""
+    """Fill the arm bone pickers (by name: Rigify, Mixamo, CMU, iPi, HumanIK, UE, Daz, Auto-Rig Pro; else by
+    hierarchy) and each hinge's flexion axis (from the target Action's motion, else the rest geometry)"""
 
     bl_idname = "synergist.detect_bones"
     bl_label = "Detect Arm Bones"
@@ -56,9 +59,26 @@ class SYNERGIST_OT_detect_bones(jobs.Operator, bpy.types.Operator):
 
     def run(self, context):
         s = settings(context).sim
-        kind, bones = armature.detect_arm_bones(simulate.find_rig(context.scene))
+        rig = simulate.find_rig(context.scene)
+        kind, bones = armature.detect_arm_bones(rig)
+        hinges, lines = detect_axes(context.scene, rig, bones)  # all found before anything is written
         s.bone_upper_arm, s.bone_forearm, s.bone_hand = bones
-        self.report({"INFO"}, f"Found a {kind} arm: {', '.join(bones)}")
+        set_bone_axes(s, hinges, lines)
+        self.report({"INFO"}, f"Found a {kind} arm: {', '.join(bones)}; flexion axes: {'; '.join(lines)}")
+
+
+def detect_axes(scene, rig, bones):
+    """(three armature.HingeAxis, evidence lines) of the arm ``bones`` (upper arm, forearm, hand) of
+    ``rig`` over its target Action's frame range (none: the rest geometry)."""
+    arm = armature.detect_arm(rig, bones)
+    other = armature.detect_arm_bones(rig, "L")[1][0] if armature.has_arm(rig, "L") else None
+    action = simulate.target_action(scene, rig)
+    frames = None
+    if action is not None:
+        lo, hi = (int(round(f)) for f in action.frame_range)
+        frames = np.arange(lo, max(hi, lo + 1) + 1, dtype=float)
+    hinges = armature.detect_hinge_axes(rig, arm, action, frames, other)
+    return hinges, [armature.axis_line(n, h) for n, h in zip(armature.HINGES, hinges)]
 
 
 class SYNERGIST_OT_show_motion(jobs.Operator, bpy.types.Operator):

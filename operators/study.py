@@ -57,4 +57,34 @@ class SYNERGIST_OT_study_subjects(jobs.Operator, bpy.types.Operator):
         self.report({"INFO"}, f"{added} subject(s) added")
 
 
-CLASSES = (SYNERGIST_OT_run_study, SYNERGIST_OT_study_subjects)
+class SYNERGIST_OT_run_batch(jobs.JobOperator, bpy.types.Operator):
+    """Run the manifest's trials (or a folder's recordings) through the batch steps on a local
+    pool (Dask when installed in Blender's Python), one folder per trial and batch.json in the
+    batch folder; Esc stops it and keeps the finished trials; a rerun resumes"""
+
+    bl_idname = "synergist.run_batch"
+    bl_label = "Run Batch"
+    bl_options = {"REGISTER"}
+    job_title = "Batch"
+
+    @classmethod
+    def can_run(cls, context):
+        if context.scene is None:
+            return False
+        st = settings(context).study
+        if not st.manifest_path.strip():
+            return common.refuse(cls, "batch: no manifest is set (Study panel > Manifest)")
+        return bool(st.batch_dir.strip()) or common.refuse(cls, "batch: no batch folder is set")
+
+    def gather(self, context):
+        return study.build_batch_inputs(context)
+
+    compute = staticmethod(study.compute_batch)
+
+    def apply(self, context, inputs, result):
+        line = study.apply_batch(context, inputs, result)
+        level = {"WARNING"} if result["failed"] else {"INFO"}
+        self.report(level, f"Batch: {line}; the study now reads {result['index']}")
+
+
+CLASSES = (SYNERGIST_OT_run_study, SYNERGIST_OT_study_subjects, SYNERGIST_OT_run_batch)

@@ -52,6 +52,8 @@ class SYNERGIST_PT_arm_model(common.SynergistPanel, bpy.types.Panel):
         if not room.FULL_ROTATIONS:
             layout.label(text="Hinge angles on the mapped bones (above)")
             return
+        for prop in room.PROTOCOL_SETTINGS:  # MyoArm: All 7 DoF / Thesis protocol
+            layout.prop(s, prop)
         if room.MUSCLE_PATHS:
             layout.prop(s, "muscle_paths")
         rig = cfg.extract.armature

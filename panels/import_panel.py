@@ -14,9 +14,12 @@ class SYNERGIST_PT_import(common.SynergistPanel, bpy.types.Panel):
         s = cfg.extract
         layout.prop(s, "character")
         layout.prop(s, "rate_mode")
+        layout.prop(s, "import_scale")
         col = layout.column(align=True)
         col.prop(s, "drive_arm")
         col.prop(s, "armature")
+        if s.armature is None:
+            col.prop(s, "new_arm")
         layout.operator("synergist.import_mocap", icon="IMPORT")
         layout.operator("synergist.drive_arm", icon="CON_TRACKTO")
 

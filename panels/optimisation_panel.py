@@ -35,6 +35,8 @@ class SYNERGIST_PT_optimisation(common.SynergistPanel, bpy.types.Panel):
         if not s.opt_has_result:
             layout.label(text="No optimisation yet")
             return
+        if s.opt_note:
+            layout.label(text=f"Re-keyed: {s.opt_note}", icon="INFO")
         col = layout.column(align=True)
         col.label(text=f"r²       before   after   ({s.opt_seconds:.1f} s)")
         for i, dof in enumerate(DOFS):

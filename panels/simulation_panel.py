@@ -52,12 +52,14 @@ class SYNERGIST_PT_simulation(common.SynergistPanel, bpy.types.Panel):
             row.prop(s, axis_prop, text="")
         text, icon = _bone_map_line(rig, bone_names(s))
         box.label(text=text, icon=icon)
+        for line in s.axes_evidence.splitlines():  # Detect Arm Bones' flexion axes and their evidence
+            box.label(text=line, icon="EMPTY_AXIS")
         col = layout.column(align=True)
         col.prop(s, "height_m")
         col.prop(s, "mass_kg")
         col.prop(s, "moment_arms")
         box = layout.box()
-        box.label(text="Model muscle <- EMG muscle")
+        box.label(text="Model muscle <- EMG muscle (none: no drive)")
         for k in range(1, 7):
             m = f"m{k}"
             action = "flexor" if MOMENT_ARMS_M[m] > 0 else "extensor"

@@ -22,6 +22,13 @@ class SYNERGIST_PT_study(common.SynergistPanel, bpy.types.Panel):
         layout.prop(st, "source", expand=True)
         if st.source == "MANIFEST":
             layout.prop(st, "manifest_path")
+            box = layout.box()
+            box.label(text="Batch: each trial through the steps (synergist batch)")
+            box.prop(st, "batch_steps")
+            box.prop(st, "batch_dir")
+            box.operator("synergist.run_batch", icon="PLAY")
+            if st.batch_summary:
+                box.label(text=f"Last batch: {st.batch_summary}")
         else:
             layout.label(text=f"{sum(r.include for r in cfg.extract.recordings)} included recordings "
                               "(EMG panel: subject, condition)")

@@ -32,6 +32,8 @@ class SYNERGIST_PT_throw(common.SynergistPanel, bpy.types.Panel):
         row = layout.row(align=True)
         row.prop(s, "throw_release_frame")
         row.prop(s, "throw_max_iter")
+        if s.throw_goal == "TARGET":
+            layout.prop(s, "throw_tolerance_m")
         row = layout.row(align=True)
         row.operator("synergist.throw_to_target", icon="PLAY")
         row.operator("synergist.restore_backup", text="", icon="LOOP_BACK")

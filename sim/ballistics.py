@@ -51,6 +51,12 @@ def _vec(x, what):
     return x
 
 
+def positions(p0, v0, t, g=G_M_S2):
+    """Drag-free positions (n x 3) m at times ``t`` (n,) s after leaving ``p0`` (m) with ``v0`` (m/s)."""
+    t = np.asarray(t, dtype=float).ravel()[:, None]
+    return np.asarray(p0, dtype=float) + np.asarray(v0, dtype=float) * t + 0.5 * np.array([0.0, 0.0, -g]) * t ** 2
+
+
 def landing_time(p0, v0, land_z_m=0.0, g=G_M_S2):
     """Time (s) at which the drag-free ball first comes down through z = ``land_z_m`` (m)
     (the later root of z(t) = land_z_m); NaN if it never gets there (apex below it)."""
@@ -74,7 +80,7 @@ def flight(p0, v0, land_z_m=0.0, drag=None, g=G_M_S2, samples=50):
             raise SynergistError(f"ballistics: the ball released at height {p0[2]:.3f} m with vertical speed "
                                  f"{v0[2]:.3f} m/s never comes down through z = {land_z_m:.3f} m")
         t = np.linspace(0.0, t_land, samples)
-        path = p0 + v0 * t[:, None] + 0.5 * np.array([0.0, 0.0, -g]) * t[:, None] ** 2
+        path = positions(p0, v0, t, g)
         t_apex = min(max(v0[2] / g, 0.0), t_land)
         apex = p0[2] + v0[2] * t_apex - 0.5 * g * t_apex ** 2
         return Flight(landing_m=path[-1].copy(), time_s=float(t_land), apex_m=float(apex), t=t, path_m=path)

@@ -39,6 +39,12 @@ from . import solver
 
 
 
+SPEED_RANGE_M_S = (0.0, 60.0)   # goal release speeds (m/s) taken at all
+FACTOR_MAX = 5.0                 # at most 5 x the original speed (+400 %)
+HEIGHT_RANGE_M = (-1.0, 4.0)     # goal release heights (m) above the base
+TARGET_RANGE_M = 200.0           # targets within 200 m of the base
+
+
 @dataclass(frozen=True)
 class Goals:
     """Task goals at release. Give any of: ``release_speed_m_s`` (m/s) or
@@ -69,6 +75,20 @@ class Goals:
             v = getattr(self, name)
             if v is not None and (np.shape(v) != (3,) or not np.all(np.isfinite(np.asarray(v, dtype=float)))):
                 raise SynergistError(f"direct: goal {name} = {v!r} is not 3 finite numbers")
+        lo, hi = SPEED_RANGE_M_S
+        if self.release_speed_m_s is not None and not lo < self.release_speed_m_s <= hi:
+            raise SynergistError(f"direct: goal release speed {self.release_speed_m_s:g} m/s is outside "
+                                 f"{lo:g}-{hi:g} m/s (the fastest human throws are about 48 m/s)")
+        if self.release_speed_factor is not None and not 0.0 < self.release_speed_factor <= FACTOR_MAX:
+            raise SynergistError(f"direct: goal release speed change {100 * (self.release_speed_factor - 1):+.0f}% "
+                                 f"is outside -100%..+{100 * (FACTOR_MAX - 1):.0f}%")
+        lo, hi = HEIGHT_RANGE_M
+        if self.release_height_m is not None and not lo <= self.release_height_m <= hi:
+            raise SynergistError(f"direct: goal release height {self.release_height_m:g} m is outside "
+                                 f"{lo:g}..{hi:g} m above the base")
+        if self.target_m is not None and (np.linalg.norm(np.asarray(self.target_m, dtype=float)) > TARGET_RANGE_M):
+            raise SynergistError(f"direct: target {tuple(float(x) for x in self.target_m)} m is more than "
+                                 f"{TARGET_RANGE_M:g} m away")
         if self.release_direction is not None and np.linalg.norm(self.release_direction) < 1e-9:
             raise SynergistError("direct: goal release_direction is the zero vector")
         if all(getattr(self, n) is None for n in ("release_speed_m_s", "release_speed_factor", "release_height_m",
@@ -135,9 +155,13 @@ class DirectResult:
     seed: int
     message: str = ""
     settings: dict = field(default_factory=dict)
+    reached: bool = True          # every goal within its tolerance (DirectSettings.tol_*)
+    unmet: dict = field(default_factory=dict)  # goal -> error in units of its tolerance, for goals not reached
+    limits: dict = field(default_factory=dict)  # what held the throw back: keys at their bounds, saturated muscles
 
     def report(self):
         return {"goal": self.goal, "original": self.original, "achieved": self.achieved, "errors": self.errors,
+                "reached": bool(self.reached), "unmet": self.unmet, "limits": self.limits,
                 "release_frame": int(self.release_frame), "r2_joints_to_release": self.r2_joints,
                 "seconds": round(float(self.seconds), 4), "iterations": int(self.iterations),
                 "rollouts": int(self.rollouts), "seed": int(self.seed), "message": self.message,
@@ -151,12 +175,15 @@ class Throw:
     default); ``base`` the trunk's ``sim.base.BaseTrajectory`` (at least the throw's frames:
     a run up to the release uses its first frames) or None; ``threads`` rollout threads;
     ``baseline`` (muscles,) excitations added to W c (a muscle map's baseline), clipped to
-    [0, 1]. Where the arm offers a linearisable rollout (``arm.linear_rollout``: the thesis
+    [0, 1]; ``release_hand(states) -> (pos, vel)`` (B x nstate -> B x 3, B x 3) the hand the
+    goals are measured on at release (None: the model's). Where the arm offers a linearisable rollout (``arm.linear_rollout``: the thesis
     arm's ``sim.thesis.sensitivity.ArmRollout``) it is ``roll`` and :func:`direct` uses the
     tangent-linear Jacobian; else ``roll`` is None (finite differences)."""
 
-    def __init__(self, arm, rate_hz=100.0, q0=None, qd0=None, base=None, threads=2, baseline=None):
+    def __init__(self, arm, rate_hz=100.0, q0=None, qd0=None, base=None, threads=2, baseline=None,
+                 release_hand=None):
         self.arm, self.model, self.rate_hz = arm, arm.model, float(rate_hz)
+        self.release_hand = release_hand
         self.muscles, self.joints = list(arm.muscles), list(arm.dofs)
         self.q0, self.qd0, self.base, self.threads = q0, qd0, base, int(threads)
         self.baseline = None if baseline is None else np.asarray(baseline, dtype=float)
@@ -183,6 +210,12 @@ class Throw:
     def hand(self, states):
         """Hand position (... x 3) m and linear velocity (... x 3) m/s (world) at ``states``."""
         return self.arm.hand(states)
+
+    def hand_at_release(self, states):
+        """The goals' hand (B x 3 m, B x 3 m/s) at the release ``states`` (B x nstate): the
+        ``release_hand`` callable given (e.g. the rig's hand in the scene for the arm's state),
+        else the model's hand."""
+        return self.hand(states) if self.release_hand is None else self.release_hand(states)
 
 
 bind = Throw
@@ -222,15 +255,24 @@ def original_release(arm, W, C, release_frame=None, land_z_m=0.0):
     U = np.asarray(W, dtype=float) @ np.asarray(C, dtype=float)
     base = getattr(arm, "baseline", None)
     U = np.clip(U.T if base is None else U.T + base[None, :], 0.0, 1.0)
-    pos, vel = arm.hand(arm.run(U[None])[0])
+    states = arm.run(U[None])[0]
+    pos, vel = arm.hand(states)
     speed = np.linalg.norm(vel, axis=1)
     rel = int(np.argmax(speed[1:-1])) + 1 if release_frame is None else int(release_frame)
     if not 0 <= rel < len(speed):
         raise SynergistError(f"direct: release frame {rel} is outside the {len(speed)} frames")
-    out = release_summary(pos[rel], vel[rel], land_z_m)
+    p_rel, v_rel = _release_hand(arm, states[rel][None])  # the goals' hand (the model's unless bound)
+    out = release_summary(p_rel[0], v_rel[0], land_z_m)
     out["release_frame"] = rel
     out["release_time_s"] = rel / arm.rate_hz
     return out
+
+
+def _release_hand(arm, states):
+    """(pos, vel) of the goals' hand at release ``states`` (B x nstate): ``arm.hand_at_release``
+    where the arm has it (:class:`Throw`), else ``arm.hand``."""
+    fn = getattr(arm, "hand_at_release", None)
+    return fn(states) if fn is not None else arm.hand(states)
 
 
 class _Problem:
@@ -256,8 +298,9 @@ class _Problem:
             raise SynergistError(f"direct: release frame {rel} is outside the {self.T} frames")
         self.rel = int(rel)
         self.q_orig = arm.angles(full)[:self.rel + 1]
+        p_rel, v_rel = _release_hand(arm, full[self.rel][None])
         self.land_z = float(goals.target_m[2]) if goals.target_m is not None else 0.0
-        self.original = release_summary(pos[self.rel], vel[self.rel], self.land_z)
+        self.original = release_summary(p_rel[0], v_rel[0], self.land_z)
         self.original["release_frame"] = self.rel
         self.original["release_time_s"] = self.rel / arm.rate_hz
         self.goal = {}
@@ -333,7 +376,7 @@ class _Problem:
             C = self._curves(v)
             outs.append({"values": v, "W": W, "C": C, "u": self._u(W, C[:, :self.Tr])})
         states = self.arm.run(np.stack([o["u"] for o in outs]))
-        pos, vel = self.arm.hand(states[:, self.rel])
+        pos, vel = _release_hand(self.arm, states[:, self.rel])
         self.evals += len(outs)
         for o, st, p, v in zip(outs, states, pos, vel):
             q = self.arm.angles(st)
@@ -426,7 +469,7 @@ class _Problem:
         for j in range(self.arm.model.nq + self.arm.model.nv):
             sp = st.copy()
             sp[1 + j] += eps
-            p, v = self.arm.hand(sp[None])
+            p, v = _release_hand(self.arm, sp[None])
             dg[:, j] = (self._goal_residual(p[0], v[0]) - r0) / eps
         J_goal = dg @ Sx
         J_q = (dq * self.q_scale[None, :, None]).reshape(-1, n)
@@ -453,6 +496,9 @@ def _errors(goal, achieved):
     if "landing_m" in goal:
         out["landing_m"] = float(np.linalg.norm(np.asarray(achieved["landing_m"]) - np.asarray(goal["landing_m"])))
     return out
+
+
+goal_errors = _errors  # errors of an ``achieved`` dict (release_summary) against a goal dict
 
 
 def direct(arm, W, C, goals, settings=None, progress=None, cancel=None):
@@ -498,13 +544,50 @@ def direct(arm, W, C, goals, settings=None, progress=None, cancel=None):
     achieved = release_summary(best["pos"], best["vel"], prob.land_z)
     from ..analysis import metrics
 
+    resid = np.asarray(best["r"][:prob.n_goal()], dtype=float)
+    names = _goal_names(prob.goal)
+    unmet = {n: float(abs(v)) for n, v in zip(names, resid) if not abs(v) <= 1.0}
+    limits = _limits(prob, best)
+    if unmet:
+        message = (f"goal not reached ({', '.join(f'{n} {v:.3g} x its tolerance' for n, v in unmet.items())}; "
+                   f"{limits['keys_at_bounds']} of {limits['keys']} free keys at their bounds, "
+                   f"{limits['saturated_muscles']} of {limits['muscles']} muscles saturated at release) after {message}")
+
     r2j = {n: float(v) for n, v in zip(arm.joints, metrics.r2(best["q"], prob.q_orig, axis=0))}
     return DirectResult(key_frames=prob.frames.copy(), key_values=best["values"].copy(), C=best["C"].copy(),
                         W=np.asarray(best["W"]).copy(), q=best["q"].copy(), release_frame=prob.rel,
                         goal=prob.goal, original=prob.original, achieved=achieved,
                         errors=_errors(prob.goal, achieved), r2_joints=r2j, seconds=time.perf_counter() - t0,
                         iterations=iters[0], rollouts=int(round(getattr(arm, "rollouts", prob.evals) - rollouts0)), seed=int(settings.seed),
-                        message=message, settings=dict(settings.__dict__))
+                        message=message, settings=dict(settings.__dict__), reached=not unmet, unmet=unmet,
+                        limits=limits)
+
+
+def _goal_names(goal):
+    """The names of the goal residuals, in :meth:`_Problem._goal_residual`'s order."""
+    out = []
+    if "release_speed_m_s" in goal:
+        out.append("release_speed_m_s")
+    if "release_height_m" in goal:
+        out.append("release_height_m")
+    if "release_direction" in goal:
+        out += [f"release_direction[{k}]" for k in range(3)]
+    if "landing_m" in goal:
+        out += ["landing_x_m", "landing_y_m"]
+    return out
+
+
+def _limits(prob, best):
+    """What bounds the throw: free keys within 1e-6 of their bounds, muscles excited to 1 at release."""
+    vals = np.asarray(best["values"], dtype=float)[:, prob.free].ravel()  # the key part of x
+    lo, hi = np.asarray(prob.lower, dtype=float)[:vals.size], np.asarray(prob.upper, dtype=float)[:vals.size]
+    at = int(np.sum((np.abs(vals - lo) < 1e-6) | (np.abs(vals - hi) < 1e-6)))
+    u = np.clip(np.asarray(best["W"], dtype=float) @ np.asarray(best["C"], dtype=float)[:, prob.rel], 0.0, None)
+    base = getattr(prob.arm, "baseline", None)
+    if base is not None:
+        u = u + base
+    return {"keys_at_bounds": at, "keys": int(lo.size), "saturated_muscles": int(np.sum(u >= 1.0 - 1e-6)),
+            "muscles": int(u.size)}
 
 
 def ball_path(arm, result, land_z_m=None, drag=None):

@@ -1,6 +1,8 @@
 """What rollouts of either arm share (bpy-free): the persistent ``mujoco.rollout.Rollout`` pools
 and the physics steps per sample of a control rate."""
 
+import os
+
 import mujoco
 import mujoco.rollout
 import numpy as np
@@ -10,12 +12,38 @@ from ..errors import SynergistError
 _ROLLOUTS = {}  # nthread -> persistent mujoco.rollout.Rollout
 
 
+# A batch worker (``workflows/batch.py``) sets this to 1 so that its rollouts run in the calling
+# thread: one worker per core, no oversubscription. Unset: the callers' own thread counts.
+THREADS_ENV = "SYNERGIST_ROLLOUT_THREADS"
+
+
 def rollout_pool(nthread):
-    """The persistent ``mujoco.rollout.Rollout`` with ``nthread`` threads (0: calling thread)."""
+    """The persistent ``mujoco.rollout.Rollout`` with ``nthread`` threads (0: calling thread).
+
+    With ``SYNERGIST_ROLLOUT_THREADS=1`` (a batch worker) every pool runs in the calling thread
+    (the results are the same: each rollout is deterministic whatever the thread count)."""
+    if nthread > 1 and os.environ.get(THREADS_ENV, "").strip() in ("0", "1"):
+        return _SingleThread(rollout_pool(0))
     pool = _ROLLOUTS.get(nthread)
     if pool is None:
         pool = _ROLLOUTS[nthread] = mujoco.rollout.Rollout(nthread=nthread)
     return pool
+
+
+class _SingleThread:
+    """A calling-thread pool standing in for a threaded one: takes the first of the MjData
+    given for the threads and drops ``chunk_size``."""
+
+    nthread = 0
+
+    def __init__(self, pool):
+        self.pool = pool
+
+    def rollout(self, model, data, *args, **kwargs):
+        if isinstance(data, (list, tuple)):
+            data = list(data[:1])
+        kwargs.pop("chunk_size", None)
+        return self.pool.rollout(model, data, *args, **kwargs)
 
 
 def steps_per_sample(model, rate_hz, what="simulation"):

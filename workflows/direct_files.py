@@ -55,7 +55,9 @@ def direct_files(input_path, synergies_path, out_path, *, release_speed=None, ta
         trials = syn["trials"]
         tr = trials[0] if trial is None else next(t for t in trials if t["name"] == trial)
         C = np.asarray(tr["C"], dtype=float)
-        rate = float(tr.get("rate") or 100.0)
+        from ..analysis import bounded_input as B
+
+        rate = B.number(tr.get("rate") or 100.0, f"{synergies_path}: trial rate", kind="rate_hz")  # not coerced
     except StopIteration:
         raise SynergistError(f"{synergies_path}: no trial named {trial!r}") from None
     except (KeyError, TypeError, ValueError) as exc:

@@ -157,9 +157,13 @@ def from_synergies(path, trial=None, muscle_map=None):
     if t is None:
         raise SynergistError(f"{path}: no trials")
     rate = t.get("rate")
-    if not isinstance(rate, (int, float)) or not rate > 0:
+    if rate is None:
         raise SynergistError(f"{path}: trial {t['name']} has no sample rate (time-normalised C cannot "
                              f"be matched to targets in seconds)")
+    from ..analysis import bounded_input as B
+
+    rate = B.number(rate, f"{path}: trial {t['name']} rate", kind="rate_hz")  # 1-100000 Hz, not a string
+    B.number(t.get("t0_s", 0.0), f"{path}: trial {t['name']} t0_s", kind="time_s")
     C = np.asarray(t["C"], dtype=float)
     if C.ndim != 2 or C.shape[0] != W.shape[1]:
         raise SynergistError(f"{path}: trial {t['name']}: C of shape {C.shape} does not match W's {W.shape[1]} synergies")

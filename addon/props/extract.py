@@ -14,7 +14,7 @@ import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty,
                        IntProperty, PointerProperty, StringProperty)
 
-from .enums import NMF_RULE_ITEMS
+from .enums import IMPORT_SCALE_ITEMS, NMF_RULE_ITEMS, RATE_MODE_ITEMS
 
 from ... import defaults  # the one set of defaults shared with the command line
 
@@ -56,16 +56,17 @@ class SYNERGIST_PG_settings(bpy.types.PropertyGroup):
     channel_index: IntProperty(name="Channel", default=0)
 
     # Import
-    rate_mode: EnumProperty(
-        name="Frame rate", default="ADAPT",
-        items=[("ADAPT", "Adapt scene", "Set the scene frame rate to the mocap rate (one key per sample)"),
-               ("RESAMPLE", "Resample", "Keep the scene frame rate and resample the data onto its frames")])
+    rate_mode: EnumProperty(name="Frame rate", default="AUTO", items=RATE_MODE_ITEMS)
+    import_scale: EnumProperty(name="Import scale", default="AUTO", items=IMPORT_SCALE_ITEMS)
     character: StringProperty(name="Character", default="Character",
                               description="Character name (names the controls object '<character> Synergist')")
     armature: PointerProperty(name="Armature", type=bpy.types.Object, poll=_armature_poll,
                               description="Armature whose arm bones follow the marker empties")
     drive_arm: BoolProperty(name="Drive arm from markers", default=False,
                             description="After a C3D import, bake the arm bones' rotations from the markers")
+    new_arm: BoolProperty(name="New stick arm", default=False,
+                          description="Drive Arm without a character: bake onto a new stick armature "
+                                      "(off: the picked armature, or the active one)")
 
     # EMG chain (thesis 3.2.3): band-pass, full-wave rectify, low-pass envelope
     bandpass_low_hz: FloatProperty(name="Band-pass low", default=10.0, min=0.1, max=1000.0,

@@ -15,7 +15,10 @@ from . import hooks
 from ... import defaults  # the one set of defaults shared with the command line
 from ...sim.thesis.description import MUSCLE_EMG
 
-_AXIS_ITEMS = [(k, k, f"Flexion about the bone's local {k} axis") for k in ("X", "-X", "Y", "-Y", "Z", "-Z")]
+_AXIS_ITEMS = [(k, k, f"Flexion about the bone's local {k} axis") for k in ("X", "-X", "Y", "-Y", "Z", "-Z")] + [
+    ("DETECTED", "Detected", "Flexion about the axis Detect Arm Bones measured (more than 25° from every local "
+                             "axis; its vector is shown in the panel)")]
+AXIS_PROPS = ("axis_upper_arm", "axis_forearm", "axis_hand")
 _DOF_NAMES = "Shoulder, elbow, wrist"
 
 
@@ -26,7 +29,8 @@ def _invalidate(self, context):
 
 def _emg_prop(model_muscle):
     return StringProperty(name=model_muscle, default=MUSCLE_EMG[model_muscle], update=_invalidate,
-                          description=f"Muscle (EMG / weight name) whose activation drives model muscle {model_muscle}")
+                          description=f"Muscle (EMG / weight name) whose activation drives model muscle {model_muscle}; "
+                                      "none (or empty): no drive, zero excitation (the command line's m6=none)")
 
 
 def _show_update(self, context):
@@ -58,6 +62,15 @@ class SYNERGIST_PG_sim(bpy.types.PropertyGroup):
                                description="Elbow flexion axis in the forearm bone's local space")
     axis_hand: EnumProperty(update=_invalidate, name="Axis", items=_AXIS_ITEMS, default="X",
                             description="Wrist flexion axis in the hand bone's local space")
+    # Detect Arm Bones' measured axes (addon/scene/armature.py detect_hinge_axes): used when an axis is "DETECTED"
+    axis_upper_arm_vector: FloatVectorProperty(update=_invalidate, name="Shoulder axis", size=3, default=(1.0, 0.0, 0.0),
+                                               description="Measured shoulder flexion axis, upper-arm bone-local")
+    axis_forearm_vector: FloatVectorProperty(update=_invalidate, name="Elbow axis", size=3, default=(1.0, 0.0, 0.0),
+                                             description="Measured elbow flexion axis, forearm bone-local")
+    axis_hand_vector: FloatVectorProperty(update=_invalidate, name="Wrist axis", size=3, default=(1.0, 0.0, 0.0),
+                                          description="Measured wrist flexion axis, hand bone-local")
+    axes_evidence: StringProperty(name="Axes evidence", default="",
+                                  description="Detect Arm Bones' evidence for each hinge axis, a line per hinge")
     height_m: FloatProperty(update=_invalidate, name="Height", default=1.769, min=0.5, max=2.5, unit="LENGTH",
                             description="Subject height, m (scales de Leva's segment masses and inertias)")
     mass_kg: FloatProperty(update=_invalidate, name="Mass", default=72.4, min=10.0, max=300.0,
@@ -115,9 +128,10 @@ class SYNERGIST_PG_sim(bpy.types.PropertyGroup):
     opt_max_iter: bpy.props.IntProperty(name="Iterations", default=defaults.OPTIMISE["max_iter"], min=1, max=500,
                                         description="Most solver iterations of the keyframe method")
     opt_key_step: bpy.props.IntProperty(
-        name="Key step", default=defaults.OPTIMISE["key_step"], min=0, max=1000,
-        description="Optimise c_i keys every n simulation samples and on the last (the command line's "
-                    "--key-step); 0 keeps the curves' own keys")
+        name="Key step", default=0, min=0, max=1000,
+        description="0 (default): optimise your own c_i keys at their own frames; n > 0: re-key the c_i "
+                    "every n simulation samples and on the last first (the command line's --key-step, "
+                    f"default {defaults.OPTIMISE['key_step']}; your keys stay in the backup Action)")
     opt_reg_orig: FloatProperty(name="Keep close", default=defaults.OPTIMISE["reg_orig"], min=0.0, precision=5,
                                 description="Weight keeping the c_i close to their start curves (--reg-orig)")
     opt_reg_effort: FloatProperty(name="Effort", default=defaults.OPTIMISE["reg_effort"], min=0.0, precision=6,
@@ -127,6 +141,15 @@ class SYNERGIST_PG_sim(bpy.types.PropertyGroup):
     opt_has_result: BoolProperty(name="Has optimisation result", default=False)
     opt_seconds: FloatProperty(name="Optimisation time", default=0.0, description="s")
     opt_image: StringProperty(name="Picture", default="", description="Image of the original vs new c_i")
+    opt_note: StringProperty(name="Re-keyed", default="",
+                             description="How the last Optimise re-keyed the c_i before optimising (empty: your keys as they were)")
+    myoarm_protocol: EnumProperty(
+        update=_invalidate, name="Protocol", default="ALL",
+        items=[("ALL", "All 7 DoF", "MyoArm: every arm DoF muscle-driven"),
+               ("THESIS", "Thesis protocol", "MyoArm: shoulder elevation, elbow and wrist flexion muscle-driven, "
+                                             "the other four DoF prescribed from the target Action (the command "
+                                             "line's --myoarm protocol=thesis)")],
+        description="Which of MyoArm's DoF the muscles drive in Simulate and Optimise")
 
     # Throw to Target and From Motion (issue 13: addon/scene/throw.py, addon/scene/from_motion.py)
     throw_goal: EnumProperty(
@@ -142,16 +165,21 @@ class SYNERGIST_PG_sim(bpy.types.PropertyGroup):
                                        description="Release speed goal: the current release speed + this, %")
     throw_release_frame: bpy.props.IntProperty(
         name="Release frame", default=0, min=0,
-        description="Scene frame of the release (0: the hand-speed peak of the current throw)")
+        description="Scene frame of the release (0: a timeline marker named \"release\", else the recorded "
+                    "release, the hand-speed peak of the target Action inside the clip)")
+    throw_tolerance_m: FloatProperty(name="Tolerance", default=0.5, min=0.001, max=10.0, unit="LENGTH",
+                                     description="Throw to Target succeeds only when the baked ball lands within "
+                                                 "this distance of the target, m")
     throw_max_iter: bpy.props.IntProperty(name="Iterations", default=25, min=1, max=200,
                                           description="Most solver iterations of Throw to Target")
     throw_report: StringProperty(name="Throw report", default="",
                                  description="JSON of the last Throw to Target (goal, achieved, errors, landing)")
     motion_source: EnumProperty(
         name="Motion", default="AUTO",
-        items=[("AUTO", "Auto", "The C3D markers behind the target Action (Drive Arm) or the active marker "
-                                "collection, else the target Action's hinge angles"),
-               ("MARKERS", "C3D markers", "The joint angles of the recorded C3D markers (analysis.angles)"),
+        items=[("AUTO", "Auto", "The rig's target Action's hinge angles when there is one (what Simulate bakes and "
+                                "judges), else the C3D markers of the active marker collection"),
+               ("MARKERS", "C3D markers", "The joint angles of the recorded C3D markers (analysis.angles; Simulate "
+                                          "still judges against the rig's Action, so its r² may differ)"),
                ("ACTION", "Target Action", "The hinge angles of the rig's target Action")],
         description="Where From Motion takes the joint-angle targets")
     motion_adapt: BoolProperty(name="Adapt arm", default=True,
@@ -178,9 +206,26 @@ def bone_names(settings):
 
 
 def bone_axes(settings):
-    return (settings.axis_upper_arm, settings.axis_forearm, settings.axis_hand)
+    """The three flexion axes: a local axis name, or the measured vector where the axis is "DETECTED"."""
+    return tuple(tuple(getattr(settings, p + "_vector")) if getattr(settings, p) == "DETECTED" else getattr(settings, p)
+                 for p in AXIS_PROPS)
+
+
+def set_bone_axes(settings, hinges, evidence):
+    """Store Detect Arm Bones' three ``armature.HingeAxis`` (name, vector) and their ``evidence`` lines."""
+    for prop, h in zip(AXIS_PROPS, hinges):
+        setattr(settings, prop + "_vector", tuple(float(x) for x in h.vector))
+        setattr(settings, prop, h.name)
+    settings.axes_evidence = "\n".join(evidence)
 
 
 def emg_map(settings):
-    """{m1: 'DeltA', ...} as edited in the panel."""
-    return {f"m{k}": getattr(settings, f"emg_m{k}").strip() for k in range(1, 7)}
+    """{m1: 'DeltA', ...} as edited in the panel; a muscle set to none (or empty) maps to None:
+    no drive (``workflows.drive.NONE``, as the command line's ``--muscle-map m6=none``)."""
+    from ...workflows.drive import NONE
+
+    out = {}
+    for k in range(1, 7):
+        name = getattr(settings, f"emg_m{k}").strip()
+        out[f"m{k}"] = None if not name or name.lower() in NONE else name
+    return out

@@ -71,6 +71,13 @@ class SYNERGIST_PG_study(bpy.types.PropertyGroup):
     subjects: CollectionProperty(type=SYNERGIST_PG_study_subject)
     output_dir: StringProperty(name="Output folder", subtype="DIR_PATH",
                                description="Optional: also write study.json and the PNG figures here")
+    # Batch (synergist batch over the manifest's trials; workflows/batch.py)
+    batch_steps: StringProperty(name="Steps", default="angles; motion-synergies",
+                                description="Verbs with their options, separated by ';' (angles, extract, "
+                                            "motion-synergies, simulate, optimise, direct), as `synergist batch --steps`")
+    batch_dir: StringProperty(name="Batch folder", subtype="DIR_PATH",
+                              description="One folder per trial and batch.json; a rerun resumes (finished trials skipped)")
+    batch_summary: StringProperty(name="Last batch", description="Counts of the last batch run")
 
     # Result summary (set by the Run Study operator)
     has_result: BoolProperty(name="Has result", default=False)

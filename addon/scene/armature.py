@@ -4,8 +4,20 @@ Bone mapping: :func:`detect_arm_bones`, the one rig detector, finds (upper arm, 
 (the demo arm / Rigify metarig ``upper_arm.R``..., generated Rigify ``upper_arm_fk.R``... or
 ``DEF-upper_arm.R``...,
 Mixamo ``mixamorig:RightArm``... with any ``prefix:`` namespace, CMU/BVH ``RightArm``...,
-Unreal ``upperarm_r``...; a left arm by the mirrored names); the panel's bone pickers override it.
+Unreal ``upperarm_r``..., iPi ``RShoulder`` (the upper arm), ``RForearm``, ``RHand``, HumanIK
+``Character1_RightArm``..., Daz ``rShldrBend``..., Auto-Rig Pro ``arm_stretch.r``...; a left arm by
+the mirrored names; failing names, :func:`arm_by_hierarchy`: the chest -> upper arm -> forearm ->
+hand chains by hierarchy and geometry); the panel's bone pickers override it.
 :func:`detect_arm` adds the clavicle, the chest bone and the finger knuckles (MyoArm, Drive Arm).
+
+Hinge axes (issue 18): :func:`detect_hinge_axes` measures each hinge's flexion axis from the
+target Action (the principal axis, across the bone, of the child bone's local rotation vectors;
+``share`` of the rotation variance about it as evidence), signed so that flexion is positive by
+the rest geometry (:func:`flexion_references`: the shoulder raises the arm forward and up, the
+elbow opens the angle between upper-arm and forearm directions, the wrist turns toward the palm;
+the body's up, right and forward axes from the chest bone and the two shoulders), from the
+geometry alone when the clip barely moves the joint; snapped to the nearest signed local axis
+within :data:`SNAP_MAX_DEG`, else kept as measured ('DETECTED'). Detect Arm Bones stores them.
 
 Angle convention (the hinge angle of a pose bone, rad). Each mapped bone has a flexion axis
 ``a`` given in the bone's own rest (local) space, default local +X; in Blender that is the
@@ -44,10 +56,17 @@ RIG_PATTERNS = (
     ("rigify fk", ("upper_arm_fk.R", "forearm_fk.R", "hand_fk.R")),  # keyed controls first
     ("rigify deform", ("DEF-upper_arm.R", "DEF-forearm.R", "DEF-hand.R")),
     ("mixamo", ("RightArm", "RightForeArm", "RightHand")),
-    ("unreal", ("upperarm_r", "lowerarm_r", "hand_r")),
+    ("unreal", ("upperarm_r", "lowerarm_r", "hand_r")),  # the UE mannequin
+    ("ipi", ("RShoulder", "RForearm", "RHand")),  # iPi Soft BVH: RShoulder is the upper arm
+    ("daz", ("rShldrBend", "rForearmBend", "rHand")),  # Daz Genesis 3/8
+    ("daz", ("rShldr", "rForeArm", "rHand")),  # Daz Genesis 1/2
+    ("auto-rig pro fk", ("c_arm_fk.r", "c_forearm_fk.r", "c_hand_fk.r")),  # keyed controls first
+    ("auto-rig pro", ("arm_stretch.r", "forearm_stretch.r", "hand.r")),
     ("generic", ("UpperArm.R", "LowerArm.R", "Hand.R")),
     ("generic", ("upperarm.R", "forearm.R", "hand.R")),
 )
+# HumanIK names are Mixamo's (RightArm, RightForeArm, RightHand), often behind a "Character1_"
+# prefix: a base name that ends in "_" + a candidate name matches it too (:func:`_by_base`).
 
 AXES = {"X": (1.0, 0.0, 0.0), "-X": (-1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0),
         "-Y": (0.0, -1.0, 0.0), "Z": (0.0, 0.0, 1.0), "-Z": (0.0, 0.0, -1.0)}
@@ -65,9 +84,9 @@ BoneMap.__doc__ = ("A mapped arm: ``rig`` the armature object, ``bones`` (upper 
 # The driven bones beyond the three (MyoArm, Drive Arm): candidate names ("prefix:" namespace and
 # case ignored), in priority order.
 CLAVICLE_NAMES = ("shoulder.R", "DEF-shoulder.R", "ORG-shoulder.R", "RightShoulder", "clavicle_r",
-                  "RightCollar", "Clavicle.R", "Shoulder.R", "collar.R")
+                  "RightCollar", "Clavicle.R", "Shoulder.R", "collar.R", "RClavicle", "rCollar", "c_shoulder.r")
 CHEST_NAMES = ("chest", "spine.003", "DEF-spine.003", "ORG-spine.003", "Spine2", "Spine3", "spine_03",
-               "Chest", "Spine1", "UpperChest", "spine.002", "Spine")
+               "Chest", "chestUpper", "spine_02.x", "c_spine_02.x", "Spine1", "UpperChest", "spine.002", "Spine")
 INDEX_WORDS = ("index",)
 PINKY_WORDS = ("pinky", "little")
 
@@ -81,30 +100,109 @@ def _base(name):
 
 
 def left_name(name):
-    """The left-side name of a right-side bone name (.R -> .L, Right -> Left, _r -> _l)."""
-    for a, b in ((".R", ".L"), ("_R", "_L"), ("Right", "Left"), ("right", "left")):
+    """The left-side name of a right-side bone name (.R -> .L, Right -> Left, _r -> _l, .r -> .l,
+    iPi's RShoulder -> LShoulder, Daz's rHand -> lHand)."""
+    for a, b in (("Right", "Left"), ("right", "left"), (".R", ".L"), ("_R", "_L")):  # Character1_RightArm: Right first
         if a in name:
             return name.replace(a, b)
-    return name[:-2] + "_l" if name.endswith("_r") else name
+    for a, b in (("_r", "_l"), (".r", ".l")):
+        if name.endswith(a):
+            return name[:-2] + b
+    if len(name) > 2 and name[0] in "Rr" and name[1].isupper():
+        return ("L" if name[0] == "R" else "l") + name[1:]
+    return name
+
+
+def _by_base(rig):
+    """Bone name lookup by lower-case base name (namespace dropped): exact first, then a prefix
+    ending in "_" (HumanIK's Character1_RightArm)."""
+    exact = {}
+    for b in rig.data.bones:
+        exact.setdefault(_base(b.name), b.name)
+
+    def find(name):
+        name = name.lower()
+        if name in exact:
+            return exact[name]
+        hits = [v for k, v in exact.items() if k.endswith("_" + name)]
+        return hits[0] if len(hits) == 1 else None
+
+    return find
 
 
 def detect_arm_bones(rig, side="R"):
     """(kind, (upper arm, forearm, hand) bone names) of the ``side`` ("R" or "L") arm of armature
-    ``rig``: the one rig detector (RIG_PATTERNS; a left arm by :func:`left_name`)."""
+    ``rig``: the one rig detector (RIG_PATTERNS, a left arm by :func:`left_name`; failing names,
+    :func:`arm_by_hierarchy`, kind "hierarchy")."""
     if side == "R":
         _check_rig(rig)
-    by_base = {}
-    for b in rig.data.bones:
-        by_base.setdefault(_base(b.name), b.name)
+    find = _by_base(rig)
     for kind, names in RIG_PATTERNS:
-        found = [by_base.get((n if side == "R" else left_name(n)).lower()) for n in names]
+        found = [find(n if side == "R" else left_name(n)) for n in names]
         if all(found):
             return kind, tuple(found)
+    arms = arm_by_hierarchy(rig)
+    if arms is not None:
+        return "hierarchy", arms[side]
     if side != "R":
         raise SynergistError(f"armature {rig.name}: no left arm found (looked for e.g. upper_arm.L, "
-                             "mixamorig:LeftArm, LeftArm)")
+                             "mixamorig:LeftArm, LeftArm, and a chest -> upper arm -> forearm -> hand chain)")
     raise SynergistError(f"armature {rig.name}: no right arm found (looked for e.g. upper_arm.R, "
-                         "DEF-upper_arm.R, mixamorig:RightArm, RightArm); pick the bones in the panel")
+                         "DEF-upper_arm.R, mixamorig:RightArm, RightArm, RShoulder, upperarm_r, and a chest -> "
+                         "upper arm -> forearm -> hand chain); pick the bones in the panel")
+
+
+CHAIN_MIN_SHARE = 0.12  # an arm chain (upper arm + forearm + hand) is at least this share of the rig's extent
+CHAIN_RATIO = (0.3, 3.0)  # upper arm / forearm length ratio (a real Mixamo pitch rig: 0.54)
+
+
+def _single_path(bone):
+    """``bone`` and its descendants while each has exactly one child."""
+    path = [bone]
+    while len(path[-1].children) == 1:
+        path.append(path[-1].children[0])
+    return path
+
+
+def arm_by_hierarchy(rig):
+    """{"R": (upper arm, forearm, hand), "L": (...)} found by hierarchy and geometry, or None: the
+    deepest bone with two mirrored limb branches (the chest, deeper than the hips), each a chain of
+    single children (an optional clavicle, upper arm, forearm, hand; the hand is the bone with
+    the fingers, else the third of the chain), at least :data:`CHAIN_MIN_SHARE` of the rig's
+    extent long, upper arm / forearm within :data:`CHAIN_RATIO`; the right arm is the one at
+    negative x in armature space (Blender's convention: the character faces -Y)."""
+    bones = rig.data.bones
+    if not len(bones):
+        return None
+    pts = np.array([tuple(b.head_local) for b in bones] + [tuple(b.tail_local) for b in bones])
+    extent = float(np.max(pts.max(axis=0) - pts.min(axis=0)))
+    best = None
+    for branch in bones:
+        chains = []
+        for child in branch.children:
+            path = _single_path(child)
+            end = path[-1]
+            if len(end.children) >= 2 and len(path) >= 3:
+                chain = path[-3:]
+            elif len(path) >= 3:
+                chain = path[:3] if len(path) == 3 else path[1:4]
+            else:
+                continue
+            lengths = [b.length for b in chain]
+            if sum(lengths) < CHAIN_MIN_SHARE * extent or lengths[1] <= 0:
+                continue
+            if not CHAIN_RATIO[0] <= lengths[0] / lengths[1] <= CHAIN_RATIO[1]:
+                continue
+            chains.append(chain)
+        left = [c for c in chains if c[2].head_local.x > 0]
+        right = [c for c in chains if c[2].head_local.x < 0]
+        if left and right:
+            depth = len(ancestors(branch))
+            if best is None or depth > best[0]:
+                best = (depth, right[0], left[0])
+    if best is None:
+        return None
+    return {"R": tuple(b.name for b in best[1]), "L": tuple(b.name for b in best[2])}
 
 
 def has_arm(rig, side):
@@ -155,6 +253,9 @@ def detect_arm(rig, bones=None, side="R"):
         if _base(anc.name) in wanted:
             clav = anc.name
             break
+    if not clav and upper.parent is not None and len(upper.parent.children) == 1 and upper.parent.parent is not None \
+            and len(upper.parent.parent.children) >= 2:  # unnamed: a lone parent below the branch is the clavicle
+        clav = upper.parent.name
     root = data[clav] if clav else upper
     chest = ""
     anc = ancestors(root)
@@ -207,6 +308,9 @@ def bone_map(rig, bones=None, axes=None):
 
 # --- segment geometry ------------------------------------------------------------------
 
+UPPER_ARM_MAX_M = 1.0  # the arm description's largest segment (sim/thesis/description.py)
+
+
 def segment_lengths(bmap):
     """{"upper_arm", "forearm", "hand"} -> bone length in world space (m)."""
     mw = bmap.rig.matrix_world
@@ -216,6 +320,12 @@ def segment_lengths(bmap):
         out[seg] = float((mw @ b.tail_local - mw @ b.head_local).length)
         if out[seg] <= 0:
             raise SynergistError(f"armature {bmap.rig.name}: bone {name} has zero length")
+    if out["upper_arm"] > UPPER_ARM_MAX_M:
+        raise SynergistError(f"armature {bmap.rig.name}: the upper arm {bmap.bones[0]} is {out['upper_arm']:.2f} m long: "
+                             f"the rig is in centimetres (import it with scale 0.01, or scale the armature object by 0.01)"
+                             if out["upper_arm"] / 100 < UPPER_ARM_MAX_M else
+                             f"armature {bmap.rig.name}: the upper arm {bmap.bones[0]} is {out['upper_arm']:.2f} m long "
+                             f"(at most {UPPER_ARM_MAX_M} m): scale the armature object to metres")
     return out
 
 
@@ -228,6 +338,157 @@ def hinge_axes_world(bmap):
         v = np.array(m @ mathutils.Vector(a))
         rows.append(v / np.linalg.norm(v))
     return np.array(rows)
+
+
+# --- hinge axes from the rig (issue 18) -------------------------------------------------
+
+HINGES = ("shoulder", "elbow", "wrist")
+MOTION_MIN_DEG = 5.0  # a joint the clip moves less than this (range about its principal axis) gets the geometry's axis
+SNAP_MAX_DEG = 25.0  # a measured axis further than this from every signed local axis stays as measured
+BENT_DEG = 15.0  # an elbow bent more than this at rest flexes about upper arm x forearm
+
+HingeAxis = namedtuple("HingeAxis", "name vector measured off_deg share range_deg source")
+HingeAxis.__doc__ = ("One hinge's detected flexion axis: ``name`` the nearest signed local axis ('-Z') or "
+                     "'DETECTED' when that is more than SNAP_MAX_DEG off; ``vector`` the axis to use (bone-local "
+                     "unit 3-vector), ``measured`` the measured one, ``off_deg`` the angle between the two (deg), "
+                     "``share`` the motion's rotation variance about it (0..1, None from geometry), ``range_deg`` "
+                     "its range over the clip (deg), ``source`` 'motion' or 'geometry'.")
+
+
+def _unit(v):
+    v = np.asarray(v, dtype=float)
+    n = np.linalg.norm(v)
+    return v / n if n > 1e-12 else v * 0.0
+
+
+def _rest_frame(rig, name):
+    """The bone's rest orientation in world space (3 x 3, orthonormal columns: local X, Y, Z)."""
+    m = np.array(rig.matrix_world.to_3x3() @ rig.data.bones[name].matrix_local.to_3x3())
+    return m / np.linalg.norm(m, axis=0, keepdims=True)
+
+
+def _head(rig, name):
+    return np.array(rig.matrix_world @ rig.data.bones[name].head_local)
+
+
+def body_axes(rig, arm, other=None, side="R"):
+    """(up, right, forward) unit world vectors of the character from its rest pose: up along the
+    chest bone (else world Z), right from the other arm's shoulder to this one's (``other``: the
+    other side's upper-arm name; else from the chest to the shoulder; else world -X) for a right
+    ``arm`` (an :data:`ArmBones`; ``side`` "L": a left arm), forward = up x right."""
+    mw = rig.matrix_world
+    up = np.array([0.0, 0.0, 1.0])
+    if arm.chest:
+        b = rig.data.bones[arm.chest]
+        up = _unit(np.array(mw @ b.tail_local) - np.array(mw @ b.head_local))
+    lat = None
+    if other:
+        lat = _head(rig, arm.upper_arm) - _head(rig, other)
+    elif arm.chest:
+        lat = _head(rig, arm.upper_arm) - _head(rig, arm.chest)
+    lat = _unit(lat - (lat @ up) * up) if lat is not None else np.zeros(3)
+    if not np.any(lat):
+        lat = np.array([-1.0, 0.0, 0.0]) if side == "R" else np.array([1.0, 0.0, 0.0])
+    right = lat if side == "R" else -lat
+    return up, right, _unit(np.cross(up, right))
+
+
+def flexion_references(rig, arm, other=None, side="R"):
+    """The three world flexion axes the rest geometry implies (rows: shoulder, elbow, wrist): a
+    rotation by a positive angle about each is flexion. Shoulder: the upper arm raised forward
+    and up (upper arm x (forward + up)); elbow: the angle between upper-arm and forearm directions
+    opens (upper arm x forearm when bent at rest, else forearm x forward: the hand comes forward);
+    wrist: the hand turns toward the palm (hand x palm normal; the palm from the index and pinky
+    knuckles, else forward)."""
+    up, right, fwd = body_axes(rig, arm, other, side)
+    u, f, h = (_rest_frame(rig, n)[:, 1] for n in (arm.upper_arm, arm.forearm, arm.hand))
+    shoulder = np.cross(u, _unit(fwd + up))
+    bent = np.cross(u, f)
+    elbow = bent if np.linalg.norm(bent) > np.sin(np.radians(BENT_DEG)) else np.cross(f, fwd)
+    palm = fwd
+    if arm.index and arm.pinky:
+        s = _head(rig, arm.pinky) - _head(rig, arm.index)
+        p = np.cross(h, s) if side == "R" else np.cross(s, h)
+        if np.linalg.norm(p) > 1e-6 * max(np.linalg.norm(s), 1e-12):
+            palm = _unit(p)
+    wrist = np.cross(h, palm)
+    refs = []
+    for d, n in zip((u, f, h), (shoulder, elbow, wrist)):
+        n = n - (n @ d) * d  # a flexion axis is across the bone
+        refs.append(_unit(n) if np.linalg.norm(n) > 1e-6 else _unit(np.cross(d, fwd)))
+    return np.array(refs)
+
+
+def rotation_vectors(quats):
+    """Rotation vectors (T x 3: axis x angle, rad) of unit quaternions (T x 4, w x y z)."""
+    q = np.atleast_2d(np.asarray(quats, dtype=float))
+    q = np.where(q[:, :1] < 0, -q, q)
+    s = np.linalg.norm(q[:, 1:], axis=1)
+    ang = 2.0 * np.arctan2(s, q[:, 0])
+    return q[:, 1:] * np.where(s > 1e-12, ang / np.maximum(s, 1e-12), 2.0)[:, None]
+
+
+def motion_axis(quats):
+    """(axis (3,), share, range deg, mean projection rad) of a bone's local rotations ``quats``
+    (T x 4) relative to its rest: the principal axis of their rotation vectors (PCA about the
+    mean) across the bone (a flexion axis is never the bone's own Y: a pitch's humeral and
+    forearm rotation about it are the twist the hinge ignores), the share of the whole rotation
+    variance along it, the range of the projections on it."""
+    r = rotation_vectors(quats)
+    d = r - r.mean(axis=0)
+    across = d[:, [0, 2]]
+    cov = across.T @ across / max(len(r) - 1, 1)
+    vals, vecs = np.linalg.eigh(cov)
+    axis = np.array([vecs[0, -1], 0.0, vecs[1, -1]])
+    total = float(np.sum(d * d) / max(len(r) - 1, 1))
+    share = float(vals[-1] / total) if total > 1e-15 else 0.0
+    proj = r @ axis
+    return axis, share, float(np.degrees(proj.max() - proj.min())), float(proj.mean())
+
+
+def snap_axis(vector):
+    """(name, off deg) of the signed local axis nearest the unit ``vector``."""
+    v = _unit(vector)
+    name = max(AXES, key=lambda k: float(np.dot(AXES[k], v)))
+    return name, float(np.degrees(np.arccos(np.clip(np.dot(AXES[name], v), -1.0, 1.0))))
+
+
+def detect_hinge_axes(rig, arm, action=None, frames=None, other=None, side="R"):
+    """The three :data:`HingeAxis` (shoulder, elbow, wrist) of the arm ``arm`` (an :data:`ArmBones`)
+    of ``rig``: the principal axis of each child bone's local rotation over ``action`` at
+    ``frames`` (:func:`motion_axis`), or, when the clip moves the joint less than
+    :data:`MOTION_MIN_DEG` (or there is no Action), the axis the rest geometry implies
+    (:func:`flexion_references`); signed so that flexion is positive (the measured axis turned
+    toward the geometry's; across it, toward the clip's mean), then snapped to the nearest signed
+    local axis unless that is more than :data:`SNAP_MAX_DEG` off."""
+    refs = flexion_references(rig, arm, other, side)
+    out = []
+    for bone, ref in zip((arm.upper_arm, arm.forearm, arm.hand), refs):
+        rest = _rest_frame(rig, bone)
+        ref_local = rest.T @ ref
+        axis, share, rng, source = ref_local, None, 0.0, "geometry"
+        if action is not None and frames is not None and len(frames) > 1:
+            mode = rig.pose.bones[bone].rotation_mode
+            quats = values_to_quats(_bone_values(rig, action, bone, np.asarray(frames, dtype=float)), mode)
+            a, sh, rng_m, mean = motion_axis(quats)
+            if rng_m >= MOTION_MIN_DEG:
+                c = float(a @ ref_local)
+                sign = np.sign(c) if abs(c) > 0.2 else (np.sign(mean) or 1.0)
+                axis, share, rng, source = a * sign, sh, rng_m, "motion"
+        axis = _unit(axis)
+        name, off = snap_axis(axis)
+        vector = np.array(AXES[name]) if off <= SNAP_MAX_DEG else axis
+        out.append(HingeAxis(name if off <= SNAP_MAX_DEG else "DETECTED", vector, axis, off, share, rng, source))
+    return out
+
+
+def axis_line(hinge, h):
+    """One line of evidence for the panel and the report: 'elbow -Z (motion, share 1.00, 55 deg, 6 deg off)'."""
+    what = f"{h.source}, share {h.share:.2f}, range {h.range_deg:.0f}°" if h.share is not None else h.source
+    name = h.name if h.name != "DETECTED" else "({:.2f}, {:.2f}, {:.2f})".format(*h.vector)
+    warn = f"; the nearest axis {snap_axis(h.measured)[0]} is {h.off_deg:.0f}° off" if h.name == "DETECTED" else \
+        f", {h.off_deg:.0f}° off"
+    return f"{hinge} {name} ({what}{warn})"
 
 
 def description_from_rig(bmap, height_m=1.769, mass_kg=72.4):

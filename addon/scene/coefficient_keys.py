@@ -13,6 +13,26 @@ from ..bridge import fcurves
 from ...errors import SynergistError
 
 
+def target_samples(keyed, frame_start, per_sample, n_samples, what):
+    """(sample indices (M,) int, their scene frames (M,)) of the optimisation targets: every
+    keyed scene frame in ``keyed`` on its nearest of the ``n_samples`` simulation samples
+    (``per_sample`` scene frames each from ``frame_start``: any scene rate against the simulation
+    rate, e.g. 360 fps on 100 Hz samples; a key past the last sample counts on the last), and,
+    past the last key and before the first, samples at the keys' median spacing where the target
+    holds its end pose (an F-curve is constant beyond its keys, and so is what the animator
+    sees: the arm holds the last keyed pose instead of drifting). The targets are evaluated at
+    the returned frames (the samples' own times). ``what`` names the Action in the error."""
+    keyed = np.asarray(keyed, dtype=float)
+    idx = np.unique(np.clip(np.rint((keyed - frame_start) / per_sample), 0, n_samples - 1).astype(int))
+    if idx.size < 2:
+        raise SynergistError(f"{what}: fewer than 2 keyed rotation frames on distinct simulation samples "
+                             f"({idx.size} of {n_samples})")
+    step = max(1, int(np.median(np.diff(idx))))
+    hold = np.concatenate([np.arange(idx[0] - step, -1, -step)[::-1], np.arange(idx[-1] + step, n_samples, step)])
+    idx = np.union1d(idx, hold).astype(int)
+    return idx, frame_start + idx * per_sample
+
+
 def synergy_curves(obj, action):
     """The F-curves synergy_1..N of the controls object `obj` in `action` (each with keys)."""
     n = ctl.n_of(obj)
@@ -33,9 +53,11 @@ def typed(value):
 
 def read(scene, inp, key_step):
     """(controls' Action, key frames (N x K or K,) in samples, values (N x K), first scene
-    frame, scene frames per sample) of the c_i curves of ``inp`` (a simulation gather: the
-    thesis arm's or MyoArm's); ``key_step`` > 0 re-keys every ``key_step`` samples from the
-    dense C. Refuses a scene without a target Action."""
+    frame, scene frames per sample, note) of the c_i curves of ``inp`` (a simulation gather: the
+    thesis arm's or MyoArm's): the user's own keys at their own frames (``key_step`` 0, the
+    panel's default); ``key_step`` > 0 re-keys every ``key_step`` samples from the dense C (the
+    command line's --key-step). ``note``: one line saying how the keys were re-keyed ('' when
+    they are the user's as they are). Refuses a scene without a target Action."""
     if not inp.target_name:
         raise SynergistError(f"scene {scene.name}: no target Action to match (pick one in the Simulation panel)")
     obj = bpy.data.objects[inp.controls_name]
@@ -47,6 +69,7 @@ def read(scene, inp, key_step):
     per_sample = fps / inp.rate_hz  # scene frames per simulation sample
     # Keys of the c_i (scene frames -> samples)
     keys = [fcurves.read_keys(fc) for fc in synergy_curves(obj, action)]
+    note = ""  # the user's keys as they are
     if len({len(f) for f, _ in keys}) == 1 and all(np.array_equal(f, keys[0][0]) for f, _ in keys):
         frames = keys[0][0]
         values = np.stack([v for _, v in keys])
@@ -56,6 +79,8 @@ def read(scene, inp, key_step):
     else:
         frames = np.unique(np.concatenate([f for f, _ in keys]))
         values = np.stack([fcurves.evaluate(fc, frames) for fc in synergy_curves(obj, action)])
+        note = (f"the c_i curves have {'/'.join(str(len(f)) for f, _ in keys)} keys: each is keyed at the union "
+                f"of their {frames.size} frames first (your keys stay in the backup Action)")
     key_frames = (np.broadcast_to(frames, values.shape) - fs) / per_sample
     if key_step > 0:  # keys every key_step samples (as the CLI's --key-step), from the dense C
         from ...sim.keys import key_grid as every_n
@@ -63,4 +88,6 @@ def read(scene, inp, key_step):
         kf_s = every_n(inp.C.shape[1], key_step)
         values = inp.C[:, kf_s]
         key_frames = np.broadcast_to(kf_s.astype(float), values.shape).copy()
-    return action, key_frames, values, fs, per_sample
+        note = (f"Key step {key_step}: the c_i are re-keyed every {key_step} samples ({kf_s.size} keys per curve; "
+                f"your keys stay in the backup Action)")
+    return action, key_frames, values, fs, per_sample, note

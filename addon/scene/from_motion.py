@@ -4,9 +4,11 @@ The job steps (addon/jobs.py), on the Simulation panel's arm (``arms.arm_room``:
 ``from_motion`` module gathers its targets and runs its core; no branch on the arm here):
 
 - :func:`gather` (main thread): the sources of the active trial (:func:`sources`:
-  ``scene.synergist_sim.motion_source``: the C3D behind the markers, i.e. the target Action's
-  ``synergist_file`` written by Drive Arm, the active marker collection's or the only marker
-  collection's; or the rig's target Action), the arm's joint-angle targets from them
+  ``scene.synergist_sim.motion_source``: Auto, the rig's target Action when there is one, so that
+  From Motion fits what Simulate bakes and judges (the same target, initial pose, arm and C:
+  Simulate's r^2 is From Motion's), else the markers; Markers: the C3D behind the markers, i.e.
+  the target Action's ``synergist_file`` written by Drive Arm, the active marker collection's or
+  the only marker collection's; Action: the rig's target Action), the arm's joint-angle targets from them
   (addon/scene/arms/thesis/from_motion.py: the markers' or the Action's three hinge angles;
   addon/scene/arms/myoarm/from_motion.py: the Action's arm poses as ISB angles, MyoArm's seven
   coordinates in the worker), the Synergies panel's model order settings, and the controls'
@@ -95,7 +97,10 @@ def sources(context):
             raise
     if rig is not None:
         target = simulate_scene.target_action(scene, rig)
-    path, coll = marker_file(context, target) if s.motion_source in ("AUTO", "MARKERS") else (None, None)
+    # Auto: the rig's target Action when there is one (what Simulate bakes and judges: one target, one
+    # score), else the markers; Markers: the C3D even beside a rig's Action
+    markers = s.motion_source == "MARKERS" or (s.motion_source == "AUTO" and target is None)
+    path, coll = marker_file(context, target) if markers else (None, None)
     return Sources(rig, target, path, coll)
 
 

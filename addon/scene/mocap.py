@@ -2,13 +2,26 @@
 markers as animated empties, and *Drive Arm*, the arm bones driven from those markers (its one
 room: gather -> compute -> apply).
 
-Frame rate: ``rate_mode`` "ADAPT" sets the scene rate to the recording's (one key per sample,
-non-integer rates through ``fps_base``); "RESAMPLE" keeps the scene rate and resamples the data
-onto the scene's frames (linear interpolation; BVH through the importer's time scaling).
-Sample k (time k / rate s) lands on frame ``frame_start + t * fps``.
+The stage an import sets (:func:`choose_rate`, :func:`set_clip_range`, :func:`unit_scale`), each
+said in one line of the import's notes (the operator's report):
+
+- Frame rate: ``rate_mode`` "ADAPT" sets the scene rate to the recording's (one key per sample,
+  non-integer rates through ``fps_base``); "RESAMPLE" keeps the scene rate and resamples the
+  data onto the scene's frames (linear interpolation; BVH through the importer's time scaling,
+  FBX by retiming its keys); "AUTO" (the default) resamples when the scene already plays another
+  Action (its rate stays; "kept 60 fps; markers resampled from 360 Hz ...") and adapts on an
+  empty scene. Sample k (time k / rate s) lands on frame ``frame_start + t * fps``.
+- Frame range: the scene's range becomes the imported clip's (several files: their span).
+- Unit (BVH / FBX): ``scale`` "AUTO" reads it from the skeleton's size (BVH: the extent of the
+  hierarchy's OFFSETs, before import, applied as the importer's ``global_scale``; FBX: the
+  world-space upper arm, object scale included, else the extent, applied as a scale of the
+  new top-level objects): the candidate 1, 0.01 or 0.001 bringing it closest to a typical size.
+- Rate and range are set only once the importer succeeded: a failed import leaves them as they were.
 
 Drive Arm (:func:`drive_gather` -> :func:`drive_compute` in a worker -> :func:`drive_apply`;
-:func:`drive_arm_from_markers` runs the three): the ISB joint angles of the trial
+:func:`drive_arm_from_markers` runs the three; the operators read the markers of
+:func:`marker_collection` and bake onto :func:`drive_target`, the picked or active armature,
+a stick arm only when asked for): the ISB joint angles of the trial
 (``analysis.angles.from_c3d``, as the ``angles`` verb) resampled onto the marker empties' frames
 and posed on the rig relative to its chest bone and its own rest pose (addon/scene/arm_pose.py),
 baked into "<trial> arm". A left arm's angles (mirrored to read as a right arm's by
@@ -29,6 +42,7 @@ import re
 from collections import namedtuple
 
 import bpy
+import mathutils
 import numpy as np
 
 from . import arm_pose, armature, rig as demo_rig
@@ -58,40 +72,229 @@ def _new_objects(before):
     return [o for o in bpy.data.objects if o not in before]
 
 
-def import_bvh(context, filepath, rate_mode="ADAPT", frame_start=1, axis_forward="-Z", axis_up="Y"):
+# ---------------------------------------------------------------- the stage an import sets
+
+def scene_has_animation(scene, exclude=()):
+    """True when an object of ``scene`` (other than those in ``exclude``) plays an Action."""
+    return any(fcurves.active_action(o) is not None for o in scene.objects if o not in exclude)
+
+
+def choose_rate(scene, rate_hz, rate_mode, what, exclude=()):
+    """("ADAPT" or "RESAMPLE", one-line note or "") for a clip of ``what`` ("markers", "BVH",
+    "FBX") sampled at ``rate_hz`` (Hz): the explicit ``rate_mode``, or with "AUTO" the rule
+    that a scene already playing another Action keeps its rate (the clip is resampled onto
+    its frames) and an empty scene adapts. The scene is not changed here."""
+    if rate_mode not in ("AUTO", "ADAPT", "RESAMPLE"):
+        raise SynergistError(f"frame rate mode {rate_mode!r}: expected AUTO, ADAPT or RESAMPLE")
+    fps = scene_fps(scene)
+    if not rate_hz > 0 or abs(rate_hz - fps) < 1e-6:
+        return "ADAPT", ""
+    mode = rate_mode
+    if rate_mode == "AUTO":
+        mode = "RESAMPLE" if scene_has_animation(scene, exclude) else "ADAPT"
+    if mode == "ADAPT":
+        return mode, f"scene rate {fps:g} -> {rate_hz:g} fps (the {what} rate)"
+    hint = " (choose Adapt scene rate to key every sample)" if rate_mode == "AUTO" else ""
+    return mode, f"kept {fps:g} fps; {what} resampled from {rate_hz:g} Hz{hint}"
+
+
+def set_clip_range(scene, first, last):
+    """Scene frame range = the clip's frames ``first``..``last``; returns the one-line note."""
+    first, last = int(np.floor(first + 1e-6)), int(np.ceil(last - 1e-6))
+    scene.frame_start, scene.frame_end = first, max(first + 1, last)
+    return f"Scene range set to {scene.frame_start}-{scene.frame_end} (the clip)"
+
+
+def action_range(rig):
+    """(first, last) keyed frame of ``rig``'s active Action, or None."""
+    action = fcurves.active_action(rig)
+    if action is None:
+        return None
+    keys = [kp.co[0] for fc in fcurves.all_fcurves(action, rig) for kp in fc.keyframe_points]
+    return (min(keys), max(keys)) if keys else None
+
+
+SCALES = {"AUTO": None, "1": 1.0, "0.01": 0.01, "0.001": 0.001}
+UNIT_NAMES = {1.0: "metres", 0.01: "centimetres", 0.001: "millimetres"}
+UPPER_ARM_M = 0.3   # a typical upper arm, m (0.2-0.45 m reads as metres)
+SKELETON_M = 1.0    # between an arm-only rig (about 0.65 m) and a whole body (about 1.7 m)
+
+
+def unit_scale(length, typical_m):
+    """The scale (1, 0.01 or 0.001) that brings a ``length`` in the file's units closest (in
+    ratio) to ``typical_m`` metres: an upper arm of 31.7 units is centimetres (0.01)."""
+    if not length > 0:
+        return 1.0
+    return min(UNIT_NAMES, key=lambda s: abs(np.log10(length * s / typical_m)))
+
+
+def bvh_header(filepath):
+    """(skeleton extent in the file's units, frames, frame time s or None) of a BVH file: the
+    joints' rest positions from the OFFSETs of the hierarchy (End Sites included); the extent
+    is the largest of their x, y, z ranges (a standing body's height or arm span)."""
+    stack, points, frames, frame_time = [np.zeros(3)], [], None, None
+    with open(filepath, encoding="utf-8", errors="replace") as f:
+        for line in f:
+            tok = line.split()
+            if not tok:
+                continue
+            head = tok[0].upper()
+            try:
+                if head == "OFFSET" and len(tok) >= 4:
+                    stack[-1] = stack[-1] + np.array([float(v) for v in tok[1:4]])
+                    points.append(stack[-1])
+                elif "{" in tok or "}" in tok:  # also "JOINT name {" on one line
+                    for t in tok:
+                        if t == "{":
+                            stack.append(stack[-1].copy())
+                        elif t == "}" and len(stack) > 1:
+                            stack.pop()
+                elif head == "FRAMES:" and len(tok) > 1:
+                    frames = int(float(tok[1]))
+                elif head == "FRAME" and len(tok) > 2 and tok[1].upper() == "TIME:":
+                    frame_time = float(tok[2])
+                    break
+            except ValueError:
+                raise SynergistError(f"{filepath}: bad line {line.strip()[:60]!r}") from None
+    if not points:
+        raise SynergistError(f"{filepath}: no HIERARCHY OFFSETs (not a BVH file?)")
+    P = np.array(points)
+    return float(np.max(P.max(axis=0) - P.min(axis=0))), frames, frame_time
+
+
+def world_upper_arm_m(rig):
+    """World-space length (m, object scale included) of ``rig``'s right upper arm, or None."""
+    try:
+        _, names = armature.detect_arm_bones(rig)
+    except SynergistError:
+        return None
+    b = rig.data.bones[names[0]]
+    return float((rig.matrix_world @ b.tail_local - rig.matrix_world @ b.head_local).length)
+
+
+def world_extent(rig):
+    """The largest x, y, z range (scene units) of ``rig``'s rest bone heads and tails in world space."""
+    mw = rig.matrix_world
+    P = np.array([tuple(mw @ v) for b in rig.data.bones for v in (b.head_local, b.tail_local)])
+    return float(np.max(P.max(axis=0) - P.min(axis=0))) if P.size else 0.0
+
+
+def _scale_note(what, scale, measured, chosen):
+    unit = UNIT_NAMES.get(scale, f"x {scale:g}")
+    how = f"detected from the {measured}" if chosen == "AUTO" else "as chosen"
+    return f"{what} in {unit} ({how}) -> import scale {scale:g}"
+
+
+def import_bvh(context, filepath, rate_mode="AUTO", frame_start=1, axis_forward="-Z", axis_up="Y",
+               scale="AUTO", notes=None):
     """Import a BVH file with Blender's BVH importer; returns the new armature object.
 
     ``axis_forward``/``axis_up``: the file's axes (BVH is usually Y up; Blender's own exporter
     writes Blender's Z-up space, so its files need axis_forward="Y", axis_up="Z").
+    ``scale``: "AUTO" (the unit read from the skeleton's extent, :func:`unit_scale`), or "1",
+    "0.01", "0.001" (the importer's ``global_scale``: bones and root motion in metres).
+    ``rate_mode``: :func:`choose_rate`. Only after the importer succeeded are the scene rate
+    and range set (the range to the clip's keyed frames); ``notes`` (a list) gets one line each.
     """
     if not os.path.isfile(filepath):
         raise SynergistError(f"{filepath}: no such BVH file")
+    if str(scale) not in SCALES:
+        raise SynergistError(f"import scale {scale!r}: expected one of {', '.join(SCALES)}")
+    notes = [] if notes is None else notes
+    extent, _, frame_time = bvh_header(filepath)
+    s = SCALES[str(scale)]
+    s = unit_scale(extent, SKELETON_M) if s is None else s
+    scene = context.scene
+    rate = 1.0 / frame_time if frame_time and frame_time > 0 else scene_fps(scene)
+    rate = float(round(rate)) if abs(rate - round(rate)) < 1e-4 * rate else rate  # "Frame Time: 0.0166667"
+    mode, rate_note = choose_rate(scene, rate, rate_mode, "BVH")
     before = set(bpy.data.objects)
     try:
-        bpy.ops.import_anim.bvh(filepath=filepath, frame_start=frame_start,
-                                update_scene_fps=(rate_mode == "ADAPT"),
-                                use_fps_scale=(rate_mode == "RESAMPLE"), update_scene_duration=True,
-                                axis_forward=axis_forward, axis_up=axis_up)
+        bpy.ops.import_anim.bvh(filepath=filepath, frame_start=frame_start, global_scale=s,
+                                update_scene_fps=False, use_fps_scale=(mode == "RESAMPLE"),
+                                update_scene_duration=False, axis_forward=axis_forward, axis_up=axis_up)
     except RuntimeError as exc:
         raise SynergistError(f"{filepath}: the BVH importer failed ({' '.join(str(exc).split())})") from None
     rigs = [o for o in _new_objects(before) if o.type == "ARMATURE"]
     if not rigs:
         raise SynergistError(f"{filepath}: the BVH importer made no armature")
+    if mode == "ADAPT" and rate_note:
+        set_scene_rate(scene, rate)
+    notes += [n for n in (rate_note,) if n]
+    arm = world_upper_arm_m(rigs[0])
+    note = _scale_note("BVH", s, f"skeleton's extent {extent:.4g} units", str(scale))
+    notes.append(note + (f" (upper arm {arm:.3f} m)" if arm else ""))
+    span = action_range(rigs[0])
+    if span:
+        notes.append(set_clip_range(scene, *span))
     return rigs[0]
 
 
-def import_fbx(context, filepath, rate_mode="ADAPT"):
-    """Import an FBX file with Blender's FBX importer; returns the new armature objects."""
+def _retime(rig, k, frame_start):
+    """Scale the key times of ``rig``'s Action by ``k`` about ``frame_start`` (a rate change)."""
+    action = fcurves.active_action(rig)
+    for fc in fcurves.all_fcurves(action, rig) if action is not None else ():
+        for kp in fc.keyframe_points:
+            for co in (kp.co, kp.handle_left, kp.handle_right):
+                co[0] = frame_start + (co[0] - frame_start) * k
+        fc.update()
+
+
+def import_fbx(context, filepath, rate_mode="AUTO", scale="AUTO", notes=None):
+    """Import an FBX file with Blender's FBX importer; returns the new armature objects.
+
+    ``scale``: "AUTO": the unit read from the world-space skeleton (the right upper arm if the
+    rig has one, else its extent; object scales such as Mixamo's 0.01 included), or "1",
+    "0.01", "0.001"; applied as a scale of the new top-level objects about the origin.
+    The importer sets the file's frame rate: with "RESAMPLE" (or "AUTO" on a scene playing
+    another Action) the scene's rate is put back and the keys retimed onto it. On failure the
+    scene rate and range are as before; ``notes`` (a list) gets one line each.
+    """
     if not os.path.isfile(filepath):
         raise SynergistError(f"{filepath}: no such FBX file")
+    if str(scale) not in SCALES:
+        raise SynergistError(f"import scale {scale!r}: expected one of {', '.join(SCALES)}")
+    notes = [] if notes is None else notes
+    scene = context.scene
     before = set(bpy.data.objects)
+    old = (scene.render.fps, scene.render.fps_base, scene.frame_start, scene.frame_end)
+    old_fps = scene_fps(scene)
     try:
         bpy.ops.import_scene.fbx(filepath=filepath, use_anim=True)
-    except RuntimeError as exc:
+        rigs = [o for o in _new_objects(before) if o.type == "ARMATURE"]
+        if not rigs:
+            raise SynergistError(f"{filepath}: the FBX file has no armature")
+    except (RuntimeError, SynergistError) as exc:
+        scene.render.fps, scene.render.fps_base, scene.frame_start, scene.frame_end = old
+        if isinstance(exc, SynergistError):
+            raise
         raise SynergistError(f"{filepath}: the FBX importer failed ({' '.join(str(exc).split())})") from None
-    rigs = [o for o in _new_objects(before) if o.type == "ARMATURE"]
-    if not rigs:
-        raise SynergistError(f"{filepath}: the FBX file has no armature")
+    new = _new_objects(before)
+    rate = scene_fps(scene)
+    scene.render.fps, scene.render.fps_base = old[:2]
+    mode, rate_note = choose_rate(scene, rate, rate_mode, "FBX", exclude=new)
+    if mode == "ADAPT":
+        set_scene_rate(scene, rate)
+    else:
+        for rig in rigs:
+            _retime(rig, old_fps / rate, (action_range(rig) or (1.0,))[0])
+    notes += [n for n in (rate_note,) if n]
+    arm = world_upper_arm_m(rigs[0])
+    measured = (f"upper arm {arm:.4g} units" if arm else f"skeleton's extent {world_extent(rigs[0]):.4g} units")
+    s = SCALES[str(scale)]
+    if s is None:
+        s = unit_scale(arm, UPPER_ARM_M) if arm else unit_scale(world_extent(rigs[0]), SKELETON_M)
+    if s != 1.0:
+        S = mathutils.Matrix.Scale(s, 4)
+        for ob in new:
+            if ob.parent is None:
+                ob.matrix_world = S @ ob.matrix_world
+        context.view_layer.update()
+    arm = world_upper_arm_m(rigs[0])
+    notes.append(_scale_note("FBX", s, measured, str(scale)) + (f" (upper arm {arm:.3f} m)" if arm else ""))
+    spans = [r for r in (action_range(rig) for rig in rigs) if r]
+    if spans:
+        notes.append(set_clip_range(scene, min(a for a, _ in spans), max(b for _, b in spans)))
     return rigs
 
 
@@ -152,12 +355,15 @@ def key_empty(context, name, frames, track_m, collection, size=MARKER_SIZE_M):
     return obj
 
 
-def import_c3d_markers(context, filepath, rate_mode="ADAPT", trial=None, frame_start=1.0, data=None):
+def import_c3d_markers(context, filepath, rate_mode="AUTO", trial=None, frame_start=1.0, data=None, notes=None):
     """Markers of a C3D file as animated empties in a new collection "<trial> markers".
 
     ``data``: the file's :func:`read_markers` result when already read (e.g. in a worker
     thread). Gaps (occluded frames) are filled linearly; a marker with fewer than two frames is
-    skipped. Returns the collection (ID properties: synergist_file, rate_hz, markers).
+    skipped. ``rate_mode``: :func:`choose_rate` ("AUTO": a scene already playing another Action
+    keeps its rate and the markers are resampled). The scene's rate and range (to the clip's
+    frames) are set once the empties are built; ``notes`` (a list) gets one line each.
+    Returns the collection (ID properties: synergist_file, rate_hz, markers).
     """
     if data is None and not os.path.isfile(filepath):
         raise SynergistError(f"{filepath}: no such C3D file")
@@ -165,24 +371,25 @@ def import_c3d_markers(context, filepath, rate_mode="ADAPT", trial=None, frame_s
     if not labels:
         raise SynergistError(f"{filepath}: the C3D file has no markers")
     scene = context.scene
+    notes = [] if notes is None else notes
     trial = trial or os.path.splitext(os.path.basename(filepath))[0]
-    if rate_mode == "ADAPT":
-        set_scene_rate(scene, rate)
-    frames, pos = resample(pos, rate, scene_fps(scene), frame_start)
+    mode, rate_note = choose_rate(scene, rate, rate_mode, "markers")
+    frames, pos = resample(pos, rate, rate if mode == "ADAPT" else scene_fps(scene), frame_start)
+    tracks = [(label, _fill(pos[:, m, :])) for m, label in enumerate(labels)]
+    tracks = [(label, t) for label, t in tracks if t is not None]
+    if not tracks:
+        raise SynergistError(f"{filepath}: no marker has two or more recorded frames")
     coll = bpy.data.collections.new(f"{trial} markers")
     scene.collection.children.link(coll)
-    used = []
-    for m, label in enumerate(labels):
-        track = _fill(pos[:, m, :])
-        if track is None:
-            continue
+    for label, track in tracks:
         key_empty(context, f"{trial}:{label}", frames, track, coll)
-        used.append(label)
     coll["synergist_file"] = os.path.abspath(filepath)
     coll["rate_hz"] = float(rate)
-    coll["markers"] = ",".join(used)
-    scene.frame_start = int(frames[0])
-    scene.frame_end = max(scene.frame_end, int(np.ceil(frames[-1])))
+    coll["markers"] = ",".join(label for label, _ in tracks)
+    if mode == "ADAPT" and rate_note:
+        set_scene_rate(scene, rate)
+    notes += [n for n in (rate_note,) if n]
+    notes.append(set_clip_range(scene, frames[0], frames[-1]))
     return coll
 
 
@@ -528,29 +735,34 @@ def load_mocap(inputs, progress):
     return MocapLoaded(markers, angles)
 
 
-def import_files(context, paths, rate_mode="ADAPT", drive_arm=False, armature=None,
-                 bvh_axes=("-Z", "Y"), loaded=None, angles=None):
+def import_files(context, paths, rate_mode="AUTO", drive_arm=False, armature=None,
+                 bvh_axes=("-Z", "Y"), loaded=None, angles=None, scale="AUTO", notes=None):
     """Import each file by its extension; returns a list of (path, what was made).
 
     ``bvh_axes``: (forward, up) of BVH files (("-Z", "Y") for the usual Y-up BVH; ("Y", "Z")
     for files from Blender's own exporter). ``loaded``: :func:`load_markers` of the paths;
     ``angles``: their Drive Arm results (:func:`load_mocap`; computed here when missing).
+    ``armature``: the rig Drive Arm bakes onto (None: a new stick arm; the operators resolve
+    the user's character with :func:`drive_target`). ``scale``: BVH/FBX import scale
+    (:func:`import_bvh`). The scene range ends as the imported clips' span; ``notes`` (a list)
+    gets the rate, unit and range lines.
     """
-    made = []
+    made, spans = [], []
+    notes = [] if notes is None else notes
     loaded = loaded or {}
     for path in paths:
         ext = os.path.splitext(path)[1].lower()
+        mine = []
         if ext == ".bvh":
-            rig = import_bvh(context, path, rate_mode, axis_forward=bvh_axes[0],
-                                          axis_up=bvh_axes[1])
+            rig = import_bvh(context, path, rate_mode, axis_forward=bvh_axes[0], axis_up=bvh_axes[1],
+                             scale=scale, notes=mine)
             made.append((path, rig.name))
         elif ext == ".fbx":
-            rigs = import_fbx(context, path, rate_mode)
+            rigs = import_fbx(context, path, rate_mode, scale=scale, notes=mine)
             made.append((path, ", ".join(r.name for r in rigs)))
         elif ext == ".c3d":
-            coll = import_c3d_markers(context, path, rate_mode,
-                                                    trial=trial_name(path),
-                                                    data=loaded.get(path))
+            coll = import_c3d_markers(context, path, rate_mode, trial=trial_name(path), data=loaded.get(path),
+                                      notes=mine)
             made.append((path, coll.name))
             for rec in settings(context).extract.recordings:
                 if os.path.abspath(rec.filepath) == os.path.abspath(path):
@@ -560,4 +772,38 @@ def import_files(context, paths, rate_mode="ADAPT", drive_arm=False, armature=No
                 made.append((path, f"{rig.name} / {action.name}"))
         else:
             raise SynergistError(f"{path}: unknown mocap type {ext!r} (expected .bvh, .fbx or .c3d)")
+        notes += [n for n in mine if not n.startswith("Scene range") or len(paths) == 1]
+        spans.append((context.scene.frame_start, context.scene.frame_end))
+    if len(spans) > 1:
+        note = set_clip_range(context.scene, min(a for a, _ in spans), max(b for _, b in spans))
+        notes.append(note.replace("(the clip)", "(the clips)"))
     return made
+
+
+def marker_collection(context):
+    """The markers Drive Arm reads: the active recording's marker collection, else the scene's
+    last C3D marker collection (one with ``synergist_file``); None without one."""
+    s = settings(context).extract
+    if len(s.recordings):
+        rec = s.recordings[min(s.recording_index, len(s.recordings) - 1)]
+        coll = bpy.data.collections.get(rec.markers) if rec.markers else None
+        if coll is not None:
+            return coll
+    found = [c for c in context.scene.collection.children_recursive if c.get("synergist_file")]
+    return found[-1] if found else None
+
+
+def drive_target(context, new_arm=False):
+    """The armature Drive Arm bakes onto: the picked character (Import > Armature), else the
+    active armature; None (a new stick arm) only when asked for with ``new_arm``, otherwise a
+    one-line error naming what to pick."""
+    picked = settings(context).extract.armature
+    if picked is not None:
+        return picked
+    active = getattr(context, "active_object", None)
+    if active is not None and active.type == "ARMATURE":
+        return active
+    if new_arm:
+        return None
+    raise SynergistError("Drive Arm: no character to drive: pick its armature in Import > Armature (or make "
+                         "it the active object), or tick New stick arm")

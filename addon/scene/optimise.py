@@ -2,14 +2,22 @@
 the arm's room (``arms.arm_room``: addon/scene/arms/thesis/optimise.py, the three hinge angles;
 addon/scene/arms/myoarm/optimise.py, MyoArm's seven coordinates).
 
-Targets: the frames at which the target Action keys a rotation channel of an arm bone (only
-keyed frames count), converted to the arm's angles. Methods (the thesis arm; MyoArm optimises the keys):
+Targets: the frames at which the target Action keys a rotation channel of an arm bone, each on
+its nearest simulation sample (any scene rate: 360 fps is 3.6 frames a 100 Hz sample), plus,
+after the last key (and before the first), samples where the target holds its end pose, as
+Blender shows it: the arm holds the last keyed pose instead of drifting
+(``coefficient_keys.target_samples``); converted to the arm's angles. Score: the r^2 per DoF that
+the panel, the operator and ``optimise --blend`` report is Simulate's (every scene frame against
+the target Action, :func:`scored`): "before" is the Simulate just shown. Methods (the thesis arm;
+MyoArm optimises the keys):
 
-- "KEYFRAMES" (``sim.thesis.optimise.optimise_keys``): the values of the c_i keys are the decision
-  variables; between keys a curve is the PCHIP interpolant of ``sim/keys.py``, and the new
-  keys are written with the Bezier handles of ``keys.bezier_handles`` so Blender evaluates the
-  same curve. When the curves have different key counts, every curve is keyed at the union of
-  their key frames first (values from the curve itself, so the start curves barely change).
+- "KEYFRAMES" (``sim.thesis.optimise.optimise_keys``): the values of the user's c_i keys, at
+  their own frames, are the decision variables (Key step 0, the panel's default; n > 0 re-keys
+  every n samples first, as the command line's --key-step, and says so); between keys a curve is
+  the PCHIP interpolant of ``sim/keys.py``, and the new keys are written with the Bezier handles
+  of ``keys.bezier_handles`` so Blender evaluates the same curve. When the curves have different
+  key frames, every curve is keyed at the union of their key frames first (values from the curve
+  itself) and the panel says so; the user's keys stay in the backup Action.
 - "STEPWISE" (``sim.thesis.stepwise.optimise_stepwise``): the thesis's per-step optimisation and
   activation filter; the dense result is reduced to keys with the scene's key tolerance.
 
@@ -65,7 +73,32 @@ def compute(inp, progress=None, max_iter=None):
     Returns its result (``sim.thesis.optimise.OptResult`` / ``sim.thesis.stepwise.StepResult``,
     ``sim.myoarm.optimise.OptResult``); raises errors.Cancelled when ``progress`` (a jobs.Progress)
     is cancelled."""
-    return arm_room(inp).optimise.compute(inp, progress, max_iter)
+    room = arm_room(inp)
+    return scored(room, inp, room.optimise.compute(inp, progress, max_iter))
+
+
+def scored(room, inp, res):
+    """``res`` with r^2 per DoF on Simulate's basis (every scene frame against the target Action,
+    ``room.simulate.compute``): ``r2_before`` the scene's c_i as Simulate just scored them,
+    ``r2_after`` the new keys as Blender will evaluate them (``_new_curves``, values clipped to the
+    controls' 0..1). The optimiser's own figures at its target samples move to ``r2_targets_before``
+    / ``r2_targets_after``. So the panel, the operator and ``synergist optimise --blend`` report
+    one score, the one Simulate shows (for the DoF the optimiser matched). Unchanged when Simulate
+    has no score (no target angles)."""
+    sim_inp = inp.sim._replace(paths=False) if "paths" in inp.sim._fields else inp.sim
+    before = room.simulate.compute(sim_inp).r2
+    if before is None:
+        return res
+    frames, values = _new_curves(inp, res)
+    C_new = np.vstack([simkeys.curve_from_keys(np.asarray(frames[i], dtype=float),
+                                               np.clip(np.asarray(values[i], dtype=float), 0.0, 1.0),
+                                               np.asarray(inp.sim.sim_frames, dtype=float))
+                       for i in range(len(values))])
+    after = room.simulate.compute(sim_inp._replace(C=C_new)).r2
+    res.r2_targets_before, res.r2_targets_after = dict(res.r2_before), dict(res.r2_after)
+    res.r2_before = {d: before[d] for d in res.r2_targets_before}  # the DoF the optimiser matched
+    res.r2_after = {d: after[d] for d in res.r2_targets_after}
+    return res
 
 
 def make_backup(obj, action):
@@ -98,6 +131,7 @@ def _new_curves(inp, res):
     """(scene frames per curve (N x K), values (N x K)) of the optimised c_i."""
     if hasattr(res, "key_values"):
         frames = inp.frame_start + np.asarray(res.key_frames, dtype=float) * inp.frames_per_sample
+        frames = np.broadcast_to(frames, np.shape(res.key_values))
         return frames, np.asarray(res.key_values)
     t = np.arange(res.C.shape[1], dtype=float)
     out_f, out_v = [], []
@@ -143,6 +177,7 @@ def apply(scene, inp, res, undo=True):
     s.opt_r2_before = [res.r2_before.get(d, float("nan")) for d in shown]
     s.opt_r2_after = [res.r2_after.get(d, float("nan")) for d in shown]
     s.opt_has_result, s.opt_seconds = True, float(res.seconds)
+    s.opt_note = getattr(inp, "note", "")
     _, _, C_new = ctl.sample_synergies(obj, inp.sim.sim_frames)
     try:
         from ..bridge import previews

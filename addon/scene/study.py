@@ -102,7 +102,11 @@ def build_inputs(context):
     if st.source == "MANIFEST":
         if not st.manifest_path.strip():
             raise SynergistError("study: no manifest file is set (Study panel > Manifest)")
-        study = study_core.read_manifest(bpy_abspath(st.manifest_path))
+        from ...workflows import batch_study
+
+        path = bpy_abspath(st.manifest_path)
+        study = (batch_study.study_from_batch(path) if batch_study.is_batch_index(path)
+                 else study_core.read_manifest(path))
     else:
         study = study_from_scene(context)
     output_dir = bpy_abspath(st.output_dir) if st.output_dir.strip() else ""
@@ -209,3 +213,68 @@ def run_study(context, progress=None):
     inputs = build_inputs(context)
     return apply(context, inputs, compute(inputs, progress))
 
+
+
+# -- Batch: the manifest's trials through a chain of verbs (workflows/batch.py) ---------------
+
+def build_batch_inputs(context):
+    """The batch's settings as plain data (main thread): the manifest (or a folder / file) as
+    input, the steps, the batch folder, the seed and the worker count."""
+    from ...workflows import batch_steps
+    from .extract import bpy_abspath
+
+    st = settings(context).study
+    if not st.manifest_path.strip():
+        raise SynergistError("batch: no manifest is set (Study panel > Manifest: a study manifest, a folder "
+                             "or a recording)")
+    if not st.batch_dir.strip():
+        raise SynergistError("batch: no batch folder is set (Study panel > Batch folder)")
+    steps = batch_steps.parse_steps(st.batch_steps)  # one-line errors before the job starts
+    out = Path(bpy_abspath(st.batch_dir)).resolve()
+    package = Path(__file__).resolve().parents[2]
+    if out == package or package in out.parents:
+        raise SynergistError(f"batch: batch folder {out} is inside the extension's folder")
+    return {"inputs": [bpy_abspath(st.manifest_path)], "steps": steps, "out": str(out), "seed": int(st.seed),
+            "workers": preferences.worker_threads(context)}
+
+
+def compute_batch(inputs, progress=None):
+    """Run the batch (no bpy): progress per finished trial; a cancelled ``progress`` stops it
+    like Ctrl-C (finished trials stay in the batch folder and batch.json; the next run resumes)
+    and raises errors.Cancelled. Without dask.distributed (Blender's Python) the local pool runs
+    it, and its first message says how to enable Dask. Returns run_batch's summary."""
+    from ...errors import Cancelled
+    from ...workflows import batch
+
+    progress = as_progress(progress)
+
+    def said(line):
+        try:
+            progress(progress.status()[0], line)
+        except Cancelled:
+            pass
+
+    def step(c):
+        try:
+            progress((c["done"] + c["failed"] + c["skipped"]) / max(c["total"], 1), c["line"])
+        except Cancelled:
+            pass  # run_batch polls progress.cancelled and stops cleanly
+
+    progress(0.0, "batch: starting")
+    summary = batch.run_batch(inputs["inputs"], inputs["steps"], inputs["out"], seed=inputs["seed"],
+                              workers=inputs.get("workers"), say=said, progress=step, cancel=progress.cancelled)
+    if summary["cancelled"]:
+        raise Cancelled()
+    return summary
+
+
+def apply_batch(context, inputs, summary):
+    """Point the study at the batch's batch.json (Run Study then analyses the batch's results)
+    and keep the counts for the panel. Returns the summary line."""
+    st = settings(context).study
+    line = (f"{summary['done']} done, {summary['failed']} failed, {summary['skipped']} skipped "
+            f"in {summary['wall_s']:.1f} s")
+    st.batch_summary = line
+    st.source = "MANIFEST"
+    st.manifest_path = summary["index"]
+    return line

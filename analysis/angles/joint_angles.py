@@ -281,8 +281,13 @@ def from_recording(rec, **kw):
     """:func:`compute` on a :class:`analysis.recordings.Recording` (markers in its units)."""
     if rec.points is None or rec.points.size == 0 or not rec.point_rate:
         raise SynergistError(f"{rec.path}: the file holds no marker trajectories")
-    ja = compute(rec.points, rec.point_labels, rec.point_rate, units=rec.point_units or "mm",
-                 t0_s=rec.t0_s, source=str(rec.path), **kw)
+    try:
+        ja = compute(rec.points, rec.point_labels, rec.point_rate, units=rec.point_units or "mm",
+                     t0_s=rec.t0_s, source=str(rec.path), **kw)
+    except SynergistError as exc:  # every refusal names the file ("glenohumeral centre: ..." alone does not)
+        if str(rec.path) in str(exc):
+            raise
+        raise SynergistError(f"{rec.path}: {exc}") from None
     t_fp, info = foot_plant(rec, before_s=ja.events.get("release_s"))
     if t_fp is not None:
         ja.events["foot_plant_s"] = float(t_fp)

@@ -27,12 +27,10 @@ A user mapping (a dict, or a JSON or TOML file) names the labels itself::
      "L": {...}}
 """
 
-import json
-import tomllib
 from pathlib import Path
 
 from ...errors import SynergistError
-from .. import marker_labels
+from .. import bounded_input, marker_labels
 
 THORAX_ROLES = ("C7", "IJ", "PX", "T8")
 ARM_ROLES = ("SHO", "EL", "EM", "RS", "US", "HAND")
@@ -110,20 +108,11 @@ def recognise(labels, where="markers"):
 def read_map(path):
     """A user marker map from a ``.json`` or ``.toml`` file (see the module docstring)."""
     path = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SynergistError(f"{path}: cannot read the marker map ({exc})") from None
     suffix = Path(path).suffix.lower()
-    try:
-        if suffix == ".json":
-            doc = json.loads(text)
-        elif suffix == ".toml":
-            doc = tomllib.loads(text)
-        else:
-            raise SynergistError(f"{path}: marker map must be .json or .toml, not {suffix!r}")
-    except (json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise SynergistError(f"{path}: invalid marker map ({' '.join(str(exc).split())[:120]})") from None
+    if suffix not in (".json", ".toml"):
+        raise SynergistError(f"{path}: marker map must be .json or .toml, not {suffix!r}")
+    # bounded: 4 MiB, UTF-8, 16 levels, short finite numbers (analysis.bounded_input)
+    doc = bounded_input.load_doc(path, "marker map", max_bytes=bounded_input.MAP_BYTES)
     return doc, path
 
 

@@ -22,7 +22,6 @@ positive = the distal segment forward / up):
 - wrist <- ``wrist_flexion`` (palmar flexion positive, as the hinge's flexion).
 """
 
-import json
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -77,12 +76,16 @@ def load_targets(path, side="auto", markers=None, **kw):
         info, csv_side = {}, None
         beside = p.with_suffix(".json")
         if beside.is_file():
-            try:
-                meta = json.loads(beside.read_text(encoding="utf-8"))
-                csv_side = meta.get("side") if isinstance(meta, dict) else None
-                info = {"events": meta.get("events", {})} if isinstance(meta, dict) else {}
-            except (OSError, UnicodeDecodeError, json.JSONDecodeError):
-                info = {}
+            from ..bounded_input import MAP_BYTES, load_doc
+
+            try:  # the angles verb's metadata: optional, so an unreadable one is skipped
+                meta = load_doc(beside, "angles metadata", max_bytes=MAP_BYTES, fmt="json", strict=False)
+            except SynergistError:
+                meta = None
+            if isinstance(meta, dict):
+                csv_side = meta.get("side") if meta.get("side") in ("R", "L") else None
+                events = meta.get("events", {})
+                info = {"events": events} if isinstance(events, dict) else {}
         want = str(side).upper() if side is not None else "AUTO"
         if want in ("R", "L") and csv_side in ("R", "L") and want != csv_side:
             raise SynergistError(f"{path}: these are {csv_side} arm angles ({beside.name}), not {want}")

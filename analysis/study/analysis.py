@@ -145,7 +145,7 @@ def analyse(study, n=None, n_max=None, rule="slope", restarts=10, seed=0, ks=Non
     muscles, conditions = list(study.muscles), list(study.conditions)
     D = len(muscles)
     if D < 2:
-        raise SynergistError(f"study {study.name}: need at least 2 muscles, got {D}")
+        raise SynergistError(f"{study.source or 'study ' + study.name}: need at least 2 muscles, got {D}")
     n_max = int(n_max or min(D - 1, 5))
     if n is not None:
         n = int(n)

@@ -1,12 +1,17 @@
 """Study manifests (CSV or TOML) -> an unloaded :class:`Study` (bpy-free); format in :func:`read_manifest`."""
 
 import csv
+import os
 import re
-import tomllib
 from pathlib import Path
 
 from ...errors import SynergistError
-from .model import Study, Trial, _positive
+from .. import bounded_input as B
+from .model import Study, Trial
+
+MAX_TRIALS = B.MAX_ROWS  # rows of a manifest, refused before they are parsed
+MAX_SUBJECTS = 1000
+MAX_CONDITIONS = 1000
 
 SUBJECT_FIELDS = ("name", "height_m", "mass_kg", "hand_marker", "channels")
 TRIAL_FIELDS = ("file", "subject", "condition", "name")
@@ -42,9 +47,11 @@ def read_manifest(path):
     The file is UTF-8 (a byte-order mark is accepted). Every error is one line naming the
     manifest and its line: bytes that are not UTF-8, TOML syntax, a missing file, an unknown
     field, a value of the wrong type (names, conditions, files and labels are strings, muscles
-    a list of strings), a number that is not finite and positive (height_m, mass_kg,
-    lowpass_hz), an unknown subject, a trial listed twice (the same file, or the same trial
-    name for one subject), a condition with fewer than 2 trials of a subject.
+    a list of strings), a number given as a string (``height_m = "1.7"``) or outside its
+    physical range (height_m 0.5-2.5 m, mass_kg 20-250 kg, lowpass_hz 0.1-1000 Hz), more than
+    100,000 trials (counted before parsing), 1,000 subjects or conditions, or 16 MiB, an unknown
+    subject, a trial listed twice (the same file, or the same trial name for one subject), a
+    condition with fewer than 2 trials of a subject.
     """
     path = Path(path)
     if not path.is_file():
@@ -53,6 +60,7 @@ def read_manifest(path):
     if suffix not in (".csv", ".toml"):
         raise SynergistError(f"{path}: unknown manifest type {suffix!r} (use .csv or .toml)")
     text = _read_text(path)
+    _check_rows(path, text, suffix)
     study = _read_csv(path, text) if suffix == ".csv" else _read_toml(path, text)
     study.source = str(path)
     study.validate(str(path))
@@ -69,14 +77,27 @@ def read_manifest(path):
 
 
 def _read_text(path):
-    """The manifest's text: UTF-8, a leading byte-order mark dropped; bad bytes name their line."""
-    data = path.read_bytes()
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        line = data[:exc.start].count(b"\n") + 1
-        raise SynergistError(f"{path} line {line}: byte 0x{data[exc.start]:02x} is not UTF-8 "
-                             "(save the manifest as UTF-8)") from None
+    """The manifest's text: at most 16 MiB, UTF-8, a leading byte-order mark dropped; bad bytes
+    name their line (``analysis.bounded_input``)."""
+    return B.read_text(path, "manifest", B.MANIFEST_BYTES)
+
+
+def _check_rows(path, text, suffix):
+    """At most :data:`MAX_TRIALS` trials (and subjects), counted on the text before parsing."""
+    if suffix == ".csv":
+        rows = text.count("\n") + 1
+    else:
+        rows = max(len(re.findall(r"^\s*\[\[\s*(?:trial|subject)\s*\]\]", text, flags=re.M)),
+                   text.count("{"))
+    if rows > MAX_TRIALS + 1:
+        raise SynergistError(f"{path}: the manifest has more than {MAX_TRIALS} rows (trials); split the study")
+
+
+def _counts(study, where):
+    if len(study.subjects) > MAX_SUBJECTS:
+        raise SynergistError(f"{where}: more than {MAX_SUBJECTS} subjects")
+    if len(study.conditions) > MAX_CONDITIONS:
+        raise SynergistError(f"{where}: more than {MAX_CONDITIONS} conditions")
 
 
 def _string(value, where, what, empty=False):
@@ -110,11 +131,19 @@ def _parse_channels(text, where):
     return out
 
 
-def _check_file(base, rel, where):
-    p = (base / rel) if not Path(rel).is_absolute() else Path(rel)
-    if not p.is_file():
+def _check_file(base, rel, where, seen=None):
+    """The trial file's path (it must exist); ``seen`` (abspath -> line) refuses a file listed
+    twice at its second row, before the rest of a long manifest is read."""
+    p = os.path.join(str(base), rel)  # an absolute ``rel`` stays itself
+    if not os.path.isfile(p):
         raise SynergistError(f"{where}: file {rel!r} does not exist")
-    return str(p)
+    if seen is not None:
+        key = os.path.abspath(p)
+        if key in seen:
+            raise SynergistError(f"{where}: trial file {Path(rel).name!r} is already listed on line {seen[key]} "
+                                 "(each trial once)")
+        seen[key] = where.rsplit(" line ", 1)[-1]
+    return p
 
 
 def _read_csv(path, text):
@@ -123,7 +152,12 @@ def _read_csv(path, text):
              if ln.strip() and not ln.lstrip().startswith("#")]
     if not lines:
         raise SynergistError(f"{path} line 1: empty manifest (expected a header row: {', '.join(CSV_FIELDS[:4])})")
-    rows = list(csv.reader([ln for _, ln in lines]))
+    reader, rows = csv.reader([ln for _, ln in lines]), []
+    try:
+        rows.extend(reader)
+    except csv.Error as exc:  # e.g. a quoted field longer than the csv module's limit
+        at = lines[min(max(reader.line_num, 1), len(lines)) - 1][0]
+        raise SynergistError(f"{path} line {at}: not a valid CSV manifest ({' '.join(str(exc).split())})") from None
     header_line, header = lines[0][0], [h.strip() for h in rows[0]]
     for h in header:
         if h not in CSV_FIELDS:
@@ -135,11 +169,15 @@ def _read_csv(path, text):
         if need not in header:
             raise SynergistError(f"{path} line {header_line}: missing column {need!r}")
     study = Study(muscles=[], name=path.stem)
+    seen = {}
     for (lineno, _), row in zip(lines[1:], rows[1:]):
         where = f"{path} line {lineno}"
         if len(row) != len(header):
             raise SynergistError(f"{where}: {len(row)} fields, the header has {len(header)}")
         rec = {h: v.strip() for h, v in zip(header, row)}
+        for h, v in rec.items():
+            if len(v) > B.MAX_STRING_CHARS:
+                raise SynergistError(f"{where}: {h} is {len(v)} characters long (at most {B.MAX_STRING_CHARS})")
         for need in ("file", "subject", "condition"):
             if not rec[need]:
                 raise SynergistError(f"{where}: empty {need}")
@@ -147,8 +185,8 @@ def _read_csv(path, text):
         if not study.muscles:
             study.muscles = list(channels) if channels else []
         s = study.subject(rec["subject"])
-        height = _positive(rec["height_m"], f"{where}: height_m")
-        mass = _positive(rec["mass_kg"], f"{where}: mass_kg") if rec.get("mass_kg") else None
+        height = B.number_text(rec["height_m"], f"{where}: height_m", kind="height_m")
+        mass = B.number_text(rec["mass_kg"], f"{where}: mass_kg", kind="mass_kg") if rec.get("mass_kg") else None
         if s is None:
             s = study.add_subject(rec["subject"], height, mass, hand_marker=rec.get("hand_marker") or "RHAND",
                                   channels=channels, line=lineno)
@@ -159,9 +197,10 @@ def _read_csv(path, text):
             if mass is not None and s.mass_kg is not None and abs(s.mass_kg - mass) > 1e-9:
                 raise SynergistError(f"{where}: subject {s.name} mass {mass} kg differs from "
                                      f"{s.mass_kg} kg on line {s.line}")
-        file = _check_file(base, rec["file"], where)
+        file = _check_file(base, rec["file"], where, seen)
         name = rec.get("name") or Path(rec["file"]).stem
         study.add_trial(s.name, Trial(name=name, condition=rec["condition"], file=file, line=lineno))
+        _counts(study, where)
     if not study.subjects:
         raise SynergistError(f"{path} line {header_line}: no trials after the header")
     return study
@@ -187,12 +226,7 @@ def _table_lines(text, header, array=True):
 
 
 def _read_toml(path, text):
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        m = re.search(r"line (\d+)", str(exc))
-        raise SynergistError(f"{path} line {m.group(1) if m else '?'}: not valid TOML "
-                             f"({' '.join(str(exc).split())})") from None
+    doc = B.parse(text, str(path), "manifest", "toml", max_items=10 * MAX_TRIALS, finite=False)
     base = path.parent
     for key in doc:
         if key not in ("study", "subject", "trial"):
@@ -217,7 +251,7 @@ def _read_toml(path, text):
     if not isinstance(subsets, dict):
         raise SynergistError(f"{at('subsets')}: subsets {subsets!r} is not a table of muscle lists")
     subsets = {k: _strings(v, at("subsets"), f"subset {k}") for k, v in subsets.items()}
-    lowpass = _positive(head.get("lowpass_hz", 6.0), f"{at('lowpass_hz')}: lowpass_hz")
+    lowpass = B.number(head.get("lowpass_hz", 6.0), f"{at('lowpass_hz')}: lowpass_hz", kind="lowpass_hz")
     hand = _string(head.get("hand_marker", "RHAND"), at("hand_marker"), "hand_marker")
     channels = _mapping(head["channels"], at("channels"), "channels") if "channels" in head else None
     study = Study(muscles=muscles, conditions=conditions,
@@ -228,6 +262,8 @@ def _read_toml(path, text):
         records = doc.get(table, [])
         if not isinstance(records, list) or not all(isinstance(r, dict) for r in records):
             raise SynergistError(f"{path} line {_key_line(text, table)}: {table} must be tables [[{table}]]")
+        if len(records) > MAX_TRIALS:
+            raise SynergistError(f"{path}: more than {MAX_TRIALS} {table} tables; split the study")
         lines = _table_lines(text, table)
         for k, rec in enumerate(records):
             info = lines[k] if k < len(lines) else {"line": _key_line(text, table), "keys": {}}
@@ -246,8 +282,8 @@ def _read_toml(path, text):
                 if study.subject(name) is not None:
                     raise SynergistError(f"{where()}: subject {name!r} is defined twice")
                 study.add_subject(
-                    name, _positive(rec["height_m"], f"{where('height_m')}: height_m"),
-                    _positive(rec["mass_kg"], f"{where('mass_kg')}: mass_kg") if "mass_kg" in rec else None,
+                    name, B.number(rec["height_m"], f"{where('height_m')}: height_m", kind="height_m"),
+                    B.number(rec["mass_kg"], f"{where('mass_kg')}: mass_kg", kind="mass_kg") if "mass_kg" in rec else None,
                     hand_marker=_string(rec.get("hand_marker", hand), where("hand_marker"), "hand_marker"),
                     channels=_mapping(rec["channels"], where("channels"), "channels") if "channels" in rec
                     else channels, line=info["line"])
@@ -260,6 +296,7 @@ def _read_toml(path, text):
                 condition = _string(rec["condition"], where("condition"), "condition")
                 name = _string(rec.get("name", Path(rel).stem), where("name"), "trial name")
                 study.add_trial(subject, Trial(name=name, condition=condition, file=file, line=info["line"]))
+            _counts(study, where())
     return study
 
 

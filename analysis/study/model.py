@@ -53,10 +53,19 @@ class Study:
     lowpass_hz: float = 6.0  # envelope low-pass for raw EMG files
 
     def subject(self, name):
-        for s in self.subjects:
-            if s.name == name:
-                return s
-        return None
+        # an index by name, rebuilt when the list changed (a manifest of 100,000 trials looks its
+        # subject up once per trial)
+        index = self.__dict__.get("_index")
+        if index is None or index[0] != len(self.subjects) or index[2] is not self.subjects:
+            by_name = {}
+            for s in self.subjects:
+                by_name.setdefault(s.name, s)
+            index = self.__dict__["_index"] = (len(self.subjects), by_name, self.subjects)
+        s = index[1].get(name)
+        if s is not None and s.name == name:
+            return s
+        # a miss (or a subject renamed since): the list itself decides
+        return next((s for s in self.subjects if s.name == name), None)
 
     def add_subject(self, name, height_m, mass_kg=None, **kw):
         if self.subject(name) is not None:
@@ -86,8 +95,11 @@ class Study:
         if len(self.conditions) < 2:
             raise SynergistError(f"{where}: need at least 2 conditions, got {self.conditions}")
         for s in self.subjects:
+            by_cond = {}
+            for t in s.trials:
+                by_cond.setdefault(t.condition, []).append(t)
             for cond in self.conditions:
-                trials = [t for t in s.trials if t.condition == cond]
+                trials = by_cond.get(cond, [])
                 if len(trials) < MIN_TRIALS:
                     at = f" line {trials[0].line}" if trials and trials[0].line else (
                         f" line {s.line}" if s.line else "")

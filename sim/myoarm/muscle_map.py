@@ -32,7 +32,6 @@ File form (JSON or TOML, for the CLI), every key optional::
      "muscles": {"BRA": {"treatment": "baseline", "value": 0.05}}}  # per-muscle treatment
 """
 
-import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -178,55 +177,81 @@ class MuscleMap:
 
 
 def load_settings(path):
-    """Map settings from a JSON or TOML file (see the module doc)."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise SynergistError(f"{p}: cannot read the muscle map ({exc.strerror})") from None
-    try:
-        if p.suffix.lower() == ".toml":
-            import tomllib
+    """Map settings from a JSON or TOML file (see the module doc), checked by
+    :func:`check_settings`; read through ``analysis.bounded_input`` (4 MiB, UTF-8, 16 levels,
+    short finite numbers), every refusal one line naming the file and key."""
+    from ...analysis import bounded_input
 
-            data = tomllib.loads(text)
-        else:
-            data = json.loads(text)
-    except ValueError as exc:
-        raise SynergistError(f"{p}: not a valid {'TOML' if p.suffix.lower() == '.toml' else 'JSON'} muscle map ({exc})") from None
+    data = bounded_input.load_doc(path, "muscle map", max_bytes=bounded_input.MAP_BYTES)
+    return check_settings(data, str(path))
+
+
+SETTING_KEYS = ("channels", "unmapped", "baseline", "neighbours", "muscles")
+MUSCLE_KEYS = ("treatment", "value", "neighbour")
+
+
+def check_settings(data, where="muscle map"):
+    """``data`` (the file form) with every key's type and range checked, never coerced: a
+    one-line SynergistError naming ``where`` and the key otherwise."""
+    from ...analysis import bounded_input as B
+
     if not isinstance(data, dict):
-        raise SynergistError(f"{p}: the muscle map must be a table/object")
-    bad = set(data) - {"channels", "unmapped", "baseline", "neighbours", "muscles"}
+        raise SynergistError(f"{where}: the muscle map must be a table/object")
+    bad = set(data) - set(SETTING_KEYS)
     if bad:
-        raise SynergistError(f"{p}: unknown muscle-map key {sorted(bad)[0]!r}")
+        raise SynergistError(f"{where}: unknown muscle-map key {sorted(bad, key=str)[0]!r}")
+    if "unmapped" in data and (not isinstance(data["unmapped"], str) or data["unmapped"] not in TREATMENTS):
+        raise SynergistError(f"{where}: unmapped = {data['unmapped']!r} must be 'baseline' or 'neighbour'")
+    if "baseline" in data:
+        B.number(data["baseline"], f"{where}: baseline", kind="fraction")
+    for ch, v in B.table(data.get("channels", {}), f"{where}: channels").items():
+        names = [v] if isinstance(v, str) else v
+        if not isinstance(names, list) or not names or not all(isinstance(m, str) and m for m in names):
+            raise SynergistError(f"{where}: channels.{ch} = {v!r} must be a muscle name or a list of muscle names")
+    for m, n in B.table(data.get("neighbours", {}), f"{where}: neighbours").items():
+        B.string(n, f"{where}: neighbours.{m}")
+    for m, spec in B.table(data.get("muscles", {}), f"{where}: muscles").items():
+        B.table(spec, f"{where}: muscles.{m}")
+        extra = [k for k in spec if k not in MUSCLE_KEYS]
+        if extra:
+            raise SynergistError(f"{where}: muscles.{m}: unknown key {extra[0]!r} (use {', '.join(MUSCLE_KEYS)})")
+        if "treatment" in spec and (not isinstance(spec["treatment"], str) or spec["treatment"] not in TREATMENTS):
+            raise SynergistError(f"{where}: muscles.{m}.treatment = {spec['treatment']!r} must be 'baseline' or 'neighbour'")
+        if "value" in spec:
+            B.number(spec["value"], f"{where}: muscles.{m}.value", kind="fraction")
+        if "neighbour" in spec:
+            B.string(spec["neighbour"], f"{where}: muscles.{m}.neighbour")
     return data
 
 
 def build(channels, muscles, settings=None):
     """:class:`MuscleMap` of recorded ``channels`` (names, W's rows) onto the model's
     ``muscles``. ``settings``: a dict as in the file form (or a path to such a file)."""
+    where = "muscle map"
     if isinstance(settings, (str, Path)):
+        where = f"{settings}: muscle map"
         settings = load_settings(settings)
-    settings = dict(settings or {})
+    settings = dict(check_settings(settings or {}))
     muscles = tuple(muscles)
     treatment = settings.get("unmapped", "neighbour")
     if treatment not in TREATMENTS:
-        raise SynergistError(f"muscle map: unmapped = {treatment!r} must be 'baseline' or 'neighbour'")
+        raise SynergistError(f"{where}: unmapped = {treatment!r} must be 'baseline' or 'neighbour'")
     base = settings.get("baseline", BASELINE)
     if not isinstance(base, (int, float)) or not 0 <= base <= 1:
-        raise SynergistError(f"muscle map: baseline = {base!r} must be a number in [0, 1]")
+        raise SynergistError(f"{where}: baseline = {base!r} must be a number in [0, 1]")
     extra = {clean(k): tuple([v] if isinstance(v, str) else v) for k, v in (settings.get("channels") or {}).items()}
     for k, v in extra.items():
         bad = [m for m in v if m not in muscles]
         if bad:
-            raise SynergistError(f"muscle map: channel {k!r} names {bad[0]!r}, not a muscle of the model")
+            raise SynergistError(f"{where}: channel {k!r} names {bad[0]!r}, not a muscle of the model")
     table = {**DICTIONARY, **extra}
     neighbours = {**NEIGHBOURS, **(settings.get("neighbours") or {})}
     per_muscle = settings.get("muscles") or {}
     for m, spec in per_muscle.items():
         if m not in muscles:
-            raise SynergistError(f"muscle map: muscles.{m} is not a muscle of the model")
+            raise SynergistError(f"{where}: muscles.{m} is not a muscle of the model")
         if not isinstance(spec, dict) or spec.get("treatment", treatment) not in TREATMENTS:
-            raise SynergistError(f"muscle map: muscles.{m} needs a treatment 'baseline' or 'neighbour'")
+            raise SynergistError(f"{where}: muscles.{m} needs a treatment 'baseline' or 'neighbour'")
     channels = [str(c) for c in channels]
     if len(set(channels)) != len(channels):
         raise SynergistError("muscle map: two synergy rows share one channel name")
@@ -246,7 +271,7 @@ def build(channels, muscles, settings=None):
         for m in present:
             if m in source:
                 if claims[m] == len(present):
-                    raise SynergistError(f"muscle map: muscle {m} is driven by two channels, {source[m][1]!r} and {ch!r}")
+                    raise SynergistError(f"{where}: muscle {m} is driven by two channels, {source[m][1]!r} and {ch!r}")
                 if claims[m] < len(present):
                     continue  # the earlier, more specific channel keeps it
             source[m] = ("channel", ch)
@@ -259,7 +284,7 @@ def build(channels, muscles, settings=None):
         how = own.get("treatment", treatment)
         value = own.get("value", base)
         if not isinstance(value, (int, float)) or not 0 <= value <= 1:
-            raise SynergistError(f"muscle map: muscles.{m}.value = {value!r} must be in [0, 1]")
+            raise SynergistError(f"{where}: muscles.{m}.value = {value!r} must be in [0, 1]")
         if how == "neighbour":
             n = own.get("neighbour", neighbours.get(m))
             seen = set()

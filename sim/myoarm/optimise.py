@@ -187,6 +187,8 @@ class KeyProblem:
     def _run_from(self, ev, s, u_tail, inf):
         """q (B x T x 7): nominal (``ev``) before frame s, then rolled out from its state at s."""
         B, Ts = u_tail.shape[:2]
+        if Ts < 2:  # keys past the simulated frames (a user's key beyond the scene's end): no effect
+            return np.repeat(ev["q"][None], B, axis=0)
         ctrl = np.zeros((B, Ts - 1, self.model.nu))
         ctrl[:, :, inf.muscles] = u_tail[:, :-1]
         ctrl = np.repeat(ctrl, self.n_sub, axis=1)

@@ -59,6 +59,22 @@ def test_detects_right_arm_in_common_rigs(empty_file, names, kind):
     assert bones == names and found_kind == kind
 
 
+@pytest.mark.parametrize("names, kind", [
+    (("RShoulder", "RForearm", "RHand"), "ipi"),
+    (("rShldrBend", "rForearmBend", "rHand"), "daz"),
+    (("arm_stretch.r", "forearm_stretch.r", "hand.r"), "auto-rig pro"),
+    (("c_arm_fk.r", "c_forearm_fk.r", "c_hand_fk.r"), "auto-rig pro fk"),
+    (("Character1_RightArm", "Character1_RightForeArm", "Character1_RightHand"), "mixamo"),  # HumanIK
+    (("upperarm_r", "lowerarm_r", "hand_r"), "unreal"),
+])
+def test_detects_ipi_daz_auto_rig_pro_humanik_and_ue_arms(empty_file, names, kind):
+    left = [armature.left_name(n) for n in names]
+    assert left != list(names)
+    rig = _rig("Rig", names, extra=left)
+    assert armature.detect_arm_bones(rig) == (kind, names)
+    assert armature.detect_arm_bones(rig, "L") == (kind, tuple(left))
+
+
 def test_manual_bones_override_and_bad_names_fail(empty_file):
     rig = _rig("Rig", ("a", "b", "c"))
     with pytest.raises(SynergistError, match="no right arm"):

@@ -79,11 +79,24 @@ def test_from_motion_of_the_target_action_writes_synergy_curves_and_weights():
     assert from_motion.panel_line(summary).startswith("From motion: r² shoulder")
     # The scene's own simulation (the adapted arm is the scene's model now) reproduces the report.
     assert json.loads(scene.synergist_sim.adapted_desc)["muscle_curve"]["vmax"] == 10.0
+    # Simulate starts from the state From Motion's forward simulation started from (issue 18 item 3)
+    from synergist.addon.scene import simulate as simulate_scene
+
+    st = m["initial_state"]
+    assert st["input"] == "action:T1 mocap" and st["frame"] == 1.0 and st["rate_hz"] == 100.0
+    np.testing.assert_allclose(simulate_scene.gather(scene).q0, st["q0_rad"])
+    np.testing.assert_allclose(simulate_scene.gather(scene).qd0, st["qd0_rad_s"])
+    from synergist.addon.scene.arms.thesis import simulate as thesis_sim
+
+    far = np.asarray(st["q0_rad"]) + [0.0, 0.5, 0.0]  # a target edited since: started from itself
+    assert thesis_sim.fitted_start(obj, mocap, 1.0, 100.0, far, np.zeros(3))[0] is far
+    assert thesis_sim.fitted_start(obj, mocap, 2.0, 100.0, far - [0, 0.5, 0], np.zeros(3))[1].tolist() == [0, 0, 0]
     assert bpy.ops.synergist.simulate() == {"FINISHED"}
     r2 = dict(zip(("shoulder", "elbow", "wrist"), scene.synergist_sim.r2))
+    print("simulate after from motion", r2, "report", m["r2_sim"], "low-passed targets", m["r2_sim_lowpass"])
     assert r2["shoulder"] > 0.95 and r2["elbow"] > 0.9
-    for dof in ("shoulder", "elbow"):
-        assert r2[dof] == pytest.approx(m["r2_sim"][dof], abs=0.02)
+    for dof in ("shoulder", "elbow", "wrist"):  # the same target, arm, start and C (its reduced keys): one score
+        assert r2[dof] == pytest.approx(m["r2_sim"][dof], abs=1e-4)
 
 
 def test_from_motion_compares_w_with_the_emg_extraction(extracted):

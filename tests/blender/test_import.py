@@ -105,7 +105,12 @@ def test_arm_baked_from_real_markers_follows_elbow_angle(empty_scene):
 
 def test_import_mocap_operator_and_errors(empty_scene, demo_dataset, tmp_path):
     path = str(Path(demo_dataset["dir"]) / demo_dataset["trials"][0]["file"])
-    assert bpy.ops.synergist.import_mocap(filepath=path, drive_arm=True) == {"FINISHED"}
+    # No character picked, none active: a one-line refusal naming what to pick, nothing imported.
+    with pytest.raises(RuntimeError, match="pick its armature"):
+        bpy.ops.synergist.import_mocap(filepath=path, drive_arm=True)
+    assert not bpy.data.objects and not bpy.data.collections
+    # A stick arm only when asked for.
+    assert bpy.ops.synergist.import_mocap(filepath=path, drive_arm=True, new_arm=True) == {"FINISHED"}
     assert any(a.name.endswith(" arm") for a in bpy.data.actions)
     missing = str(tmp_path / "nope.c3d")
     with pytest.raises(RuntimeError, match="nope.c3d"):
@@ -140,3 +145,119 @@ def test_real_emg_extraction_by_label(empty_scene):
     C, rate, _ = controls.get_dense(action)
     assert rate == 100.0 and C.shape == (3, 580)
     assert all(f"weight_{m}_3" in obj.keys() for m in used)
+
+
+# ---------------------------------------------------------------- Import that sets the stage (issue 18 item 2)
+
+THROW = REAL.parents[1] / "real-throws" / "000870_003252_74_195_002_FF_808.c3d"  # 747 frames at 360 Hz
+
+
+def _run_op(cls, **props):
+    """An operator's own execute (the job runs synchronously headless); (return, reports)."""
+    from ui_driver import StandIn
+
+    op = StandIn(cls, **props)
+    return cls.execute(op, bpy.context), op.reports
+
+
+def _character(scene, fps=60):
+    """A Mixamo-like character playing its own 60 fps Action (frames 1-120)."""
+    from rigs import make_mixamo
+
+    scene.render.fps, scene.render.fps_base = fps, 1.0
+    rig = make_mixamo()
+    act = fcurves.new_action("Character idle")
+    fcurves.assign(rig, act)
+    fc = fcurves.ensure(act, 'pose.bones["mixamorig:Spine1"].rotation_quaternion', 0, id_data=rig)
+    fcurves.write_keys(fc, [1.0, 120.0], [1.0, 0.95])
+    return rig, act
+
+
+def test_c3d_on_a_scene_with_a_60_fps_action_keeps_60_fps_and_says_so(empty_scene):
+    """The 360 Hz pitch imported (Auto) beside a character's 60 fps Action: the scene stays at
+    60 fps, the markers are resampled onto its frames (2.07 s -> frames 1-125), the report says
+    both in one line, the character's keys are untouched."""
+    from synergist.operators import import_mocap
+
+    scene = empty_scene
+    rig, act = _character(scene)
+    keys = fcurves.keys_fingerprint(fcurves.all_fcurves(act, rig))
+    ret, reports = _run_op(import_mocap.SYNERGIST_OT_import_mocap, filepath=str(THROW))
+    assert ret == {"FINISHED"}
+    assert scene.render.fps == 60 and scene.render.fps_base == 1.0
+    (kind, line), = reports
+    assert "kept 60 fps; markers resampled from 360 Hz (choose Adapt scene rate to key every sample)" in line
+    assert "Scene range set to 1-125 (the clip)" in line and "\n" not in line
+    assert (scene.frame_start, scene.frame_end) == (1, 125)
+    coll = next(c for c in bpy.data.collections if c.name.endswith(" markers"))
+    ob = next(iter(coll.objects))
+    frames, _ = fcurves.read_keys(fcurves.find(fcurves.active_action(ob), "location", 0, id_data=ob))
+    assert frames[0] == 1 and frames[-1] == 125 and len(frames) == 125
+    assert fcurves.keys_fingerprint(fcurves.all_fcurves(act, rig)) == keys
+    assert fcurves.active_action(rig) == act
+
+
+def test_c3d_rate_rule_on_an_empty_scene_and_the_explicit_choice(empty_scene):
+    """Auto on an empty scene adapts (and says so); Adapt chosen on a scene with an Action is
+    honoured; Resample chosen keeps the rate without the hint."""
+    scene = empty_scene
+    notes = []
+    mocap_import.import_c3d_markers(bpy.context, str(THROW), "AUTO", trial="a", notes=notes)
+    assert scene_fps(scene) == pytest.approx(360.0) and (scene.frame_start, scene.frame_end) == (1, 747)
+    assert notes == ["scene rate 24 -> 360 fps (the markers rate)", "Scene range set to 1-747 (the clip)"]
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    _character(bpy.context.scene)
+    notes = []
+    mocap_import.import_c3d_markers(bpy.context, str(THROW), "ADAPT", trial="b", notes=notes)
+    assert scene_fps(bpy.context.scene) == pytest.approx(360.0) and notes[0].startswith("scene rate 60 -> 360")
+    bpy.context.scene.render.fps, bpy.context.scene.render.fps_base = 60, 1.0
+    notes = []
+    mocap_import.import_c3d_markers(bpy.context, str(THROW), "RESAMPLE", trial="c", notes=notes)
+    assert notes[0] == "kept 60 fps; markers resampled from 360 Hz"
+
+
+def scene_fps(scene):
+    return scene.render.fps / scene.render.fps_base
+
+
+def test_drive_arm_with_markers_alone_onto_the_picked_character(empty_scene):
+    """Markers only (no EMG recordings): Drive Arm is offered once there is a character to drive,
+    bakes onto it (no new armature), and without one says what to pick (a stick arm only when
+    asked for)."""
+    from synergist.operators import import_mocap
+
+    cls = import_mocap.SYNERGIST_OT_drive_arm
+    scene = empty_scene
+    assert not bpy.ops.synergist.drive_arm.poll()  # no markers yet
+    mocap_import.import_c3d_markers(bpy.context, str(THROW), "AUTO", trial="pitch")
+    assert len(scene.synergist.recordings) == 0
+    assert not bpy.ops.synergist.drive_arm.poll()  # markers, but no character
+    with pytest.raises(RuntimeError, match="pick its armature in Import > Armature"):
+        bpy.ops.synergist.drive_arm()
+    assert not [o for o in bpy.data.objects if o.type == "ARMATURE"]
+    rig, act = _character(scene, fps=360)
+    bpy.context.view_layer.objects.active = None
+    scene.synergist.armature = rig
+    assert bpy.ops.synergist.drive_arm.poll()
+    n_objects = len(bpy.data.objects)
+    ret, reports = _run_op(cls)
+    assert ret == {"FINISHED"}, reports
+    assert len(bpy.data.objects) == n_objects  # no stick armature
+    baked = fcurves.active_action(rig)
+    assert baked is not act and baked.name == "pitch arm" and baked["synergist_markers"] == "pitch markers"
+    assert f"on {rig.name}" in reports[-1][1]
+    # The active armature when none is picked.
+    scene.synergist.armature = None
+    other, _ = _character(scene, fps=360)
+    bpy.context.view_layer.objects.active = other
+    assert bpy.ops.synergist.drive_arm.poll()
+    assert _run_op(cls)[0] == {"FINISHED"}
+    assert fcurves.active_action(other).name.startswith("pitch arm")
+    # A stick arm only when asked for.
+    scene.synergist.armature = None
+    bpy.context.view_layer.objects.active = None
+    rigs = {o for o in bpy.data.objects if o.type == "ARMATURE"}
+    ret, reports = _run_op(cls, new_arm=True)
+    assert ret == {"FINISHED"}, reports
+    (stick,) = {o for o in bpy.data.objects if o.type == "ARMATURE"} - rigs
+    assert fcurves.active_action(stick).name.startswith("pitch arm")

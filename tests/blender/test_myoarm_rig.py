@@ -223,9 +223,8 @@ def test_optimise_with_myoarm_recovers_the_keyed_arm(empty_scene):
     sim.target_action = target
     sim.opt_max_iter = 6
     c1 = fcurves.find(act, ctl.path(ctl.synergy_prop(1)), id_data=controls)
-    for kp in c1.keyframe_points:
-        kp.co.y *= 0.5
-    c1.update()
+    f1, v1 = fcurves.read_keys(c1)
+    c1 = ctl.set_coefficient_keys(controls, act, 1, f1, 0.5 * v1)  # the whole curve halved (handles too)
     frames = np.arange(1, T + 1, dtype=float)
     c1_start = fcurves.evaluate(c1, frames)
     start = fcurves.keys_fingerprint(fcurves.all_fcurves(act, controls))

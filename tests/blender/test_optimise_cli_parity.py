@@ -20,7 +20,7 @@ from test_optimise_blender import build_scene
 def test_blender_properties_default_to_the_shared_defaults():
     props = bpy.types.Scene.bl_rna.properties["synergist_sim"].fixed_type.properties
     O = defaults.OPTIMISE
-    assert props["opt_key_step"].default == O["key_step"]
+    assert props["opt_key_step"].default == 0  # the panel optimises the user's own keys (--key-step: a grid)
     assert props["opt_max_iter"].default == O["max_iter"]
     assert props["opt_reg_orig"].default == pytest.approx(O["reg_orig"])
     assert props["opt_reg_effort"].default == pytest.approx(O["reg_effort"])
@@ -35,7 +35,7 @@ def test_blender_properties_default_to_the_shared_defaults():
     cli_default = OptimiseSettings(weights=O["weights"], threads=st.threads)
     assert (st.reg_orig, st.reg_effort, st.max_iter, st.weights, st.seed) == (
         cli_default.reg_orig, cli_default.reg_effort, cli_default.max_iter, cli_default.weights, cli_default.seed)
-    assert st.reg_orig == O["reg_orig"] and optimise_scene.gather(scene).key_step == O["key_step"]
+    assert st.reg_orig == O["reg_orig"] and optimise_scene.gather(scene).key_step == 0
 
 
 def _keys(obj, action, n):
@@ -115,17 +115,13 @@ def test_myoarm_operator_and_cli_blend_give_the_same_result(empty_scene, tmp_pat
     keyed every 8 frames as the target, c_1 halved, keys every 10 samples, one solver iteration."""
     from synergist.addon.scene import optimise, simulate as simulate_scene
 
+    from test_myoarm_protocol import keyed_bake
     from test_myoarm_rig import _myoarm_scene
 
     scene = empty_scene
     rig, obj, act = _myoarm_scene(scene)
     scene.frame_end = 40
-    target_sim, _ = simulate_scene.simulate_scene(scene)
-    target = fcurves.new_action("arm keys")
-    for fc in fcurves.all_fcurves(target_sim, rig):
-        f, v = fcurves.read_keys(fc)
-        keep = (np.arange(f.size) % 8 == 0) | (np.arange(f.size) == f.size - 1)
-        fcurves.write_keys(fcurves.ensure(target, fc.data_path, fc.array_index, id_data=rig), f[keep], v[keep])
+    target = keyed_bake(scene, rig, every=8)
     s = scene.synergist_sim
     s.target_action, s.opt_max_iter, s.opt_key_step = target, 1, 10
     c1 = fcurves.find(act, ctl.path(ctl.synergy_prop(1)), id_data=obj)
@@ -134,9 +130,18 @@ def test_myoarm_operator_and_cli_blend_give_the_same_result(empty_scene, tmp_pat
     c1.update()
     path = tmp_path / "myoarm.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(path), copy=True)
+    # MyoArm's Simulate scores every DoF against the target Action's arm pose (issue 18, item 3)
+    from synergist.addon.scene.arms.myoarm import simulate as simulate_myoarm
+
+    sim_action, out = simulate_scene.simulate_scene(scene)
+    simulated = json.loads(sim_action[simulate_myoarm.R2_KEY])
+    assert s.has_result and set(simulated) == set(out.r2) and len(simulated) == 7
+    assert list(s.r2) == [pytest.approx(out.r2[d], abs=1e-6) for d in ("shoulder_elv", "elbow_flexion", "flexion")]
 
     assert bpy.ops.synergist.optimise() == {"FINISHED"}
     blender = {r["dof"]: r for r in json.loads(act[optimise.REPORT_KEY])["table"]}
+    for d, r in blender.items():  # Optimise's "before" is the Simulate just shown
+        assert r["r2_before"] == pytest.approx(simulated[d], abs=1e-9), d
     shown = list(s.opt_r2_after)
     keys_blender = _keys(obj, act, 2)
     assert len(blender) == 7 and blender["elbow_flexion"]["r2_after"] > blender["elbow_flexion"]["r2_before"]

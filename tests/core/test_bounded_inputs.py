@@ -140,3 +140,74 @@ def test_crafted_inputs_fail_in_one_line_fast_and_small(tmp_path):
         assert read["error"].startswith(read["path"]) and "\n" not in read["error"], read["error"]
         assert expected[name] in read["error"], read["error"]
     assert report["peak_mb"] < 500, report
+
+
+MAP_CHILD = r"""
+import json, sys, time
+from synergist.cli import main
+import contextlib, io
+out = []
+for argv in json.loads(sys.argv[1]):
+    t0 = time.perf_counter()
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        rc = main(argv)
+    out.append({"argv": argv, "rc": rc, "err": err.getvalue(), "seconds": time.perf_counter() - t0})
+with open("/proc/self/status") as f:
+    hwm_kb = [int(line.split()[1]) for line in f if line.startswith("VmHWM:")][0]
+print(json.dumps({"runs": out, "peak_mb": hwm_kb / 1024}))
+"""
+
+
+def test_maps_and_manifests_are_bounded_typed_and_refused_in_one_line(tmp_path):
+    """analysis.bounded_input through the verbs: deep nesting, 100k-digit numbers, wrong types,
+    non-UTF-8 and a million trials are one-line refusals (exit 1), fast and in little memory."""
+    from pathlib import Path
+
+    pitch = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real-throws" / \
+        "001002_003132_72_216_001_FF_924.c3d"
+    files = {
+        "deep.json": "[" * 100_000 + "]" * 100_000,
+        "digits.json": '{"thorax": ' + "9" * 100_000 + "}",
+        "deep.toml": "a = " + "[" * 100_000 + "]" * 100_000,
+        "deep_tables.toml": "a = " + "{b = " * 5000 + "1" + "}" * 5000,
+        "dotted.toml": "a" + ".a" * 100_000 + " = 1",
+        "digits.toml": "a = " + "9" * 100_000,
+    }
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    (tmp_path / "latin.json").write_bytes(b'{"thorax": {"C7": "caf\xe9"}}')
+    argvs = [["angles", str(pitch), "--markers", str(tmp_path / n), "--out", str(tmp_path / "o")]
+             for n in list(files) + ["latin.json"]]
+    (tmp_path / "t.c3d").write_bytes(b"")
+    head = "[study]\nmuscles = ['A']\n[[subject]]\nname = 'S'\nheight_m = {h}\n"
+    trial = "[[trial]]\nfile = 't.c3d'\nsubject = 'S'\ncondition = 'x'\n"
+    manifests = {"million.toml": head.format(h=1.7) + trial * 1_000_000,  # 45 MB: over 16 MiB
+                 "rows.toml": head.format(h=1.7) + "[[trial]]\n" * 1_500_000,  # 15 MB of empty trials
+                 "huge_height.toml": head.format(h="1e308") + trial * 4,
+                 "tiny_height.toml": head.format(h="1e-300") + trial * 4,
+                 "text_height.toml": head.format(h='"1.7"') + trial * 4,
+                 "deep_manifest.toml": head.format(h=1.7) + "x = " + "[" * 50_000 + "]" * 50_000}
+    for name, text in manifests.items():
+        (tmp_path / name).write_text(text)
+    argvs += [["study", str(tmp_path / n), "--out", str(tmp_path / "s"), "--no-plots"] for n in manifests]
+    proc = subprocess.run([sys.executable, "-c", MAP_CHILD, json.dumps(argvs)], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout.strip().splitlines()[-1])
+    for run in report["runs"]:
+        err = run["err"].strip()
+        named = run["argv"][3] if run["argv"][0] == "angles" else run["argv"][1]
+        assert run["rc"] == 1 and err.count("\n") == 0 and named in err and len(err) < 500, (run["argv"][:4], err)
+        assert run["seconds"] < 5.0, (named, run["seconds"])
+    errs = {Path(r["argv"][3] if r["argv"][0] == "angles" else r["argv"][1]).name + ":" + r["argv"][0]: r["err"]
+            for r in report["runs"]}
+    assert "nested deeper than 16 levels" in errs["deep.json:angles"]
+    assert "a number of 100000 characters" in errs["digits.json:angles"]
+    assert "byte 0xe9 is not UTF-8" in errs["latin.json:angles"]
+    assert "more than the 16.0 MiB allowed" in errs["million.toml:study"]
+    assert "more than 100000 rows" in errs["rows.toml:study"]
+    assert "height_m 1e+308 is outside 0.5..2.5 m" in errs["huge_height.toml:study"]
+    assert "height_m 1e-300 is outside 0.5..2.5 m" in errs["tiny_height.toml:study"]
+    assert "height_m '1.7' is not a number" in errs["text_height.toml:study"]
+    assert report["peak_mb"] < 500, report["peak_mb"]

@@ -71,3 +71,47 @@ def test_direct_needs_a_goal_and_a_readable_synergies_file(angles_csv, tmp_path,
     assert "--release-speed 'fast'" in capsys.readouterr().err
     assert main(["motion-synergies", str(tmp_path / "x.bvh"), "--out", str(tmp_path)]) != 0
     assert "C3D with markers or an angles.csv" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def motion_synergies(angles_csv, tmp_path_factory):
+    path, _ = angles_csv
+    out = tmp_path_factory.mktemp("syn_goals")
+    assert main(["motion-synergies", str(path), "--no-adapt", "--rate", "100", "--cutoff", "0", "--restarts", "5",
+                 "--out", str(out)]) == 0
+    return path, out / "synergies.json"
+
+
+def test_direct_with_an_unreachable_goal_exits_4_and_says_not_reached(motion_synergies, tmp_path, capsys):
+    """A goal inside the physical ranges that this arm cannot reach (55 m/s from a throw of a few
+    m/s): the report is written with reached = false, what held it back, and the exit code is 4."""
+    path, syn = motion_synergies
+    out = tmp_path / "r.json"
+    capsys.readouterr()
+    rc = main(["direct", str(path), "--synergies", str(syn), "--release-speed", "55", "--release-frame", "80",
+               "--out", str(out)])
+    err = capsys.readouterr().err
+    rep = json.loads(out.read_text())
+    assert rc == 4 and rep["reached"] is False and "release_speed_m_s" in rep["unmet"]
+    assert rep["achieved"]["release_speed_m_s"] < 0.5 * 55
+    assert "goal not reached" in err and "converged" not in err and err.count("\n") == 1
+    assert {"keys_at_bounds", "keys", "saturated_muscles", "muscles"} <= set(rep["limits"])
+    assert rep["limits"]["keys_at_bounds"] + rep["limits"]["saturated_muscles"] > 0  # bounds or muscles: the reason
+
+
+@pytest.mark.parametrize("goal,msg", [
+    (["--release-speed", "1e9"], r"release speed 1e\+09 m/s is outside 0-60 m/s"),
+    (["--release-speed", "+1000%"], r"release speed change \+1000% is outside"),
+    (["--target", "1e9", "0", "0"], r"is more than 200 m away"),
+    (["--release-height", "-5"], r"release height -5 m is outside -1..4 m"),
+])
+def test_direct_refuses_goals_outside_physical_ranges(motion_synergies, tmp_path, capsys, goal, msg):
+    path, syn = motion_synergies
+    capsys.readouterr()
+    rc = main(["direct", str(path), "--synergies", str(syn), *goal, "--out", str(tmp_path / "r.json")])
+    err = capsys.readouterr().err
+    assert rc == 1 and err.count("\n") == 1
+    import re
+
+    assert re.search(msg, err), err
+    assert not (tmp_path / "r.json").exists()

@@ -108,3 +108,30 @@ def test_rows_named_after_model_muscles_drive_those_muscles():
     W = np.array([[1.0], [0.5], [0.0], [0.2]])
     a = mm.excitations(W, np.ones((1, 3)))
     assert a[0, MUSCLES.index("DELT1")] == pytest.approx(1.0) and a[0, MUSCLES.index("BIClong")] == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("content, words", [
+    ('{"channels": ["Delt_ant"]}', "channels ['Delt_ant'] is not a table"),
+    ('{"channels": {"Delt_ant": 5}}', "channels.Delt_ant = 5 must be a muscle name"),
+    ('{"neighbours": {"TMIN": ["INFSP"]}}', "neighbours.TMIN ['INFSP'] is not a non-empty string"),
+    ('{"neighbours": []}', "neighbours [] is not a table"),
+    ('{"muscles": {"BRA": 3}}', "muscles.BRA 3 is not a table"),
+    ('{"muscles": {"BRA": {"treatment": ["x"]}}}', "muscles.BRA.treatment = ['x'] must be"),
+    ('{"muscles": {"BRA": {"value": "0.1"}}}', "muscles.BRA.value '0.1' is not a number"),
+    ('{"baseline": true}', "baseline True is not a number"),
+    ('{"baseline": 1e308}', "baseline 1e+308 is outside 0..1"),
+    ('{"unmapped": ["baseline"]}', "unmapped = ['baseline'] must be"),
+    ("[" * 100_000 + "]" * 100_000, "nested deeper than 16 levels"),
+    ('{"baseline": ' + "1" * 100_000 + "}", "a number of 100000 characters"),
+    (b'{"channels": {"caf\xe9": "BRA"}}', "byte 0xe9 is not UTF-8"),
+    (b"\xff\xfe{\x00}\x00", "byte 0xff is not UTF-8"),
+])
+def test_map_file_types_are_checked_not_coerced(tmp_path, content, words):
+    """Wrong types, deep nesting, huge numbers and non-UTF-8 in a muscle map file: one line
+    naming the file and the key (analysis.bounded_input), never a TypeError or RecursionError."""
+    p = tmp_path / "map.json"
+    p.write_bytes(content if isinstance(content, bytes) else content.encode())
+    with pytest.raises(SynergistError) as exc:
+        MM.build(["Delt_ant"], MUSCLES, p)
+    msg = str(exc.value)
+    assert str(p) in msg and words in msg and "\n" not in msg and len(msg) < 300, msg

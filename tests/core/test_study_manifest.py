@@ -211,8 +211,10 @@ def test_duplicate_trials_are_refused(tmp_path):
     _raises_at(p, 18, "'a.c3d' is already listed on line 8")
 
 
-@pytest.mark.parametrize("mass, words", [("nan", "mass_kg must be positive"), ("-70", "mass_kg must be positive"),
-                                         ("inf", "mass_kg must be positive"), ("heavy", "is not a number")])
+@pytest.mark.parametrize("mass, words", [("nan", "mass_kg nan is not a finite number"),
+                                         ("-70", "mass_kg -70.0 is outside 20..250 kg"),
+                                         ("inf", "mass_kg inf is not a finite number"), ("heavy", "is not a number"),
+                                         ("1" * 100, "a number of 100 characters")])
 def test_csv_mass_is_finite_and_positive(tmp_path, mass, words):
     p = _write(tmp_path, "m.csv", "file,subject,condition,height_m,mass_kg\n"
                f"a.c3d,S01,2m,1.8,72\nb.c3d,S01,2m,1.8,{mass}\n")
@@ -220,27 +222,27 @@ def test_csv_mass_is_finite_and_positive(tmp_path, mass, words):
 
 
 @pytest.mark.parametrize("extra, line, words", [
-    ("mass_kg = -3.0", 7, ["mass_kg must be positive"]),
-    ("mass_kg = nan", 7, ["mass_kg must be positive"]),
+    ("mass_kg = -3.0", 7, ["mass_kg -3.0 is outside 20..250 kg"]),
+    ("mass_kg = nan", 7, ["mass_kg nan is not a finite number"]),
     ("mass_kg = true", 7, ["mass_kg True is not a number"]),
-    ("mass_kg = \"72\"", 7, []),  # a number as text is read as that number
-    ("height_m = 0", 6, ["height_m must be positive"]),
+    ("mass_kg = \"72\"", 7, ["mass_kg '72' is not a number"]),  # a string is not coerced
+    ("mass_kg = 1e308", 7, ["is outside 20..250 kg"]),
+    ("height_m = 0", 6, ["height_m 0 is outside 0.5..2.5 m"]),
+    ("height_m = 1e-300", 6, ["height_m 1e-300 is outside 0.5..2.5 m"]),
+    ("height_m = \"1.7\"", 6, ["height_m '1.7' is not a number"]),
 ])
 def test_toml_subject_numbers(tmp_path, extra, line, words):
     text = TOML.format(extra=extra, file="c.c3d", subject="S01")
     if extra.startswith("height_m"):
         text = text.replace("height_m = 1.8\n", "", 1)
     p = _write(tmp_path, "n.toml", text)
-    if extra == "mass_kg = \"72\"":
-        assert study.read_manifest(p).subjects[0].mass_kg == 72.0
-        return
     _raises_at(p, line, *words)
 
 
 @pytest.mark.parametrize("head, line, words", [
-    ('lowpass_hz = 0', 3, ["lowpass_hz must be positive"]),
-    ('lowpass_hz = -6', 3, ["lowpass_hz must be positive"]),
-    ('lowpass_hz = inf', 3, ["lowpass_hz must be positive"]),
+    ('lowpass_hz = 0', 3, ["lowpass_hz 0 is outside 0.1..1000 Hz"]),
+    ('lowpass_hz = -6', 3, ["lowpass_hz -6 is outside"]),
+    ('lowpass_hz = inf', 3, ["lowpass_hz inf is not a finite number"]),
     ('lowpass_hz = "six"', 3, ["lowpass_hz 'six' is not a number"]),
     ('conditions = "2m"', 3, ["conditions '2m' is not a list of non-empty strings"]),
     ('hand_marker = 5', 3, ["hand_marker 5 is not a non-empty string"]),

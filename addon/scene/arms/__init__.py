@@ -2,7 +2,7 @@
 ``myoarm/`` (MyoArm's 7 DoF as full 3D rotations of the rig's clavicle, upper arm, forearm and
 hand). A room is a package with ``simulate`` (gather extras, compute, bake, the live-update
 hooks), ``adapt`` and ``optimise`` modules and the flags the panels read (``FULL_ROTATIONS``,
-``MUSCLE_PATHS``, ``ADAPT_TITLE``, ``ADAPT_SETTINGS``, ``adapted(settings)``); ``common.py`` holds
+``MUSCLE_PATHS``, ``PROTOCOL_SETTINGS``, ``ADAPT_TITLE``, ``ADAPT_SETTINGS``, ``adapted(settings)``); ``common.py`` holds
 what both share. The stage services (addon/scene/simulate.py, adapt.py, optimise.py, live.py)
 and the panels look the room up with :func:`arm_room`, once, and never branch on the arm's name.
 """

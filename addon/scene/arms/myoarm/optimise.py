@@ -6,7 +6,9 @@ Like addon/scene/optimise.py (which looks this room up), in three job steps:
 - :func:`gather` (main thread): from MyoArm's simulation inputs (``simulate_myoarm.gather``: rig
   bones and rest pose, W(t), C, the chest's motion), the c_i keys (``coefficient_keys.read``)
   and the targets: the frames at which the target Action keys a rotation of a driven arm bone
-  (clavicle, upper arm, forearm, hand), the rig evaluated there with the target Action
+  (clavicle, upper arm, forearm, hand) on their nearest samples, with the samples where the
+  target holds its end pose after the last key (``coefficient_keys.target_samples``), the rig
+  evaluated there with the target Action
   (``arm_pose.measured_angles``: ISB angles relative to the chest bone and the rig's rest pose),
   turned into MyoArm coordinates in :func:`compute` (``sim.myoarm.targets.coordinates``: the
   shoulder's three solved so the model's humerus-thorax rotation is the rig's, as for markers). The Optimisation panel's
@@ -16,7 +18,9 @@ Like addon/scene/optimise.py (which looks this room up), in three job steps:
   bakes (``simulate_myoarm.arm``), from the same start (MyoArm's reference pose) on the same
   trunk, with the marching start and its screening; a DoF that no synergy-driven muscle
   crosses (``sim.myoarm.moment_arms``, e.g. the wrist without forearm channels) weighs
-  ``pipeline.PASSIVE_WEIGHT`` times its row's weight.
+  ``pipeline.PASSIVE_WEIGHT`` times its row's weight; under the panel's Thesis protocol the four
+  DoF Simulate prescribes from the target (``simulate_myoarm.protocol_dofs``) follow it here too
+  and weigh 0, as ``--myoarm protocol=thesis``.
 - ``optimise.apply`` (shared): backup Action, new keys, undo steps, re-simulation.
 """
 
@@ -32,16 +36,16 @@ from . import simulate as simulate_myoarm
 from ....bridge import fcurves
 from ....props import preferences, settings
 from .....errors import SynergistError
-from .....sim import rig_pose as RP
 
 SCREEN = 24      # candidate starting levels per marching window (sim.myoarm.optimise.KeyProblem.march)
 LOOKAHEAD = 40   # samples of targets past each window
 GROUPS = (("elv_angle", "shoulder_elv", "shoulder_rot"), ("elbow_flexion", "pro_sup"), ("flexion", "deviation"))
-SHOWN = ("shoulder_elv", "elbow_flexion", "flexion")  # the panel's shoulder / elbow / wrist rows
+SHOWN = simulate_myoarm.SHOWN  # the panel's shoulder / elbow / wrist rows
 
 MyoOptInputs = namedtuple("MyoOptInputs", "kind sim key_frames key_values target_idx target_angles weights "
                                           "action_name frame_start frames_per_sample max_iter threads reg_orig "
-                                          "reg_effort key_step seed target_name method key_tol")
+                                          "reg_effort key_step seed target_name method key_tol note",
+                          defaults=("",))
 MyoOptInputs.__doc__ = ("sim: simulate_myoarm.MyoInputs; key_frames (N x K samples) / key_values (N x K); "
                         "target_idx (M,) samples, target_angles {ISB dof: (M,) rad} (the model's coordinates in "
                         "compute); weights {dof: w}; "
@@ -58,16 +62,7 @@ def _keyed_frames(rig, names, action):
     return np.array(sorted(frames), dtype=float)
 
 
-def target_angles(context, rig, inp, target, frames):
-    """ISB angles {dof: (T,) rad} of the rig posed by ``target`` at scene ``frames``; the
-    rig's own Action is put back afterwards."""
-    saved = fcurves.active_action(rig)
-    try:
-        fcurves.assign(rig, target)
-        ang = arm_pose.measured_angles(context, rig, inp.bones, inp.rest, frames)
-    finally:
-        fcurves.assign(rig, saved)
-    return {d: np.asarray(ang[d], dtype=float) for d in RP.ISB_DOFS}
+target_angles = simulate_myoarm.target_angles  # (its home: the score of Simulate uses it too)
 
 
 def targets(scene, inp):
@@ -85,9 +80,9 @@ def targets(scene, inp):
         raise SynergistError(f"Action {target.name}: fewer than 2 keyed rotation frames of the arm bones "
                              f"{', '.join(names)} in frames {inp.frames[0]:g}-{inp.frames[-1]:g}")
     fps = scene.render.fps / scene.render.fps_base
-    idx = np.rint((kf - float(scene.frame_start)) / (fps / inp.rate_hz)).astype(int)
-    idx, first = np.unique(idx, return_index=True)
-    ang = target_angles(bpy.context, rig, inp, target, kf[first])
+    idx, at = coefficient_keys.target_samples(kf, float(scene.frame_start), fps / inp.rate_hz, inp.sim_frames.size,
+                                              f"Action {target.name}")
+    ang = target_angles(bpy.context, rig, inp, target, at)
     ok = np.all(np.isfinite(np.column_stack(list(ang.values()))), axis=1)
     if ok.sum() < 2:
         raise SynergistError(f"Action {target.name}: the arm's angles are undefined at all but "
@@ -111,11 +106,14 @@ def model_inputs(inp, weights):
     from .....sim.myoarm import moment_arms
     from .....workflows.myoarm_trial import PASSIVE_WEIGHT
 
-    a = simulate_myoarm.arm(inp.scalings)
+    kin = tuple(inp.kinematic)
+    a = simulate_myoarm.arm_of(inp)
     mm = a.muscle_map(inp.muscles)
-    base = simulate_myoarm.trunk(a.model, inp.rest, inp.chest_world, inp.rate_hz)
-    passive = moment_arms.passive_dofs(a.model, mm, inp.W)
-    return a, mm, base, {d: w * (PASSIVE_WEIGHT if d in passive else 1.0) for d, w in weights.items()}, passive
+    base = simulate_myoarm.drive(a, inp)  # the trunk and the protocol's prescribed DoF, as Simulate
+    passive = moment_arms.passive_dofs(a.model, mm, inp.W, kin)
+    # a prescribed DoF follows the target: nothing to fit there (weight 0, as workflows.myoarm_trial)
+    return a, mm, base, {d: 0.0 if d in kin else w * (PASSIVE_WEIGHT if d in passive else 1.0)
+                         for d, w in weights.items()}, passive
 
 
 def gather(scene, inp, method=None, *, key_step, max_iter=None, reg_orig=None, reg_effort=None, threads=None,
@@ -125,7 +123,7 @@ def gather(scene, inp, method=None, *, key_step, max_iter=None, reg_orig=None, r
     from ..... import defaults
 
     s = settings(scene).sim
-    action, key_frames, values, fs, per_sample = coefficient_keys.read(scene, inp, key_step)
+    action, key_frames, values, fs, per_sample, note = coefficient_keys.read(scene, inp, key_step)
     idx, ang = targets(scene, inp)
     weights = dof_weights(s)
     kfr = np.broadcast_to(np.asarray(key_frames, dtype=float), np.shape(values)).copy()
@@ -135,7 +133,7 @@ def gather(scene, inp, method=None, *, key_step, max_iter=None, reg_orig=None, r
                         coefficient_keys.typed(s.opt_reg_orig) if reg_orig is None else reg_orig,
                         coefficient_keys.typed(s.opt_reg_effort) if reg_effort is None else reg_effort,
                         key_step, defaults.OPTIMISE["seed"] if seed is None else seed, inp.target_name,
-                        "KEYFRAMES", 0.0)
+                        "KEYFRAMES", 0.0, note)
 
 
 def compute(inp, progress=None, max_iter=None):
@@ -185,6 +183,7 @@ def blend_report(inp, results, **extra):
                         "start": "the scene's coefficients (not perturbed)"},
            "keyframes": {**json.loads(report(res)), "r2_before": dict(res.r2_before), "r2_after": dict(res.r2_after),
                          "objective_before": float(res.objective_before), "objective_after": float(res.objective_after),
+                         **{k: getattr(res, k) for k in ("r2_targets_before", "r2_targets_after") if hasattr(res, k)},
                          "key_frames": np.asarray(res.key_frames).tolist(),
                          "key_values": np.asarray(res.key_values).tolist()}}
     out.update(extra)

@@ -14,6 +14,12 @@ rest pose), baked into ``<rig> Synergist sim`` like the thesis arm's simulate
   character stands, leans or lies), one MuJoCo rollout, the clavicle's rotation about the
   thorax axes from the coupled girdle joints, the bone rotations, and (toggle) each muscle's
   tendon path (MuJoCo's tendon/site wrap points, ``mj_fwdPosition``) at every baked frame;
+- the score: r^2 per DoF of the 7 coordinates against the target Action's arm pose at every
+  scene frame (the rig posed by it, turned into MyoArm's coordinates as Optimise's targets;
+  :func:`r2_per_dof`): the panel's three rows, all seven as JSON on the sim Action (``R2_KEY``);
+- the protocol (the panel's ``myoarm_protocol``): "THESIS" prescribes elv_angle, shoulder_rot,
+  pro_sup and deviation from the target Action (``sim.myoarm.targets.prescribed``, the command
+  line's ``--myoarm protocol=thesis``), the muscles drive the other three; "ALL" all seven;
 - :func:`apply` (main thread): the sim Action (a copy of the target Action without the arm
   bones' transform curves; no other bone is touched), and the muscle paths as one curve
   object per muscle in the collection ``<rig> muscle paths`` (its points keyed per frame,
@@ -44,41 +50,91 @@ from .....errors import SynergistError
 from .....sim import rig_pose as RP
 
 MyoInputs = namedtuple("MyoInputs", "kind rig_name bones rest frames sim_frames rate_hz muscles W C "
-                                    "target_name controls_name paths chest_world chest_arm scalings",
-                       defaults=("",))
+                                    "target_name controls_name paths chest_world chest_arm scalings target_angles "
+                                    "kinematic prescribed_angles",
+                       defaults=("", None, (), None))
 MyoInputs.__doc__ = ("Plain inputs of a MyoArm bake: the rig's bones (armature.ArmBones) and rest pose "
                      "(rig_pose.RestArm), scene frames (T,), simulation frames (S,) at rate_hz, the controls' "
                      "muscle names, W (S x muscles x N), C (N x S), the chest bone's world matrices at the "
                      "simulation frames (S x 4 x 4; the rig object's without a chest bone) and its armature-space "
-                     "matrices at the scene frames (T x 4 x 4, or None); scalings: the Adapt result's JSON ('' published).")
+                     "matrices at the scene frames (T x 4 x 4, or None); scalings: the Adapt result's JSON ('' published); "
+                     "target_angles: the target Action's ISB arm angles {dof: (T,) rad} at the scene frames (the rig "
+                     "posed by it, as Optimise gathers its targets), or None without a target; kinematic: the DoF "
+                     "prescribed from the target (the panel's protocol, :data:`PROTOCOLS`), prescribed_angles: the "
+                     "target's ISB angles at the simulation frames they follow (None when nothing is prescribed).")
 MyoOutput = namedtuple("MyoOutput", "q local paths seconds r2 report sim_seconds angles")
 MyoOutput.__doc__ = ("q (T x 7 rad, MoBL coordinates at the scene frames), local {segment: T x 3 x 3}, "
                      "paths {muscle: T x K x 3 armature-space m} or None, seconds (s, all of compute), "
-                     "r2 None, report (muscle map), sim_seconds (s, the rollout alone), angles {ISB dof: (T,) rad} "
+                     "r2 {MyoArm DoF: r^2} against the target Action's arm pose at every scene frame where it is "
+                     "defined (MyoArm's 7 coordinates, sim.myoarm.targets.coordinates), or None; report (muscle map), sim_seconds (s, the rollout alone), angles {ISB dof: (T,) rad} "
                      "baked (shoulder from the model's humerus-thorax rotation, the rest by the relations of analysis/angles).")
 
 _ARM = {}
+R2_KEY = "synergist_r2"  # JSON {MyoArm DoF: r^2} of the last Simulate, on the sim Action
+SHOWN = ("shoulder_elv", "elbow_flexion", "flexion")  # the panel's shoulder / elbow / wrist rows (the thesis's
+# three muscle-driven DoF)
 
 
-def arm(scalings=""):
-    """The MyoArm model (built once: fingers locked, contacts off, girdle coupled), with the
-    muscle-group scalings of ``scalings`` (Adapt's JSON, :func:`scalings_of`) when given."""
-    if "arm" not in _ARM:
+def arm(scalings="", kinematic=()):
+    """The MyoArm model (built once: fingers locked, contacts off, girdle coupled; ``kinematic``:
+    the DoF it prescribes, as ``--myoarm kinematic=...``), with the muscle-group scalings of
+    ``scalings`` (Adapt's JSON, :func:`scalings_of`) when given."""
+    key = "arm" if not kinematic else ("arm", tuple(kinematic))
+    if key not in _ARM:
         from .....sim.arm import load_arm
 
-        _ARM["arm"] = load_arm("myoarm")  # defaults.MYOARM_BUILD, as the command line
+        # defaults.MYOARM_BUILD, as the command line (--myoarm protocol=thesis: kinematic=...)
+        _ARM[key] = load_arm("myoarm", kinematic=tuple(kinematic)) if kinematic else load_arm("myoarm")
     if not scalings:
-        return _ARM["arm"]
-    hit = _ARM.get("adapted")
+        return _ARM[key]
+    hit = _ARM.get(("adapted", key))
     if hit is None or hit[0] != scalings:
         import copy
 
         from .....sim.myoarm import adapt as MA
 
-        base = _ARM["arm"]
+        base = _ARM[key]
         model = MA.apply(copy.copy(base.model), scalings_of(scalings), MA.published(base.model))
-        _ARM["adapted"] = hit = (scalings, type(base)(model, base.options, base.removed))
+        _ARM[("adapted", key)] = hit = (scalings, type(base)(model, base.options, base.removed))
     return hit[1]
+
+
+def arm_of(inp):
+    """:func:`arm` of the inputs ``inp`` (its scalings and the DoF its protocol prescribes)."""
+    kin = tuple(getattr(inp, "kinematic", ()) or ())
+    return arm(getattr(inp, "scalings", ""), kin) if kin else arm(getattr(inp, "scalings", ""))
+
+
+def protocol_dofs(protocol):
+    """The DoF MyoArm prescribes from the target under the panel's ``protocol`` ("ALL": none;
+    "THESIS": all but shoulder elevation, elbow and wrist flexion, the command line's
+    ``--myoarm protocol=thesis``)."""
+    from .....sim.myoarm.spec import DOFS
+
+    if protocol not in PROTOCOLS:
+        raise SynergistError(f"MyoArm: protocol {protocol!r} is not one of {', '.join(PROTOCOLS)}")
+    return () if protocol == "ALL" else tuple(d for d in DOFS if d not in SHOWN)
+
+
+PROTOCOLS = ("ALL", "THESIS")  # the Simulation panel's MyoArm protocol (props/sim.py: myoarm_protocol)
+
+
+def drive(a, inp):
+    """The base trajectory of ``inp`` on the arm ``a``: the trunk (:func:`trunk`) and, under a
+    protocol that prescribes DoF, their target coordinates (``sim.myoarm.targets.prescribed``)."""
+    from .....sim.myoarm import targets as Tg
+
+    kin = tuple(getattr(inp, "kinematic", ()) or ())
+    hit = _ARM.get("trunk")  # live updates re-use the gathered chest motion: one base for all
+    if hit is not None and hit[0] is inp.chest_world and hit[1] == inp.rate_hz:
+        base = hit[2]
+    else:
+        base = trunk(a.model, inp.rest, inp.chest_world, inp.rate_hz)
+        _ARM["trunk"] = (inp.chest_world, inp.rate_hz, base)
+    if not kin:
+        return base
+    qs, _ = Tg.coordinates(a.model, inp.prescribed_angles)
+    return Tg.prescribed(base, qs, kin)
 
 
 def scalings_of(text):
@@ -128,9 +184,21 @@ def gather(scene, rig, controls, frames, target):
         world, arm1 = arm_pose.evaluated_matrices(bpy.context, rig, ab.chest, sim_frames[:1])
         world = np.repeat(world, sim_frames.size, axis=0)
         chest_arm = np.repeat(arm1, frames.size, axis=0) if ab.chest else None
+    ang = pres = None
+    kin = protocol_dofs(s.myoarm_protocol)
+    if target is not None:  # the score's reference: the rig posed by the target Action, as Optimise's targets
+        from types import SimpleNamespace
+
+        where = SimpleNamespace(bones=ab, rest=rest)
+        ang = target_angles(bpy.context, rig, where, target, frames)
+        if kin:
+            pres = ang if sim_frames is frames else target_angles(bpy.context, rig, where, target, sim_frames)
+    elif kin:
+        raise SynergistError(f"scene {scene.name}: the thesis protocol prescribes {', '.join(kin)} from the target "
+                             f"Action: pick one in the Simulation panel (or the protocol All 7 DoF)")
     return MyoInputs("myoarm", rig.name, ab, rest, frames, sim_frames, rate, list(muscles), W, C,
                      target.name if target is not None else "", controls.name, bool(s.muscle_paths),
-                     world, chest_arm, s.myoarm_scalings)
+                     world, chest_arm, s.myoarm_scalings, ang, kin, pres)
 
 
 def static_inputs(inp):
@@ -248,16 +316,11 @@ def compute(inp, progress=None, model=None):
     t0 = time.perf_counter()
     progress = as_progress(progress)
     progress(0.0, "MyoArm: building the model" if "arm" not in _ARM else "MyoArm: simulating")
-    a = arm(getattr(inp, "scalings", ""))
+    a = arm_of(inp)
     mm = a.muscle_map(inp.muscles)
     u = mm.excitations(inp.W, inp.C)
     progress(0.2, "MyoArm: simulating")
-    hit = _ARM.get("trunk")  # live updates re-use the gathered chest motion: one base for all
-    if hit is not None and hit[0] is inp.chest_world and hit[1] == inp.rate_hz:
-        base = hit[2]
-    else:
-        base = trunk(a.model, inp.rest, inp.chest_world, inp.rate_hz)
-        _ARM["trunk"] = (inp.chest_world, inp.rate_hz, base)
+    base = drive(a, inp)
     states, _, sim_s = MS.run(a.model, u[None], inp.rate_hz, base=base, threads=0, full_state=True)
     inf = MS.info(a.model)
     qpos = states[0][:, 1:1 + a.model.nq]
@@ -271,7 +334,35 @@ def compute(inp, progress=None, model=None):
     angles.update(RP.shoulder_angles(R_th))  # the model's own thoracohumeral rotation
     local = RP.local_rotations(inp.rest, angles, clavicle=D)
     progress(1.0, "done")
-    return MyoOutput(q, local, paths, time.perf_counter() - t0, None, mm.report(), sim_s, angles)
+    return MyoOutput(q, local, paths, time.perf_counter() - t0, r2_per_dof(a.model, q, inp.target_angles),
+                     mm.report(), sim_s, angles)
+
+
+def r2_per_dof(model, q, target_angles):
+    """{MyoArm DoF: r^2} of the simulated coordinates ``q`` (T x 7 rad) against the ISB angles
+    ``target_angles`` {dof: (T,) rad} turned into MyoArm's coordinates (``sim.myoarm.targets.coordinates``,
+    the shoulder solved on ``model``), at the frames where all seven are defined; None without targets."""
+    if target_angles is None:
+        return None
+    from .....sim.myoarm import optimise as MO, targets as Tg
+
+    qt, _ = Tg.coordinates(model, target_angles)
+    ok = np.flatnonzero(np.all(np.isfinite(qt), axis=1))
+    if ok.size < 2:
+        return None
+    return MO.r2_at(q, ok, qt[ok])
+
+
+def target_angles(context, rig, inp, target, frames):
+    """ISB angles {dof: (T,) rad} of the rig posed by ``target`` at scene ``frames`` (``inp``: its
+    ``bones`` and ``rest`` pose, e.g. ``simulate_myoarm.gather``'s); the rig's own Action is put back."""
+    saved = fcurves.active_action(rig)
+    try:
+        fcurves.assign(rig, target)
+        ang = arm_pose.measured_angles(context, rig, inp.bones, inp.rest, frames)
+    finally:
+        fcurves.assign(rig, saved)
+    return {d: np.asarray(ang[d], dtype=float) for d in RP.ISB_DOFS}
 
 
 def _new_sim_action(rig, inp, names):
@@ -335,7 +426,12 @@ def apply(scene, inp, out, rebuild=True):
     action["synergist_rest_pose"] = inp.rest.describe()
     action["synergist_convention"] = RP.CONVENTION
     s.sim_action = action
-    s.has_result = False
+    if out.r2 is not None:  # the panel's shoulder / elbow / wrist rows; all seven on the sim Action
+        import json
+
+        s.r2 = [out.r2[d] for d in SHOWN]
+        action[R2_KEY] = json.dumps(out.r2)
+    s.has_result = out.r2 is not None
     s.sim_seconds = out.seconds
     if out.paths is not None:
         draw_paths(scene, rig, inp.frames, out.paths)

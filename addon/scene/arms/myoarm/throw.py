@@ -20,9 +20,10 @@ def hand_bone(sim):
     return sim.bones.hand
 
 
-def throw_arm(sim, W, threads):
+def throw_arm(sim, W, threads, hand=None):
     """(the ``sim.direct.Throw`` of the scene's MyoArm, W (muscles x N) in its muscle rows for the
-    controls' weights ``W`` (channels x N), :func:`scene_shift`) (bpy-free)."""
+    controls' weights ``W`` (channels x N), :func:`scene_shift`) (bpy-free). ``hand``: unused
+    (this room has no ``scene_hand``: the goals are measured on the model's hand, shifted)."""
     from .....sim import direct
 
     a = simulate_myoarm.arm(sim.scalings)

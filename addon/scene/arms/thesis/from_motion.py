@@ -24,7 +24,8 @@ from .....errors import SynergistError
 MARKERS_RATE_HZ = 200.0
 PREVIOUS_MODEL_TEXT = "Synergist adapted model before From Motion"
 
-ThesisMotion = SimpleNamespace  # path ('' or a C3D read in the worker), q (T x 3 rad or None), desc, adapt
+ThesisMotion = SimpleNamespace  # path ('' or a C3D read in the worker), q (T x 3 rad or None), desc, adapt,
+#                                 key_tolerance (the c_i keys' reduction, as the controls will hold them)
 
 
 def gather(context, src):
@@ -63,11 +64,17 @@ def gather(context, src):
         frame_start, trial, file, source = float(sim_frames[0]), src.target.name, f"action:{src.target.name}", "action"
     desc = thesis_sim.description(scene, bmap) if bmap is not None else sim_desc.default_description()
     emap = emg_map(s)
-    muscles = [emap[m] or m for m in sim_desc.MUSCLES]
+    off = [m for m in sim_desc.MUSCLES if emap[m] is None]
+    if off:  # Simulate gives a none muscle no drive: synergies fitted with it would not be the ones simulated
+        raise SynergistError(f"From Motion: {', '.join(off)} mapped to none; From Motion fits all six muscles "
+                             f"from the motion: name {'them' if len(off) > 1 else 'it'} in the muscle map "
+                             f"(e.g. {off[0]} <- {sim_desc.MUSCLE_EMG[off[0]]})")
+    muscles = [emap[m] for m in sim_desc.MUSCLES]
     if len(set(muscles)) != len(muscles):
         raise SynergistError(f"From Motion: the muscle map m1..m6 names a muscle twice ({', '.join(muscles)})")
     return ArmMotion(KIND, source, trial_name(trial), file, float(rate), float(frame_start), muscles,
-                     ThesisMotion(path=src.path or "", q=q, desc=desc, adapt=bool(s.motion_adapt)))
+                     ThesisMotion(path=src.path or "", q=q, desc=desc, adapt=bool(s.motion_adapt),
+                                  key_tolerance=float(settings(context).extract.key_tolerance)))
 
 
 def compute(motion, nmf, refine, threads, progress):
@@ -89,13 +96,45 @@ def compute(motion, nmf, refine, threads, progress):
     if d.adapt:
         progress(0.02, "adapting the arm to the motion")
         desc, adapted = MS.adapt_to_motion(desc, q, motion.rate_hz, cutoff_hz=CUTOFF_HZ)
-    res = MS.from_motion(sim_model.build_model(desc), q, motion.rate_hz, cutoff_hz=CUTOFF_HZ,
+    model = sim_model.build_model(desc)
+    res = MS.from_motion(model, q, motion.rate_hz, cutoff_hz=CUTOFF_HZ,
                          progress=lambda f, m: progress(0.05 + 0.9 * f, m), trial=motion.trial, condition="motion",
                          refine=refine, **nmf)
     extras = {"recording": info, "adapted": adapted}
+    extras.update(start_and_score(res, q, motion, model))
     if d.path:
         extras["input"] = d.path  # the recording as the markers name it
     return res, extras, {"desc": desc}
+
+
+def start_and_score(res, q, motion, model):
+    """What Simulate replays (issue 18: one score): the initial state the forward simulation started
+    from (the low-passed first frame and rates, rad and rad/s, at scene frame ``frame``), and the r^2
+    of the c_i as the controls will hold them (each reduced to keys within the key tolerance, as
+    ``controls.reduce_coefficients`` does) against the targets themselves (``r2_sim``: what
+    Simulate scores; the dense C's stays as ``r2_sim_dense``, against the low-passed targets as
+    ``r2_sim_lowpass``)."""
+    from ...from_motion import CUTOFF_HZ
+    from .....sim import inverse, keys
+    from .....sim.thesis import simulate as sim
+    from .....workflows import motion_synergies as MS
+
+    q_lp, qd_lp, _ = inverse.derivatives(q, motion.rate_hz, CUTOFF_HZ)
+    C = np.asarray(res.C, dtype=float)
+    scale = C.max(axis=1)
+    scale = np.where(scale > 0, scale, 1.0)
+    t = np.arange(C.shape[1], dtype=float)
+    C_keys = np.empty_like(C)
+    for i, c in enumerate(np.clip(C / scale[:, None], 0.0, 1.0)):
+        idx = keys.reduce_keys(t, c, motion.data.key_tolerance)
+        C_keys[i] = keys.curve_from_keys(t[idx], c[idx], t) * scale[i]
+    q_keys = MS.thesis_forward(model, q_lp[0], qd_lp[0], motion.rate_hz)(res.W, C_keys)
+    return {"initial_state": {"q0_rad": [float(x) for x in q_lp[0]], "qd0_rad_s": [float(x) for x in qd_lp[0]],
+                              "frame": float(motion.frame_start), "rate_hz": float(motion.rate_hz),
+                              "input": motion.file},
+            "r2_sim": {k: float(v) for k, v in sim.r2(np.asarray(q_keys), q).items()},
+            "r2_sim_dense": {k: float(v) for k, v in sim.r2(np.asarray(res.q_sim), q).items()},
+            "r2_sim_lowpass": dict(res.r2_sim)}
 
 
 def apply(context, motion, result):

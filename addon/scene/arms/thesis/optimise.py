@@ -30,14 +30,15 @@ SHOWN = sim_desc.DOFS  # the panel's shoulder / elbow / wrist rows
 
 OptInputs = namedtuple("OptInputs", "sim method key_frames key_values target_idx target_q weights dofs "
                                     "action_name frame_start frames_per_sample key_tol max_iter threads "
-                                    "reg_orig reg_effort key_step seed target_name kind",
-                       defaults=(0, 0, "", "thesis"))
+                                    "reg_orig reg_effort key_step seed target_name kind note",
+                       defaults=(0, 0, "", "thesis", ""))
 OptInputs.__doc__ = ("sim: the thesis room's SimInputs; key_frames / key_values (N x K, sample "
                      "indices at sim.rate_hz / values 0..1); target_idx (M,) int samples, target_q "
                      "(M x 3) rad; weights (3,); dofs tuple; action_name the controls Action; "
                      "frame_start and frames_per_sample map samples to scene frames; max_iter of the keyframe solver; "
                      "threads of the rollouts (the worker-threads preference); reg_orig / reg_effort the "
-                     "regularisation weights; key_step (0: the curves' own keys); seed (recorded); kind: the arm's room.")
+                     "regularisation weights; key_step (0: the curves' own keys); seed (recorded); kind: the arm's room; "
+                     "note: how the c_i were re-keyed ('' : the user's keys as they are).")
 
 
 def gather(scene, inp, method=None, *, key_step, max_iter=None, reg_orig=None, reg_effort=None, threads=None,
@@ -47,7 +48,7 @@ def gather(scene, inp, method=None, *, key_step, max_iter=None, reg_orig=None, r
 
     s = settings(scene).sim
     rig = bpy.data.objects[inp.rig_name]
-    action, key_frames, values, fs, per_sample = coefficient_keys.read(scene, inp, key_step)
+    action, key_frames, values, fs, per_sample, note = coefficient_keys.read(scene, inp, key_step)
     bmap = armature.bone_map(rig, inp.bones, bone_axes(s))
     target = bpy.data.actions[inp.target_name]
     kf = armature.keyed_frames(bmap, target)
@@ -55,9 +56,8 @@ def gather(scene, inp, method=None, *, key_step, max_iter=None, reg_orig=None, r
     if kf.size < 2:
         raise SynergistError(f"Action {target.name}: fewer than 2 keyed rotation frames of the arm bones "
                              f"{', '.join(inp.bones)} in frames {inp.frames[0]:g}-{inp.frames[-1]:g}")
-    idx = np.rint((kf - fs) / per_sample).astype(int)
-    idx, first = np.unique(idx, return_index=True)
-    target_q = armature.target_angles(bmap, target, kf[first])
+    idx, at = coefficient_keys.target_samples(kf, fs, per_sample, inp.sim_frames.size, f"Action {target.name}")
+    target_q = armature.target_angles(bmap, target, at)
     dofs = tuple(d for d, on in zip(sim_desc.DOFS, s.opt_dofs) if on)
     if not dofs:
         raise SynergistError("optimise: no DoF selected to match (tick shoulder, elbow or wrist)")
@@ -69,7 +69,7 @@ def gather(scene, inp, method=None, *, key_step, max_iter=None, reg_orig=None, r
                      preferences.worker_threads() if threads is None else threads,
                      coefficient_keys.typed(s.opt_reg_orig) if reg_orig is None else reg_orig,
                      coefficient_keys.typed(s.opt_reg_effort) if reg_effort is None else reg_effort,
-                     key_step, defaults.OPTIMISE["seed"] if seed is None else seed, target.name)
+                     key_step, defaults.OPTIMISE["seed"] if seed is None else seed, target.name, note=note)
 
 
 def opt_settings(inp, max_iter=None):
@@ -91,10 +91,26 @@ def compute(inp, progress=None, max_iter=None):
     progress = as_progress(progress)
     if inp.method not in ("KEYFRAMES", "STEPWISE"):
         raise SynergistError(f"optimise: unknown method {inp.method!r} (KEYFRAMES or STEPWISE)")
-    return reoptimise.optimise_coefficients(
-        simulate_thesis.model_for(inp.sim.desc), inp.sim.W, inp.sim.C, inp.key_frames, inp.key_values,
-        inp.target_idx, inp.target_q, opt_settings(inp, max_iter), method=inp.method, rate_hz=inp.sim.rate_hz,
-        q0=inp.sim.q0, qd0=inp.sim.qd0, progress=progress, cancel=progress.cancelled)
+    k = unit_scale(inp.sim.W)
+    res = reoptimise.optimise_coefficients(
+        simulate_thesis.model_for(inp.sim.desc), inp.sim.W / k, inp.sim.C * k[:, None], inp.key_frames,
+        inp.key_values * k[:, None], inp.target_idx, inp.target_q, opt_settings(inp, max_iter), method=inp.method,
+        rate_hz=inp.sim.rate_hz, q0=inp.sim.q0, qd0=inp.sim.qd0, progress=progress, cancel=progress.cancelled)
+    res.C = res.C / k[:, None]  # back in the controls' units (a = W c unchanged)
+    if hasattr(res, "key_values"):
+        res.key_values = res.key_values / k[:, None]
+    return res
+
+
+def unit_scale(W):
+    """(N,) the norm of each synergy's six model-muscle weights (W: T x 6 x N, the largest over
+    time; 1 for an all-zero column): the optimiser works on W / k and c k, as the command line's
+    drive (``workflows.drive``: W's model rows at unit column norm, C scaled with them), so its
+    closeness and effort terms and the keys' bounds do not depend on how W and c split their
+    product a = W c, and the scene's keys give the command line's result."""
+    norms = np.linalg.norm(np.asarray(W, dtype=float), axis=-2)
+    norms = norms.max(axis=0) if norms.ndim == 2 else norms
+    return np.where(norms > 0, norms, 1.0)
 
 
 def report(res):
@@ -107,5 +123,8 @@ def blend_report(inp, results, **extra):
     {"keyframes" | "stepwise": :func:`compute`'s}: ``workflows.reoptimise.scene_report``."""
     from .....workflows import reoptimise
 
-    return reoptimise.scene_report(results, inp.sim.C, inp.target_idx, inp.target_q, inp.sim.rate_hz,
-                                   opt_settings(inp), **extra)
+    out = reoptimise.scene_report(results, inp.sim.C, inp.target_idx, inp.target_q, inp.sim.rate_hz,
+                                  opt_settings(inp), **extra)
+    for m, res in results.items():  # r2_before/after: Simulate's (optimise.scored); the optimiser's own too
+        out[m].update({k: getattr(res, k) for k in ("r2_targets_before", "r2_targets_after") if hasattr(res, k)})
+    return out

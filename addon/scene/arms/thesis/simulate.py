@@ -35,10 +35,12 @@ from .....sim.thesis import model as sim_model
 from .....sim.thesis import simulate as sim
 
 SimInputs = namedtuple("SimInputs", "rig_name bones axes desc frames sim_frames rate_hz W C q_target "
-                                    "q0 qd0 target_name controls_name kind", defaults=("thesis",))
+                                    "q0 qd0 target_name controls_name kind q_target_sim", defaults=("thesis", None))
 SimInputs.__doc__ = ("Everything the simulation needs, bpy-free: names, the description (dict), "
                      "scene frames (T,), simulation frames (S,) at rate_hz (Hz), W (S x 6 x N), "
-                     "C (N x S), q_target (T x 3 rad or None), q0 (3,) rad, qd0 (3,) rad/s; kind: the arm's room.")
+                     "C (N x S), q_target (T x 3 rad or None), q0 (3,) rad, qd0 (3,) rad/s; kind: the arm's room; "
+                     "q_target_sim (S x 3 rad or None): the target at the simulation frames, where r^2 is "
+                     "scored when they are not the scene frames (From Motion's samples).")
 SimOutput = namedtuple("SimOutput", "q r2 seconds")
 SimOutput.__doc__ = "q (T x 3) rad at the scene frames; r2 {dof: r^2} or None; seconds (s)."
 
@@ -74,15 +76,30 @@ def simulation_frames(scene, frames):
 
 
 def muscle_rows(muscles, emap, controls_name):
-    """Row of each model muscle m1..m6 in the controls object's muscle list."""
+    """Row of each model muscle m1..m6 in the controls object's muscle list (None: mapped to
+    ``none``, no drive, as the command line's ``--muscle-map m6=none``)."""
     rows = []
     for m in sim_desc.MUSCLES:
         emg = emap[m]
+        if emg is None:
+            rows.append(None)
+            continue
         if emg not in muscles:
             raise SynergistError(f"{controls_name}: no weights for muscle {emg!r} (mapped to {m}); "
-                                 f"it has {', '.join(muscles)}")
+                                 f"it has {', '.join(muscles)} (or map {m} to none: no drive)")
         rows.append(muscles.index(emg))
     return rows
+
+
+def model_weights(W, rows):
+    """W (T x muscles x N) -> T x 6 x N in m1..m6 order (:func:`muscle_rows`); a muscle mapped to
+    none gets a zero row: no excitation (workflows.drive.model_rows does the same)."""
+    W = np.asarray(W, dtype=float)
+    out = np.zeros((W.shape[0], len(rows), W.shape[2]))
+    for j, r in enumerate(rows):
+        if r is not None:
+            out[:, j, :] = W[:, r, :]
+    return out
 
 
 def gather(scene, rig, controls, frames, target):
@@ -95,15 +112,36 @@ def gather(scene, rig, controls, frames, target):
         raise SynergistError(f"scene {scene.name}: the frame range {scene.frame_start}-{scene.frame_end} is too short")
     sim_frames, rate = simulation_frames(scene, frames)
     muscles, W, C = ctl.sample_synergies(controls, sim_frames)
-    W6 = W[:, muscle_rows(muscles, emg_map(s), controls.name), :]
+    W6 = model_weights(W, muscle_rows(muscles, emg_map(s), controls.name))
     q_target = q0 = qd0 = None
     if target is not None:
         q_target = armature.target_angles(bmap, target, frames)
-        q_first = armature.target_angles(bmap, target, sim_frames[:2])
-        q0 = q_first[0]
-        qd0 = (q_first[1] - q_first[0]) * rate
+        q0 = armature.target_angles(bmap, target, sim_frames[:1])[0]
+        qd0 = np.zeros(3)  # at rest at the first target pose, as Adapt and the command line's --targets
+        q0, qd0 = fitted_start(controls, target, sim_frames[0], rate, q0, qd0)
+    q_target_sim = None
+    if target is not None and sim_frames is not frames:
+        q_target_sim = armature.target_angles(bmap, target, sim_frames)
     return SimInputs(rig.name, bmap.bones, bmap.axes, desc, frames, sim_frames, rate, W6, C, q_target,
-                     q0, qd0, target.name if target is not None else "", controls.name)
+                     q0, qd0, target.name if target is not None else "", controls.name, "thesis", q_target_sim)
+
+
+FITTED_START_RAD = 0.35  # From Motion's low-passed start is this close to the raw first frame (about 20 deg)
+
+
+def fitted_start(controls, target, frame, rate_hz, q0, qd0):
+    """(q0, qd0): the initial state From Motion's forward simulation started from (its report's
+    ``initial_state``) when the controls' synergies are From Motion's of this ``target`` Action at
+    this first ``frame`` and rate (Hz), and the target's first frame is still within
+    :data:`FITTED_START_RAD` of that state (an Action edited since is started from itself), so
+    Simulate replays exactly what From Motion scored; else the given ``q0``, ``qd0`` (the
+    target's first frame and rates)."""
+    st = ((ctl.get_result(controls) or {}).get("motion") or {}).get("initial_state")
+    if st and st.get("input") == f"action:{target.name}" and abs(st.get("frame", -1e9) - float(frame)) < 1e-6 \
+            and abs(st.get("rate_hz", 0.0) - float(rate_hz)) < 1e-9 \
+            and np.all(np.abs(np.asarray(st["q0_rad"], dtype=float) - q0) < FITTED_START_RAD):
+        return np.asarray(st["q0_rad"], dtype=float), np.asarray(st["qd0_rad_s"], dtype=float)
+    return q0, qd0
 
 
 def static_inputs(inp):
@@ -114,7 +152,7 @@ def static_inputs(inp):
 def with_synergies(scene, inp, muscles, W, C):
     """``inp`` with newly sampled W (S x muscles x N) and C (live updates): rows m1..m6."""
     rows = muscle_rows(muscles, emg_map(settings(scene).sim), inp.controls_name)
-    return inp._replace(W=W[:, rows, :], C=C)
+    return inp._replace(W=model_weights(W, rows), C=C)
 
 
 def r2_per_dof(q_sim, q_target):
@@ -137,6 +175,8 @@ def compute(inp, progress=None, model=None):
         q = np.column_stack([np.interp(inp.frames, inp.sim_frames, q[:, j]) for j in range(3)])
     progress(1.0, "done")
     r2 = r2_per_dof(q, inp.q_target) if inp.q_target is not None else None
+    if getattr(inp, "q_target_sim", None) is not None:  # scored at the simulation samples, as From Motion
+        r2 = r2_per_dof(res.q, inp.q_target_sim)
     return SimOutput(q, r2, time.perf_counter() - t0)
 
 
