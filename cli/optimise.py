@@ -126,6 +126,23 @@ def _no_progress(out, args):
     return NO_PROGRESS_EXIT
 
 
+def _thesis_dof_weights(text):
+    """``--dof-weights shoulder=1,elbow=2`` for the thesis arm's three hinges (None: 1 each); a
+    DoF the arm does not have is refused, never ignored."""
+    if not text:
+        return None
+    from ..sim.thesis.description import DOFS
+    from .myoarm import _weights
+
+    w = _weights(text)
+    bad = [k for k in w if k not in DOFS]
+    if bad:
+        raise SynergistError(f"--dof-weights: {', '.join(bad)}: the thesis arm's DoFs are {', '.join(DOFS)}")
+    if any(not (v >= 0 and v < 1e6) for v in w.values()):
+        raise SynergistError(f"--dof-weights {text!r}: weights must be >= 0 and finite")
+    return {d: float(w.get(d, 1.0)) for d in DOFS}
+
+
 def run_real(args):
     """``optimise --targets FILE --synergies|--emg FILE``: Table 4.2 on a real trial."""
     import sys
@@ -149,7 +166,8 @@ def run_real(args):
     out = experiment.optimise_real(desc, inp, desc_initial=desc_initial, key_step=args.key_step,
                                    target_step=args.target_step, reg_orig=args.reg_orig,
                                    reg_effort=args.reg_effort, max_iter=args.max_iter, seed=args.seed,
-                                   threads=args.threads, allow_no_progress=args.allow_no_progress)
+                                   threads=args.threads, allow_no_progress=args.allow_no_progress,
+                                   weights=_thesis_dof_weights(getattr(args, "dof_weights", None)))
     out["adapt"] = adapt_info if adapt_info is not None else (
         "adapted before this run (--desc from adapt --desc-out)" if desc_initial is not None else None)
     for line in Rp.r2_rows(out["table_4_2"] + out["thesis_table_4_2"]):
