@@ -40,14 +40,15 @@ bench: $(STAMP)
 	$(PY) bench/c3d_read.py
 	$(PY) bench/myoarm.py
 	$(PY) bench/direct.py
+	$(PY) bench/batch.py
 
 clean:
 	rm -rf out dist wheels
 
 # The Blender layer under the other supported builds: 4.2 LTS (legacy Action.fcurves), 4.5 LTS
 # (slotted Actions with the legacy proxy) and 5.2 LTS (Python 3.13, NumPy 2; tools/setup_venv.sh);
-# 5.0 (slotted only) is the main venv. The install test
-# stays on 5.0 (it needs the builder of the bpy it runs in). A crash fails the run (faulthandler
+# 5.0 (slotted only) is the main venv. The install test runs on 5.0 (main run) and on 5.2 (the
+# zip's cp313 wheels), each with the builder of the bpy it runs in. A crash fails the run (faulthandler
 # trace kept), as in the main run.
 COMPAT_VERSIONS := 4.2.23 4.5.4 5.2.3
 test-compat: $(STAMP)
@@ -57,3 +58,5 @@ test-compat: $(STAMP)
 	  echo "== Blender $$v ($$venv)"; \
 	  $$venv/bin/python -X faulthandler -m pytest -q tests/blender --deselect tests/blender/test_install.py || exit 1; \
 	done
+	@echo "== Blender 5.2.3: the install test with the zip's cp313 wheels"
+	.venv-bpy52/bin/python -X faulthandler -m pytest -q tests/blender/test_install.py
