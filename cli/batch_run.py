@@ -1,4 +1,8 @@
-"""``synergist batch``'s work: a whole dataset through a chain of verbs on Dask (bpy-free).
+"""``synergist batch``'s engine: a whole dataset through a chain of verbs on Dask (bpy-free).
+
+It lives in ``cli`` because it runs the verbs themselves (``batch_steps``: each step is the verb's
+own parser and ``run``); Blender's *Run Batch* reaches it through ``addon/seams.py``, which the
+package root's ``register()`` fills, so the Blender layer never imports ``cli``.
 
 :func:`run_batch` collects the trials (files, folders searched recursively by extension, or a
 study manifest), skips those whose complete result is already in ``DIR/batch.json`` with the
@@ -27,7 +31,7 @@ import time
 from pathlib import Path
 
 from ..errors import SynergistError
-from . import batch_index as BI
+from ..workflows import batch_index as BI
 from . import batch_steps as BS
 
 ENABLE_DASK = ("pip install dask==2026.11.0 distributed==2026.11.0 (requirements.txt pins them; "

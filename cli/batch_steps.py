@@ -28,7 +28,7 @@ import warnings
 from pathlib import Path
 
 from ..errors import SynergistError
-from . import batch_index as BI
+from ..workflows import batch_index as BI
 
 # verb -> (how the trial's input is given, what --out names)
 STEP_IO = {
@@ -73,9 +73,9 @@ def parse_steps(text):
 
 
 def _verb(verb):
-    from ..cli import VERBS
+    from . import VERBS
 
-    return importlib.import_module(f"..cli.{VERBS[verb]}", __package__)
+    return importlib.import_module(f".{VERBS[verb]}", __package__)
 
 
 def _parser(verb):

@@ -12,7 +12,7 @@ from ..errors import SynergistError
 _ROLLOUTS = {}  # nthread -> persistent mujoco.rollout.Rollout
 
 
-# A batch worker (``workflows/batch.py``) sets this to 1 so that its rollouts run in the calling
+# A batch worker (``cli/batch_run.py``) sets this to 1 so that its rollouts run in the calling
 # thread: one worker per core, no oversubscription. Unset: the callers' own thread counts.
 THREADS_ENV = "SYNERGIST_ROLLOUT_THREADS"
 

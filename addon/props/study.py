@@ -71,7 +71,7 @@ class SYNERGIST_PG_study(bpy.types.PropertyGroup):
     subjects: CollectionProperty(type=SYNERGIST_PG_study_subject)
     output_dir: StringProperty(name="Output folder", subtype="DIR_PATH",
                                description="Optional: also write study.json and the PNG figures here")
-    # Batch (synergist batch over the manifest's trials; workflows/batch.py)
+    # Batch (synergist batch over the manifest's trials; cli/batch_run.py)
     batch_steps: StringProperty(name="Steps", default="angles; motion-synergies",
                                 description="Verbs with their options, separated by ';' (angles, extract, "
                                             "motion-synergies, simulate, optimise, direct), as `synergist batch --steps`")

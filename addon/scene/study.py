@@ -215,12 +215,14 @@ def run_study(context, progress=None):
 
 
 
-# -- Batch: the manifest's trials through a chain of verbs (workflows/batch.py) ---------------
+# -- Batch: the manifest's trials through a chain of verbs (cli/batch_run.py, via addon/seams.py) --
 
 def build_batch_inputs(context):
     """The batch's settings as plain data (main thread): the manifest (or a folder / file) as
     input, the steps, the batch folder, the seed and the worker count."""
-    from ...workflows import batch_steps
+    from .. import seams
+
+    _, batch_steps = seams.batch()
     from .extract import bpy_abspath
 
     st = settings(context).study
@@ -244,7 +246,9 @@ def compute_batch(inputs, progress=None):
     and raises errors.Cancelled. Without dask.distributed (Blender's Python) the local pool runs
     it, and its first message says how to enable Dask. Returns run_batch's summary."""
     from ...errors import Cancelled
-    from ...workflows import batch
+    from .. import seams
+
+    batch, _ = seams.batch()
 
     progress = as_progress(progress)
 

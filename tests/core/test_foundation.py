@@ -299,11 +299,14 @@ def test_layer_rules():
 
 def test_no_package_circle():
     """The graph between top-level packages is acyclic; the one exception, the package root's
-    register()/unregister() (it wires addon and cli together), imports only inside them."""
+    register()/unregister() (it wires addon and cli together: the CLI command, and the batch
+    engine into addon/seams.py), imports only inside them."""
     edges = _edges()
     root = [(t, line) for m, t, line, lazy, _ in edges if m == "" and not lazy]
     assert root == []
-    assert {t for m, t, *_ in edges if m == ""} == {"addon.registration", "cli"}
+    # it hands addon what it needs of cli: the CLI command handler and the batch engine (addon/seams.py)
+    assert {t for m, t, *_ in edges if m == ""} == {"addon.registration", "addon.seams", "cli", "cli.batch_run",
+                                                    "cli.batch_steps"}
     assert not any(m.startswith("addon") and _top(t) == "cli" for m, t, *_ in edges)
     assert _package_cycles(edges) == []
 
