@@ -197,13 +197,7 @@ def check_settings(data, where="muscle map"):
 
     if not isinstance(data, dict):
         raise SynergistError(f"{where}: the muscle map must be a table/object")
-    bad = set(data) - set(SETTING_KEYS)
-    if bad:
-        raise SynergistError(f"{where}: unknown muscle-map key {sorted(bad, key=str)[0]!r}")
-    if "unmapped" in data and (not isinstance(data["unmapped"], str) or data["unmapped"] not in TREATMENTS):
-        raise SynergistError(f"{where}: unmapped = {data['unmapped']!r} must be 'baseline' or 'neighbour'")
-    if "baseline" in data:
-        B.number(data["baseline"], f"{where}: baseline", kind="fraction")
+    _keys_and_levels(data, SETTING_KEYS, where, "", "unknown muscle-map key", "unmapped", "baseline")
     for ch, v in B.table(data.get("channels", {}), f"{where}: channels").items():
         names = [v] if isinstance(v, str) else v
         if not isinstance(names, list) or not names or not all(isinstance(m, str) and m for m in names):
@@ -212,16 +206,24 @@ def check_settings(data, where="muscle map"):
         B.string(n, f"{where}: neighbours.{m}")
     for m, spec in B.table(data.get("muscles", {}), f"{where}: muscles").items():
         B.table(spec, f"{where}: muscles.{m}")
-        extra = [k for k in spec if k not in MUSCLE_KEYS]
-        if extra:
-            raise SynergistError(f"{where}: muscles.{m}: unknown key {extra[0]!r} (use {', '.join(MUSCLE_KEYS)})")
-        if "treatment" in spec and (not isinstance(spec["treatment"], str) or spec["treatment"] not in TREATMENTS):
-            raise SynergistError(f"{where}: muscles.{m}.treatment = {spec['treatment']!r} must be 'baseline' or 'neighbour'")
-        if "value" in spec:
-            B.number(spec["value"], f"{where}: muscles.{m}.value", kind="fraction")
+        _keys_and_levels(spec, MUSCLE_KEYS, where, f"muscles.{m}.", f"muscles.{m}: unknown key", "treatment", "value")
         if "neighbour" in spec:
             B.string(spec["neighbour"], f"{where}: muscles.{m}.neighbour")
     return data
+
+
+def _keys_and_levels(table, allowed, where, prefix, unknown, treatment, level):
+    """A map table's keys among ``allowed``; its ``treatment`` key 'baseline' or 'neighbour'; its
+    ``level`` key a fraction in [0, 1]; messages name ``where`` and the key (after ``prefix``)."""
+    from ...analysis import bounded_input as B
+
+    extra = sorted((k for k in table if k not in allowed), key=str)
+    if extra:
+        raise SynergistError(f"{where}: {unknown} {extra[0]!r} (use {', '.join(allowed)})")
+    if treatment in table and (not isinstance(table[treatment], str) or table[treatment] not in TREATMENTS):
+        raise SynergistError(f"{where}: {prefix}{treatment} = {table[treatment]!r} must be 'baseline' or 'neighbour'")
+    if level in table:
+        B.number(table[level], f"{where}: {prefix}{level}", kind="fraction")
 
 
 def build(channels, muscles, settings=None):

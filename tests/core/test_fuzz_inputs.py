@@ -65,33 +65,15 @@ lowpass_hz = 6.0
 name = "S01"
 height_m = 1.78
 mass_kg = 72.0
-
-[[trial]]
-file = "a.c3d"
-subject = "S01"
-condition = "2m"
-
-[[trial]]
-file = "b.c3d"
-subject = "S01"
-condition = "2m"
-
-[[trial]]
-file = "c.c3d"
-subject = "S01"
-condition = "7m"
-
-[[trial]]
-file = "d.c3d"
-subject = "S01"
-condition = "7m"
 """
+TRIAL_FILES = ("a.c3d", "b.c3d", "c.c3d", "d.c3d")
+MANIFEST_TOML += "".join(f'\n[[trial]]\nfile = "{f}"\nsubject = "S01"\ncondition = "{c}"\n'
+                         for f, c in zip(TRIAL_FILES, ("2m", "2m", "7m", "7m")))
 MANIFEST_CSV = ("file,subject,condition,height_m,mass_kg,hand_marker,channels,name\n"
                 "a.c3d,S01,2m,1.78,72,RHAND,DeltA=Delt_ant;Bic=Biceps,t1\n"
                 "b.c3d,S01,2m,1.78,72,RHAND,DeltA=Delt_ant;Bic=Biceps,t2\n"
                 "c.c3d,S01,7m,1.78,72,RHAND,DeltA=Delt_ant;Bic=Biceps,t3\n"
                 "d.c3d,S01,7m,1.78,72,RHAND,DeltA=Delt_ant;Bic=Biceps,t4\n")
-TRIAL_FILES = ("a.c3d", "b.c3d", "c.c3d", "d.c3d")
 
 
 def _toml(doc, prefix=""):
@@ -259,21 +241,20 @@ def build_cases(root):
         p = root / f"pitch_{i:03d}_{kind}.c3d"
         p.write_bytes(data)
         cases.append((p.name, kind, ["angles", str(p), "--out", str(out / "p")], [p]))
-    for i in range(COUNTS["marker_map"]):
-        fmt = "json" if i % 2 == 0 else "toml"
-        text = json.dumps(MARKER_MAP, indent=1) if fmt == "json" else _toml(MARKER_MAP)
-        kind, data = mutate_text(rng, text, fmt)
-        p = root / f"markers_{i:03d}_{kind}.{fmt}"
-        p.write_bytes(data)
+    def mutated_maps(doc, stem, count):
+        """(i, path, kind) of ``count`` mutants of ``doc``, JSON and TOML in turn."""
+        for i in range(count):
+            fmt = "json" if i % 2 == 0 else "toml"
+            kind, data = mutate_text(rng, json.dumps(doc, indent=1) if fmt == "json" else _toml(doc), fmt)
+            p = root / f"{stem}_{i:03d}_{kind}.{fmt}"
+            p.write_bytes(data)
+            yield i, p, kind
+
+    for _, p, kind in mutated_maps(MARKER_MAP, "markers", COUNTS["marker_map"]):
         cases.append((p.name, kind, ["angles", str(PITCH), "--markers", str(p), "--out", str(out / "m")], [p, PITCH]))
     empty = root / "empty_targets.c3d"
     empty.write_bytes(b"")
-    for i in range(COUNTS["muscle_map"]):
-        fmt = "json" if i % 2 == 0 else "toml"
-        text = json.dumps(MUSCLE_MAP, indent=1) if fmt == "json" else _toml(MUSCLE_MAP)
-        kind, data = mutate_text(rng, text, fmt)
-        p = root / f"muscles_{i:03d}_{kind}.{fmt}"
-        p.write_bytes(data)
+    for i, p, kind in mutated_maps(MUSCLE_MAP, "muscles", COUNTS["muscle_map"]):
         if i % 3 == 0:
             cases.append((p.name, kind, ["simulate", "--model", "myoarm", "--targets", str(empty), "--emg", str(empty),
                                          "--muscle-map", str(p), "--out", str(out / "s.json")], [p, empty]))
