@@ -115,7 +115,7 @@ def test_myoarm_operator_and_cli_blend_give_the_same_result(empty_scene, tmp_pat
     keyed every 8 frames as the target, c_1 halved, keys every 10 samples, one solver iteration."""
     from synergist.addon.scene import optimise, simulate as simulate_scene
 
-    from test_myoarm_protocol import keyed_bake
+    from test_myoarm_protocol_blender import keyed_bake
     from test_myoarm_rig import _myoarm_scene
 
     scene = empty_scene
