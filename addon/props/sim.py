@@ -16,8 +16,9 @@ from ... import defaults  # the one set of defaults shared with the command line
 from ...sim.thesis.description import MUSCLE_EMG
 
 _AXIS_ITEMS = [(k, k, f"Flexion about the bone's local {k} axis") for k in ("X", "-X", "Y", "-Y", "Z", "-Z")] + [
-    ("DETECTED", "Detected", "Flexion about the axis Detect Arm Bones measured (more than 25° from every local "
-                             "axis; its vector is shown in the panel)")]
+    ("DETECTED", "Detected", "Flexion about the axis Detect Arm Bones measured (no local axis within 5°, or "
+                             "within 25° but the rest geometry sides with the measured axis; its vector is shown "
+                             "in the panel)")]
 AXIS_PROPS = ("axis_upper_arm", "axis_forearm", "axis_hand")
 _DOF_NAMES = "Shoulder, elbow, wrist"
 

@@ -345,11 +345,17 @@ def hinge_axes_world(bmap):
 HINGES = ("shoulder", "elbow", "wrist")
 MOTION_MIN_DEG = 5.0  # a joint the clip moves less than this (range about its principal axis) gets the geometry's axis
 SNAP_MAX_DEG = 25.0  # a measured axis further than this from every signed local axis stays as measured
+# ... and so does one the rest geometry agrees with better than with the snapped local axis (by more than
+# this): a rig built to flex about a local axis (Mixamo's -Z) has its geometry near that axis, a rig with
+# arbitrary bone rolls does not (snapping there replaced axes measured 1-2 deg from the truth by a local
+# axis 10-13 deg off: world elbow r^2 0.81)
+SNAP_GEOMETRY_MARGIN_DEG = 3.0
+SNAP_CLOSE_DEG = 5.0  # a measured axis this close to a local axis is that axis (measurement noise): snapped
 BENT_DEG = 15.0  # an elbow bent more than this at rest flexes about upper arm x forearm
 
 HingeAxis = namedtuple("HingeAxis", "name vector measured off_deg share range_deg source")
 HingeAxis.__doc__ = ("One hinge's detected flexion axis: ``name`` the nearest signed local axis ('-Z') or "
-                     "'DETECTED' when that is more than SNAP_MAX_DEG off; ``vector`` the axis to use (bone-local "
+                     "'DETECTED' when it is not snapped (detect_hinge_axes); ``vector`` the axis to use (bone-local "
                      "unit 3-vector), ``measured`` the measured one, ``off_deg`` the angle between the two (deg), "
                      "``share`` the motion's rotation variance about it (0..1, None from geometry), ``range_deg`` "
                      "its range over the clip (deg), ``source`` 'motion' or 'geometry'.")
@@ -460,7 +466,8 @@ def detect_hinge_axes(rig, arm, action=None, frames=None, other=None, side="R"):
     :data:`MOTION_MIN_DEG` (or there is no Action), the axis the rest geometry implies
     (:func:`flexion_references`); signed so that flexion is positive (the measured axis turned
     toward the geometry's; across it, toward the clip's mean), then snapped to the nearest signed
-    local axis unless that is more than :data:`SNAP_MAX_DEG` off."""
+    local axis when that is within :data:`SNAP_CLOSE_DEG`, or within :data:`SNAP_MAX_DEG` and the
+    rest geometry's axis is no further from it than from the measured one (+ :data:`SNAP_GEOMETRY_MARGIN_DEG`)."""
     refs = flexion_references(rig, arm, other, side)
     out = []
     for bone, ref in zip((arm.upper_arm, arm.forearm, arm.hand), refs):
@@ -477,8 +484,14 @@ def detect_hinge_axes(rig, arm, action=None, frames=None, other=None, side="R"):
                 axis, share, rng, source = a * sign, sh, rng_m, "motion"
         axis = _unit(axis)
         name, off = snap_axis(axis)
-        vector = np.array(AXES[name]) if off <= SNAP_MAX_DEG else axis
-        out.append(HingeAxis(name if off <= SNAP_MAX_DEG else "DETECTED", vector, axis, off, share, rng, source))
+        snap = off <= SNAP_MAX_DEG
+        if snap and source == "motion" and off > SNAP_CLOSE_DEG:
+            g = _unit(ref_local)
+            g = g if float(g @ axis) >= 0 else -g
+            deg = lambda u: float(np.degrees(np.arccos(np.clip(float(np.asarray(u) @ g), -1.0, 1.0))))  # noqa: E731
+            snap = deg(AXES[name]) <= deg(axis) + SNAP_GEOMETRY_MARGIN_DEG
+        vector = np.array(AXES[name]) if snap else axis
+        out.append(HingeAxis(name if snap else "DETECTED", vector, axis, off, share, rng, source))
     return out
 
 

@@ -2,9 +2,12 @@
 
 One Empty "<character> Synergist" per character carries animatable custom properties:
 
-- ``synergy_<i>`` (i = 1..N, range 0..1): the coefficient c_i(t), keyed per trial in one
+- ``synergy_<i>`` (i = 1..N, range 0..c_max_i): the coefficient c_i(t), keyed per trial in one
   Action per trial ("<trial> [<condition>] synergies"), a few Bezier keys whose handles make
   the F-curve the PCHIP curve through the keys (``sim.keys``), reduced from the dense C;
+  c_max_i >= 1 is the optimiser's bound (``sim.thesis.optimise.c_max``: where synergy i alone
+  saturates its strongest muscle), so Optimise's keys above 1 are kept as the command line's
+  (:func:`set_synergy_max`; no clip that changes the motion);
 - ``weight_<muscle>_<i>``: W's entry (muscle, i), a constant F-curve (one key) in each Action
   by default; keying it over time gives time-varying synergies W(t);
 - ``activation_<muscle>``: a_j(t) = sum_i W_ji(t) c_i(t). Each has a driver (expression
@@ -78,13 +81,34 @@ def _set_prop(obj, name, value, lo, hi, description):
     ui.update(min=lo, max=hi, soft_min=lo, soft_max=hi, description=description)
 
 
+def synergy_max(obj, i):
+    """The hard upper end of synergy_<i>'s range (1 when the property is missing)."""
+    name = synergy_prop(i)
+    if name not in obj.keys():
+        return 1.0
+    return float(obj.id_properties_ui(name).as_dict().get("max", 1.0))
+
+
+def set_synergy_max(obj, i, hi):
+    """Raise synergy_<i>'s range to 0..max(1, ``hi``, its current end) (never lowered: keys and
+    drivers already above 1 keep their values); returns the new end."""
+    name = synergy_prop(i)
+    hi = max(1.0, float(hi), synergy_max(obj, i))
+    _set_prop(obj, name, 0.0, 0.0, hi, f"Coefficient c_{i}(t) of synergy {i} (0..{hi:.3g})")
+    return hi
+
+
 def ensure_controls(context, character, muscles, n, W=None):
     """The controls object of ``character`` with properties for ``muscles`` x ``n`` synergies.
 
     Creates it (an Empty in the scene's collection) if needed; adds missing properties, removes
     those of synergies or muscles no longer used, and (re)installs the activation drivers.
-    ``W`` (D x N) sets the properties' static values (the Actions' keys override them).
+    ``W`` (D x N) sets the properties' static values (the Actions' keys override them) and
+    the synergies' ranges 0..c_max_i (``sim.thesis.optimise.c_max`` of W; a range is never
+    lowered, :func:`set_synergy_max`).
     """
+    from ...sim.thesis.optimise import c_max
+
     muscles = [safe_muscle(m) for m in muscles]
     if len(set(muscles)) != len(muscles):
         raise SynergistError(f"controls of {character}: duplicate muscle names in {muscles}")
@@ -111,7 +135,7 @@ def ensure_controls(context, character, muscles, n, W=None):
                     pass
             del obj[key]
     for i in range(1, n + 1):
-        _set_prop(obj, synergy_prop(i), 0.0, 0.0, 1.0, f"Coefficient c_{i}(t) of synergy {i} (0..1)")
+        set_synergy_max(obj, i, 1.0 if W is None else c_max(np.asarray(W, dtype=float)[:, i - 1:i])[0])
         for j, m in enumerate(muscles):
             w = 0.0 if W is None else float(W[j, i - 1])
             _set_prop(obj, weight_prop(m, i), w, 0.0, max(1.0, float(np.ceil(w))),
@@ -199,12 +223,16 @@ def get_dense(action):
     return C, float(d["rate_hz"]), float(d["frame_start"])
 
 
-def set_coefficient_keys(controls_obj, action, i, frames, values):
-    """Key synergy_<i> in ``action`` at exactly (frames, values) (PCHIP-shaped Bezier keys)."""
+def set_coefficient_keys(controls_obj, action, i, frames, values, c_max=None):
+    """Key synergy_<i> in ``action`` at exactly (frames, values) (PCHIP-shaped Bezier keys),
+    values within synergy_<i>'s range 0..c_max_i (:func:`synergy_max`); ``c_max`` (the
+    optimiser's bound of the c_i) first raises that range to it (:func:`set_synergy_max`), so
+    keys up to it are written as they are."""
     from ...sim import keys as simkeys
 
+    hi = synergy_max(controls_obj, i) if c_max is None else set_synergy_max(controls_obj, i, c_max)
     frames = np.asarray(frames, dtype=float)
-    values = np.clip(np.asarray(values, dtype=float), 0.0, 1.0)
+    values = np.clip(np.asarray(values, dtype=float), 0.0, hi)
     fc = fcurves.ensure(action, path(synergy_prop(i)), group="Synergies", id_data=controls_obj)
     if frames.size == 1:
         return fcurves.write_keys(fc, frames, values)

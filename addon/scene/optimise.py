@@ -80,8 +80,9 @@ def compute(inp, progress=None, max_iter=None):
 def scored(room, inp, res):
     """``res`` with r^2 per DoF on Simulate's basis (every scene frame against the target Action,
     ``room.simulate.compute``): ``r2_before`` the scene's c_i as Simulate just scored them,
-    ``r2_after`` the new keys as Blender will evaluate them (``_new_curves``, values clipped to the
-    controls' 0..1). The optimiser's own figures at its target samples move to ``r2_targets_before``
+    ``r2_after`` the new keys as Blender will evaluate them (``_new_curves``, as :func:`apply` writes
+    them: within the controls' ranges 0..c_max_i of :func:`key_max`, which hold the optimiser's
+    keys as they are, so the same C as the optimiser's). The optimiser's own figures at its target samples move to ``r2_targets_before``
     / ``r2_targets_after``. So the panel, the operator and ``synergist optimise --blend`` report
     one score, the one Simulate shows (for the DoF the optimiser matched). Unchanged when Simulate
     has no score (no target angles)."""
@@ -90,8 +91,9 @@ def scored(room, inp, res):
     if before is None:
         return res
     frames, values = _new_curves(inp, res)
+    hi = key_max(res, values)
     C_new = np.vstack([simkeys.curve_from_keys(np.asarray(frames[i], dtype=float),
-                                               np.clip(np.asarray(values[i], dtype=float), 0.0, 1.0),
+                                               np.clip(np.asarray(values[i], dtype=float), 0.0, hi[i]),
                                                np.asarray(inp.sim.sim_frames, dtype=float))
                        for i in range(len(values))])
     after = room.simulate.compute(sim_inp._replace(C=C_new)).r2
@@ -99,6 +101,16 @@ def scored(room, inp, res):
     res.r2_before = {d: before[d] for d in res.r2_targets_before}  # the DoF the optimiser matched
     res.r2_after = {d: after[d] for d in res.r2_targets_after}
     return res
+
+
+def key_max(res, values):
+    """(N,) the upper ends of the controls' c_i ranges for the new keys ``values`` (N x K): the
+    optimiser's bounds c_max_i in the controls' units (``res.c_max``, where it has them), at
+    least 1 and the keys' own largest value (the optimiser's keys are never clipped)."""
+    top = np.array([np.max(np.asarray(v, dtype=float), initial=0.0) for v in values])
+    c_max = getattr(res, "c_max", None)
+    c_max = np.ones(top.size) if c_max is None else np.asarray(c_max, dtype=float).ravel()
+    return np.maximum.reduce([np.ones(top.size), c_max, top])
 
 
 def make_backup(obj, action):
@@ -152,7 +164,7 @@ def picture(C_before, C_after, rate_hz):
         series[f"c{i + 1}"] = (t, C_before[i])
         series[f"c{i + 1} new"] = (t, C_after[i])
     return plots.line_plot(series, title="Original vs new c$_i$", xlabel="Time (s)", ylabel="c$_i$",
-                           size=(360, 220), ylim=(0.0, 1.0))
+                           size=(360, 220), ylim=(0.0, max(1.0, float(np.max(C_before)), float(np.max(C_after)))))
 
 
 def apply(scene, inp, res, undo=True):
@@ -163,8 +175,9 @@ def apply(scene, inp, res, undo=True):
         _undo_push("Before Synergist optimise")
     backup = make_backup(obj, action)
     frames, values = _new_curves(inp, res)
-    for i in range(len(values)):
-        ctl.set_coefficient_keys(obj, action, i + 1, frames[i], values[i])
+    hi = key_max(res, values)
+    for i in range(len(values)):  # each c_i's range raised to the optimiser's c_max_i first: no clip
+        ctl.set_coefficient_keys(obj, action, i + 1, frames[i], values[i], c_max=hi[i])
     # Not ctl.mark_written: the optimised curves count as user edits, so a re-extraction keeps them.
     s = settings(scene).sim
     room = arm_room(inp)

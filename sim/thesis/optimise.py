@@ -108,6 +108,18 @@ def r2_at(q, target_idx, target_q, dofs=DOFS):
     return {name: v for name, v in all_dofs.items() if name in dofs}
 
 
+def c_max(W, key_values=None):
+    """(N,) the keys' upper bounds c_max_i of :class:`KeyProblem`: where synergy i alone saturates
+    its strongest muscle, 1 / max_j W_ji (W: 6 x N or T x 6 x N, the largest over time; 1 for an
+    all-zero column), at least 1, and never below the given keys ``key_values`` (N x K) when given."""
+    W = np.asarray(W, dtype=float)
+    w_top = np.max(W.reshape(-1, W.shape[-1]), axis=0)
+    out = np.maximum(1.0, np.where(w_top > 0, 1.0 / np.maximum(w_top, 1e-12), 1.0))
+    if key_values is not None:
+        out = np.maximum(out, np.asarray(key_values, dtype=float).reshape(out.size, -1).max(axis=1))
+    return out
+
+
 class KeyProblem:
     """The least-squares problem of :func:`optimise_keys` (exposed for tests and benches)."""
 
@@ -155,9 +167,7 @@ class KeyProblem:
         self.model, self.rate_hz, self.T, self.N, self.K = model, float(rate_hz), T, N, nk
         # private copies: nothing the caller changes later (in place) can reach cached evaluations
         self.W = np.array(W, dtype=float)
-        w_top = np.max(self.W.reshape(-1, self.W.shape[-1]), axis=0) if self.W.shape[-1] == N else np.ones(N)
-        self.c_max = np.maximum.reduce([np.ones(N), np.where(w_top > 0, 1.0 / np.maximum(w_top, 1e-12), 1.0),
-                                        v.max(axis=1)])
+        self.c_max = c_max(self.W, v) if self.W.shape[-1] == N else np.maximum(1.0, v.max(axis=1))
         self.frames0, self.values0 = f, np.clip(v, 0.0, self.c_max[:, None])
         self.idx, self.tq, self.dofs = idx.astype(int), tq.copy(), tuple(d for d in DOFS if d in dofs)
         self.t_frames = np.arange(T, dtype=float)

@@ -11,7 +11,9 @@ rig's hinge angle is the ISB angle, not a rig's re-measurement of it), the contr
 frame with the drive's W and C, the command line's default arm as the scene's arm, its key step
 (10 samples) and its settings; then the panel's Simulate and Optimise run and their r^2 per DoF
 are compared with the command line's: Simulate and Optimise's "before" to 1e-6; Optimise's result
-within 0.01 on shoulder and elbow (the test says why it is not 1e-6).
+within 0.03 on shoulder and elbow (the test says why it is not 1e-6), and exactly (1e-6) the result of
+``optimise --blend`` on the saved scene (the command line on Blender's own float32 keys). The keys are
+written as the optimiser's (up to 1.13, each c_i's range raised to its c_max_i: no clip).
 """
 
 import json
@@ -81,10 +83,12 @@ def _scene(syn):
     return scene, drv, k
 
 
-def test_panel_simulate_then_optimise_equals_the_command_line_on_the_emg_trial(cli_run):
+def test_panel_simulate_then_optimise_equals_the_command_line_on_the_emg_trial(cli_run, tmp_path):
     syn, rep = cli_run
     scene, drv, k = _scene(syn)
     s = scene.synergist_sim
+    blend = tmp_path / "trial.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend), copy=True)
     simulate_scene.simulate_scene(scene)
     simulated = dict(zip(D.DOFS, s.r2))
     inp = optimise_scene.gather(scene)
@@ -96,8 +100,8 @@ def test_panel_simulate_then_optimise_equals_the_command_line_on_the_emg_trial(c
     print("CLI    before", {d: round(cli_before[d], 6) for d in D.DOFS}, "after", {d: round(v, 6) for d, v in cli_after.items()})
     print("panel  simulate", {d: round(v, 6) for d, v in simulated.items()},
           "optimise before", [round(v, 6) for v in s.opt_r2_before], "after", [round(v, 6) for v in s.opt_r2_after])
-    print("optimiser's own after (before the 0..1 clip of the written keys)",
-          {d: round(v, 6) for d, v in res.r2_targets_after.items()}, "largest key", res.key_values.max(axis=1))
+    print("optimiser's own after", {d: round(v, 6) for d, v in res.r2_targets_after.items()},
+          "largest key", res.key_values.max(axis=1), "Simulate after apply", [round(v, 6) for v in s.r2])
     cli_keys = np.asarray(rep["keyframes"]["key_values"]) / k[:, None]
     print("largest key difference", np.abs(res.key_values - cli_keys).max(), "iterations", res.iterations,
           rep["keyframes"]["iterations"], "gap after", {d: round(s.opt_r2_after[j] - cli_after[d], 6)
@@ -107,12 +111,34 @@ def test_panel_simulate_then_optimise_equals_the_command_line_on_the_emg_trial(c
     for j, d in enumerate(D.DOFS):
         assert simulated[d] == pytest.approx(cli_before[d], rel=1e-6, abs=1e-6), d
         assert s.opt_r2_before[j] == pytest.approx(cli_before[d], rel=1e-6, abs=1e-6), d
-    # The result: the float32 of Blender's F-curves (2e-7 of the objective) takes the ill-conditioned
-    # solve on another path (keys up to 0.19 apart after 22 iterations, both converged), and Blender's
-    # c_i curves hold 0..1 while the optimiser's keys reach 1.13 (the recorded peak is 1): measured
-    # shoulder / elbow within 0.006 of the command line's on bpy 5.0.1 (NumPy 1.26), the elbow 0.043
-    # below it on 5.2.3 (NumPy 2.3): "after" is NOT the command line's yet (issue 18 stays open on it);
-    # this bound only keeps the measured gap from growing.
+    # The same C as the optimiser's: its keys (up to 1.13) written as they are, within each c_i's range
+    # 0..c_max_i (raised from 0..1), so the panel's "after" is the optimiser's own and Simulate's on
+    # the written F-curves (their float32 aside).
+    obj = bpy.data.objects[inp.sim.controls_name]
+    act = fcurves.active_action(obj)
+    assert res.key_values.max() > 1.1
+    for i in range(res.key_values.shape[0]):
+        _, written = fcurves.read_keys(fcurves.find(act, ctl.path(ctl.synergy_prop(i + 1)), id_data=obj))
+        np.testing.assert_allclose(written, res.key_values[i], rtol=1e-6, atol=1e-7)
+        assert ctl.synergy_max(obj, i + 1) >= res.key_values[i].max()
+    for j, d in enumerate(D.DOFS):
+        assert s.opt_r2_after[j] == pytest.approx(res.r2_targets_after[d], abs=1e-6), d
+        assert s.r2[j] == pytest.approx(s.opt_r2_after[j], abs=1e-4), d
+    before, after = list(s.opt_r2_before), list(s.opt_r2_after)
+    # The command line on the saved scene (Blender's float32 keys, W and targets) reaches the same
+    # after (it opens the file: the scene's data above is gone from here on).
+    out = tmp_path / "blend.json"
+    assert cli.main(["optimise", "--blend", str(blend), "--out", str(out)]) == 0
+    blend_kf = json.loads(out.read_text())["keyframes"]
+    for j, d in enumerate(D.DOFS):
+        assert blend_kf["r2_after"][d] == pytest.approx(after[j], abs=1e-6), d
+    # Against ``optimise --targets`` (float64 inputs) the result is not 1e-6: the solve is chaotic in
+    # its start (ill-conditioned, stopped by ftol at objectives 3.21-3.38): the command line's own elbow
+    # "after" moves by 0.044 when its start keys move by 1e-9 (relative; float32 rounds them by 6e-8),
+    # and by 0.03 between NumPy 1.26 and 2.3. Blender's float32 F-curves (W 1e-8, C and keys 5e-8,
+    # targets 1.6e-7 rad apart) take it on another path: measured (shoulder, elbow) gap +0.0023, +0.019
+    # on bpy 5.0.1 (NumPy 1.26), +0.0006, -0.017 on 5.2.3 (NumPy 2.3); before the keys were kept
+    # unclipped (they were clipped to 1) it was 0.006 and -0.043.
     for j, d in enumerate(D.DOFS[:2]):
-        assert s.opt_r2_after[j] > s.opt_r2_before[j] + 0.15, d  # Optimise improves, as on the command line
-        assert s.opt_r2_after[j] == pytest.approx(cli_after[d], abs=0.06), d
+        assert after[j] > before[j] + 0.15, d  # Optimise improves, as on the command line
+        assert after[j] == pytest.approx(cli_after[d], abs=0.03), d

@@ -78,7 +78,7 @@ def test_operator_and_cli_blend_give_the_same_result(tmp_path, capsys):
     frames_cli = np.asarray(kf["key_frames"], float)
     assert frames_cli[0] == 0 and frames_cli[-1] == T - 1 and np.all(np.diff(frames_cli)[:-1] == 8)
     values_cli = np.asarray(kf["key_values"], float)
-    assert values_cli.max() <= 1.0  # (Blender's controls hold c_i in [0, 1])
+    assert values_cli.min() >= 0.0  # (within the controls' ranges 0..c_max_i: written as they are)
     for i, (frames, values) in enumerate(keys_blender):
         np.testing.assert_allclose(frames, 1.0 + frames_cli, atol=1e-6)  # scene frame = 1 + sample
         np.testing.assert_allclose(values, values_cli[i], atol=1e-6)

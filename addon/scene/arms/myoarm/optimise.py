@@ -159,6 +159,7 @@ def compute(inp, progress=None, max_iter=None):
                            seed=inp.seed, march=True, lookahead=LOOKAHEAD, screen=SCREEN, c_max=c_max,
                            progress=progress, cancel=progress.cancelled)
     res.passive = passive
+    res.c_max = c_max  # the keys' bounds: the controls' ranges (optimise.apply)
     return res
 
 

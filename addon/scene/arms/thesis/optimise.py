@@ -33,7 +33,7 @@ OptInputs = namedtuple("OptInputs", "sim method key_frames key_values target_idx
                                     "reg_orig reg_effort key_step seed target_name kind note",
                        defaults=(0, 0, "", "thesis", ""))
 OptInputs.__doc__ = ("sim: the thesis room's SimInputs; key_frames / key_values (N x K, sample "
-                     "indices at sim.rate_hz / values 0..1); target_idx (M,) int samples, target_q "
+                     "indices at sim.rate_hz / values 0..c_max_i); target_idx (M,) int samples, target_q "
                      "(M x 3) rad; weights (3,); dofs tuple; action_name the controls Action; "
                      "frame_start and frames_per_sample map samples to scene frames; max_iter of the keyframe solver; "
                      "threads of the rollouts (the worker-threads preference); reg_orig / reg_effort the "
@@ -99,6 +99,8 @@ def compute(inp, progress=None, max_iter=None):
     res.C = res.C / k[:, None]  # back in the controls' units (a = W c unchanged)
     if hasattr(res, "key_values"):
         res.key_values = res.key_values / k[:, None]
+    if getattr(res, "c_max", None) is not None:  # the keys' bounds too: the controls' ranges (optimise.apply)
+        res.c_max = res.c_max / k
     return res
 
 
