@@ -57,11 +57,25 @@ MYOARM_BUILD = MappingProxyType({
 })
 
 # The motion pipeline's changes over MYOARM_BUILD (`motion-synergies --model myoarm`, *From Motion*,
-# `direct --model myoarm`): the thesis's protocol (METHOD.md section 6) with elv_angle, shoulder_rot,
-# pro_sup and deviation prescribed from the markers, and the girdle locked: its inverse dynamics and
-# static optimisation run on the arm's own coordinates (the coupled girdle's ten soft couplings slip
-# by up to a degree, see tests/core/test_myoarm_motion.py).
+# `direct --model myoarm`): every arm DoF muscle-driven (only the trunk follows the recording), joint ranges
+# that hold a pitch (sim.myoarm.spec.PITCH_RANGES_DEG: MoBL-ARMS's shoulder_rot and elbow ranges cut the
+# recorded layback and elbow flexion), and the girdle locked: its inverse dynamics and static optimisation
+# run on the arm's own coordinates (the coupled girdle's ten soft couplings slip by up to a degree, see
+# tests/core/test_myoarm_motion.py). Athlete strength (bounded per-group F0 factors, sim.myoarm.strength)
+# is fitted per motion on top of this build and written beside the synergies.
 MYOARM_MOTION = MappingProxyType({
     "girdle": "locked",
-    "kinematic": ("elv_angle", "shoulder_rot", "pro_sup", "deviation"),
+    "kinematic": (),
+    "ranges": "pitch",
 })
+
+# The thesis's protocol on MyoArm (METHOD.md section 6; `--protocol thesis`, never the default): everything
+# kinematic but shoulder elevation, elbow and wrist flexion.
+MYOARM_THESIS_PROTOCOL = ("elv_angle", "shoulder_rot", "pro_sup", "deviation")
+MYOARM_PROTOCOLS = MappingProxyType({"all": (), "thesis": MYOARM_THESIS_PROTOCOL})
+
+# Targets are low-passed once: the markers at analysis.angles.markers.DEFAULT_CUTOFF_HZ (20 Hz, a 2nd-order
+# zero-phase Butterworth; the OpenBiomechanics pipeline low-passes its markers at 20 Hz); the MyoArm motion
+# pipeline filters no second time (None): angles, rates and accelerations of one cubic spline. The thesis arm keeps its 10 Hz second pass (its three sagittal hinges cannot throw a pitch anyway:
+# its report states the kinematic ceiling).
+MOTION_CUTOFF_HZ = MappingProxyType({"thesis": 10.0, "myoarm": None})

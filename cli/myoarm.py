@@ -105,7 +105,7 @@ def _options(text):
         pairs["kinematic"] = "+".join(d for d in DOFS if d not in driven)
     text = ",".join(f"{k}={v}" for k, v in pairs.items())
     conv = {"kinematic": lambda v: _dof_list(v, "kinematic"),"lock_fingers": lambda v: v.lower() in ("1", "true", "yes"), "contacts": lambda v: v.lower() in ("1", "true", "yes"),
-            "base": lambda v: v.lower() in ("1", "true", "yes"), "timestep_s": float}
+            "base": lambda v: v.lower() in ("1", "true", "yes"), "timestep_s": float, "strength": _strength}
     out = {}
     for k, v in _pairs(text, "--myoarm").items():
         try:
@@ -113,6 +113,16 @@ def _options(text):
         except ValueError:
             raise SynergistError(f"--myoarm: {k}={v!r} is not a number") from None
     return out
+
+
+def _strength(text):
+    """'shoulder:3+elbow:2.5' -> (("elbow", 2.5), ("shoulder", 3.0)) (``spec.Options.strength``;
+    the groups and the [1, 3] bound are checked there)."""
+    out = {}
+    for item in filter(None, text.split("+")):
+        g, _, f = item.partition(":")
+        out[g.strip()] = float(f)
+    return tuple(sorted(out.items()))
 
 
 def _weights(text):
@@ -146,10 +156,12 @@ def _build_of(path):
         if opts.get("model") != MyoArm.kind:  # synergies of another arm: no build to take over
             return ""
         opts = opts["options"]
-        keys = ("girdle", "hand_muscles", "timestep_s", "lock_fingers", "contacts")
+        keys = ("girdle", "hand_muscles", "timestep_s", "lock_fingers", "contacts", "ranges", "vmax")
         text = [f"{k}={opts[k]}" for k in keys if k in opts]
         if opts.get("kinematic"):
             text.append("kinematic=" + "+".join(opts["kinematic"]))
+        if opts.get("strength"):
+            text.append("strength=" + "+".join(f"{g}:{f:g}" for g, f in opts["strength"]))
         return ",".join(text)
     except (SynergistError, OSError, ValueError, KeyError, TypeError, AttributeError):
         return ""  # _drive reports what is wrong with the file

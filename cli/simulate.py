@@ -3,7 +3,9 @@
 Inputs: ``--truth`` a demo ``ground_truth.json`` (planted W, per-trial C and angles), or a
 dataset folder holding one; optionally ``--synergies`` a JSON with ``W`` (muscles x N, rows
 named by ``muscles``: EMG names or m1..m6) and ``trials`` [{name, C (N x T)}] to use instead
-of the planted ones; ``--desc`` an arm description JSON (default: the default arm).
+of the planted ones; ``--desc`` an arm description JSON (default: the default arm; on real
+targets, ``--targets``, the ``arm.json`` that ``motion-synergies`` wrote beside ``--synergies``
+when there is one, named in a note).
 Writes ``--out`` JSON: r^2 per DoF per trial and their mean, timings, seed; ``--model-out``
 the MJCF. The core is ``workflows.trials.simulate_trials`` (arrays in, dict out); inputs come
 from :func:`load_inputs` (``--blend``: ``addon.blend_inputs``).
@@ -125,9 +127,17 @@ def run_real(args):
     from ..workflows import experiment
     from . import target_options
 
+    arm_note = []
+    if not args.desc and args.synergies:  # the arm the synergies were made on: motion-synergies' arm.json beside them
+        beside = Path(args.synergies).parent / "arm.json"
+        if beside.exists():
+            args.desc = str(beside)
+            arm_note = [f"arm {beside} (written by motion-synergies beside the synergies; --desc to use another)"]
     inp = target_options.load(args, "simulate")
     desc, _ = target_options.load_desc(args)
-    return _finish(args, experiment.simulate_real(desc, inp), desc, inp.drive.notes + inp.targets.notes,
+    result = experiment.simulate_real(desc, inp)
+    result["arm"] = str(args.desc or "default")
+    return _finish(args, result, desc, arm_note + inp.drive.notes + inp.targets.notes,
                    write=target_options.write_report)
 
 

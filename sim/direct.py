@@ -231,10 +231,11 @@ def ThesisArm(model, rate_hz=100.0, q0=None, qd0=None, hand_site="hand_end", thr
     return Throw(arm, rate_hz, q0, qd0, threads=threads)
 
 
-def MyoArm(arm, rate_hz=100.0, q0=None, qd0=None, base=None, hand_body="thirdmc_r", threads=2, baseline=None):
+def MyoArm(arm, rate_hz=100.0, q0=None, qd0=None, base=None, hand_body=None, threads=2, baseline=None):
     """The former MyoArm adapter, kept for callers in flight: :class:`Throw` of ``arm`` (a
-    ``sim.myoarm.arm.MyoArm``) with ``hand_body`` at the hand."""
-    arm.hand_point = hand_body
+    ``sim.myoarm.arm.MyoArm``) with ``hand_body`` at the hand (None: the arm's ``hand_point``)."""
+    if hand_body is not None:
+        arm.hand_point = hand_body
     return Throw(arm, rate_hz, q0, qd0, base, threads, baseline)
 
 
@@ -279,13 +280,18 @@ class _Problem:
     def __init__(self, arm, W, C, goals, settings, cancel):
         self.arm, self.s, self.cancel = arm, settings, cancel
         self.W0 = np.asarray(W, dtype=float)
-        self.C0 = np.clip(np.asarray(C, dtype=float), 0.0, 1.0)
+        # the given C as it is (c may exceed 1: a = W c is what saturates, e.g. the refined C of
+        # motion-synergies); only negative values, which no excitation has, are raised to 0
+        self.C0 = np.clip(np.asarray(C, dtype=float), 0.0, None)
         nm = len(arm.muscles)
         if self.W0.ndim != 2 or self.W0.shape[0] != nm or self.C0.ndim != 2 or self.C0.shape[0] != self.W0.shape[1]:
             raise SynergistError(f"direct: W {self.W0.shape} and C {self.C0.shape} are not {nm} x N and N x T")
         if self.C0.shape[1] < 4:
             raise SynergistError(f"direct: C has {self.C0.shape[1]} samples; a throw needs at least 4")
         self.N, self.T = self.C0.shape
+        if not np.all(np.isfinite(self.C0)):
+            raise SynergistError("direct: C has non-finite values")
+        self.c_max = np.maximum(1.0, self.C0.max(axis=1))  # key bounds [0, c_max_i] contain the given C
         t = np.arange(self.T, dtype=float)
         self.t = t
         full = arm.run(self._u(self.W0, self.C0)[None])[0]
@@ -337,7 +343,7 @@ class _Problem:
         self.s_orig = np.sqrt(settings.reg_orig / (self.N * self.Tr))
         self.optimise_W = bool(settings.optimise_W)
         lo = [np.zeros(self.N * self.n_free)]
-        hi = [np.ones(self.N * self.n_free)]
+        hi = [np.repeat(self.c_max, self.n_free)]  # x: the free keys, synergy by synergy
         if self.optimise_W:
             b = settings.W_bound * self.W0.max(axis=0, keepdims=True)
             lo.append(np.maximum(self.W0 - b, 0.0).ravel())
@@ -352,7 +358,7 @@ class _Problem:
         return np.clip(u if base is None else u + base[None, :], 0.0, 1.0)
 
     def _curves(self, values):
-        return np.clip(K.curve_from_keys(self.frames, values, self.t), 0.0, 1.0)
+        return np.clip(K.curve_from_keys(self.frames, values, self.t), 0.0, self.c_max[:len(values), None])
 
     def x0(self):
         x = [self.values0[:, self.free].ravel()]
@@ -426,10 +432,10 @@ class _Problem:
         dC = np.zeros((self.N, self.T, n))
         base = self._curves(values)
         for i in range(self.N):
-            hv = np.where(values[i, self.free] > 0.5, -h, h)
+            hv = np.where(values[i, self.free] > 0.5 * self.c_max[i], -h, h)
             vp = np.repeat(values[i][None, :], self.n_free, axis=0)
             vp[np.arange(self.n_free), self.free] += hv
-            Cp = np.clip(K.curve_from_keys(self.frames, vp, self.t), 0.0, 1.0)
+            Cp = np.clip(K.curve_from_keys(self.frames, vp, self.t), 0.0, self.c_max[i])
             dC[i, :, i * self.n_free:(i + 1) * self.n_free] = ((Cp - base[i]) / hv[:, None]).T
         return dC
 

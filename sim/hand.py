@@ -1,7 +1,7 @@
 """A point of the arm from full-physics states: position (m) and world linear velocity (m/s) (bpy-free).
 
 Shared by both arms' ``hand(states)`` (``sim/thesis/arm.py``: the site ``hand_end``;
-``sim/myoarm/arm.py``: the body ``thirdmc_r``) and by ``sim/direct.py``.
+``sim/myoarm/arm.py``: the body ``2proxph_r``) and by ``sim/direct.py``.
 """
 
 import mujoco

@@ -255,7 +255,7 @@ def thesis_motion(path, rate_hz=200.0, side="auto", shoulder="elevation"):
 
 
 def adapt_to_motion(desc, q, rate_hz, cutoff_hz=None, excursion=0.15, vmax=10.0, percentile=100.0,
-                    margin=1.5, passes=3):
+                    margin=1.5, passes=3, max_factor=None):
     """A copy of the thesis arm description ``desc`` adapted to the recorded motion ``q``
     (T x 3 rad at ``rate_hz``), within the thesis's adaptable parameters (Eq 4.8: F0 > 0,
     r of fixed sign, q_r, l_mr) plus the curve's ``vmax``:
@@ -268,9 +268,15 @@ def adapt_to_motion(desc, q, rate_hz, cutoff_hz=None, excursion=0.15, vmax=10.0,
       of a pitch's 50 rad/s elbow extension; 10 is the usual Hill-model value);
     - F0 of the muscles on each DoF scaled (``sim.static_opt.strength_factors``) until full
       activation covers the inverse-dynamics torques at ``percentile`` of the frames x
-      ``margin`` (``passes`` rounds: the passive force scales with F0 too).
+      ``margin`` (``passes`` rounds: the passive force scales with F0 too): that unbounded
+      factor is the DoF's ``strength_needed``; the factor applied, ``strength_factor``, is it
+      clipped to [1, ``max_factor``] (default ``sim.myoarm.spec.MAX_STRENGTH_FACTOR``, 3: the
+      same athlete-strength bound as MyoArm's; METHOD.md section 7 bounds F0 only by > 0). Above
+      the bound the rest is left to the static optimisation's residual, and the report's
+      ``notes`` say so in one line per DoF.
 
-    Returns (desc, report dict of the changes)."""
+    Returns (desc, report dict of the changes: per DoF the published F0 (N, per muscle), the
+    factor, the needed factor; ``notes``)."""
     import copy
 
     from ..sim.thesis import description as D
@@ -280,9 +286,19 @@ def adapt_to_motion(desc, q, rate_hz, cutoff_hz=None, excursion=0.15, vmax=10.0,
     q = np.asarray(q, dtype=float)
     if q.ndim != 2 or q.shape[1] != len(D.DOFS):
         raise SynergistError(f"adapt to motion: angles of shape {q.shape} are not T x 3 (shoulder, elbow, wrist)")
+    if max_factor is None:
+        from ..sim.myoarm.spec import MAX_STRENGTH_FACTOR as max_factor
+    max_factor = float(max_factor)
+    if not (np.isfinite(max_factor) and max_factor >= 1.0):
+        raise SynergistError(f"adapt to motion: max_factor = {max_factor!r} must be a number >= 1")
     out = copy.deepcopy(desc)
     out["muscle_curve"]["vmax"] = float(vmax)
-    report = {"vmax_lo_per_s": float(vmax), "excursion_lo": float(excursion), "dofs": {}}
+    published = {mu["name"]: float(mu["F0_N"]) for mu in out["muscles"]}
+    report = {"vmax_lo_per_s": float(vmax), "excursion_lo": float(excursion), "max_strength_factor": max_factor,
+              "strength_rule": (f"per DoF: the F0 factor at which full activation covers the inverse-dynamics "
+                                f"torque at the {percentile:g}th percentile of the frames x {margin:g} "
+                                f"(strength_needed), clipped to [1, {max_factor:g}] (strength_factor)"),
+              "dofs": {}, "notes": []}
     for b, d in enumerate(out["dofs"]):
         lo_q, hi_q = float(q[:, b].min()), float(q[:, b].max())
         d["rest_angle_rad"] = 0.5 * (lo_q + hi_q)
@@ -296,18 +312,27 @@ def adapt_to_motion(desc, q, rate_hz, cutoff_hz=None, excursion=0.15, vmax=10.0,
                     mu["r_m"] = float(np.sign(mu["r_m"]) * r_max)
         report["dofs"][d["name"]] = {"rest_angle_deg": float(np.degrees(d["rest_angle_rad"])),
                                      "range_deg": [float(np.degrees(lo_q)), float(np.degrees(hi_q))]}
-    total = np.ones(len(D.DOFS))
+    total = np.ones(len(D.DOFS))  # the unbounded factor the motion needs (passes: passive force scales too)
+    trial = copy.deepcopy(out)
     for _ in range(passes):
-        arm = model.build_model(out)
+        arm = model.build_model(trial)
         inv = inverse.inverse_dynamics(arm, q, rate_hz, cutoff_hz=cutoff_hz)
         fac = static_opt.strength_factors(static_opt.torque_maps(arm, inv), inv.tau, percentile, margin)
         if np.all(fac <= 1.0 + 1e-9):
             break
         total *= fac
-        for mu in out["muscles"]:
+        for mu in trial["muscles"]:
             mu["F0_N"] = float(mu["F0_N"] * fac[D.DOFS.index(mu["dof"])])
+    applied = np.clip(total, 1.0, max_factor)
+    for mu in out["muscles"]:
+        mu["F0_N"] = float(published[mu["name"]] * applied[D.DOFS.index(mu["dof"])])
     for b, name in enumerate(D.DOFS):
-        report["dofs"][name]["strength_factor"] = float(total[b])
+        report["dofs"][name].update(
+            published_F0_N={mu["name"]: published[mu["name"]] for mu in out["muscles"] if mu["dof"] == name},
+            strength_factor=float(applied[b]), strength_needed=float(total[b]))
+        if total[b] > max_factor:
+            report["notes"].append(f"the thesis arm cannot carry this motion: the {name} muscles would need "
+                                   f"{total[b]:.1f}x their F0 (capped at {max_factor:g}x)")
     report["muscles"] = {mu["name"]: {"F0_N": mu["F0_N"], "r_m": mu["r_m"]} for mu in out["muscles"]}
     return D.validate(out), report
 
@@ -339,14 +364,17 @@ def _write_csv(path, t, columns, names):
 
 
 def motion_files(path, out_dir, model="thesis", n="auto", rule=None, restarts=20, seed=0, rate_hz=200.0,
-                 cutoff_hz=10.0, adapt=True, side="auto", progress=None):
+                 cutoff_hz="default", adapt=True, side="auto", progress=None, protocol=None):
     """The ``motion-synergies`` verb's work (``model`` "thesis", or "myoarm":
     :func:`motion_files_myoarm`; ``rule`` default slope on the thesis arm, vaf on MyoArm):
     a recording with markers (C3D) or an angles.csv ->
     ``out_dir``/synergies.json (the ``extract`` format plus a ``motion`` report),
     activations.csv (static optimisation, per muscle), residuals.csv (N m per DoF),
     arm.json (the arm description used, adapted to the motion when ``adapt``) and
-    report.json. Returns the report dict."""
+    report.json. ``cutoff_hz`` a second low-pass of the targets (Hz, None: none; "default":
+    ``defaults.MOTION_CUTOFF_HZ`` of the arm); ``protocol`` MyoArm's prescribed DoF ("all"
+    muscle-driven, the default, or "thesis"). Returns the report dict."""
+    from .. import defaults
     from ..sim import arm as Arms
 
     try:
@@ -354,13 +382,19 @@ def motion_files(path, out_dir, model="thesis", n="auto", rule=None, restarts=20
     except SynergistError:
         raise SynergistError(f"motion synergies: --model {model!r}: choose {' or '.join(Arms.KINDS)}") from None
     rule = kind.default_rule if rule is None else rule
+    if cutoff_hz == "default":
+        cutoff_hz = defaults.MOTION_CUTOFF_HZ[kind.kind]
+    arm_kw = {} if protocol is None else {"protocol": protocol}
     return _MOTION_FILES[kind.kind](path, out_dir, n=n, rule=rule, restarts=restarts, seed=seed, rate_hz=rate_hz,
-                                    cutoff_hz=cutoff_hz, adapt=adapt, side=side, progress=progress)
+                                    cutoff_hz=cutoff_hz, adapt=adapt, side=side, progress=progress, **arm_kw)
 
 
 def motion_files_thesis(path, out_dir, n="auto", rule="slope", restarts=20, seed=0, rate_hz=200.0,
-                        cutoff_hz=10.0, adapt=True, side="auto", progress=None):
-    """``motion-synergies --model thesis``: see :func:`motion_files`."""
+                        cutoff_hz=10.0, adapt=True, side="auto", progress=None, protocol=None):
+    """``motion-synergies --model thesis``: see :func:`motion_files` (``protocol``: MyoArm's only)."""
+    if protocol is not None:
+        raise SynergistError(f"motion synergies: --protocol {protocol} is MyoArm's (--model myoarm); the thesis "
+                             "arm's three hinges are always muscle-driven")
     import json
     from pathlib import Path
 
@@ -378,10 +412,12 @@ def motion_files_thesis(path, out_dir, n="auto", rule="slope", restarts=20, seed
     arm = arm_model.build_model(desc)
     res = from_motion(arm, q, rate_hz, n=n, rule=rule, restarts=restarts, seed=seed, cutoff_hz=cutoff_hz,
                       progress=progress, trial=src.stem)
+    physics = thesis_physics(desc, arm, src, res, q, info, cutoff_hz=cutoff_hz, side=side, adapted=adapt_report)
+    notes = list((adapt_report or {}).get("notes") or [])
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     syn = res.to_json()
-    syn["motion"].update(input=str(src), recording=info, adapted=adapt_report)
+    syn["motion"].update(input=str(src), recording=info, adapted=adapt_report, physics=physics, notes=notes)
     (out / "synergies.json").write_text(json.dumps(syn))
     (out / "arm.json").write_text(json.dumps(desc, indent=1))
     t = np.arange(q.shape[0]) / rate_hz
@@ -389,10 +425,77 @@ def motion_files_thesis(path, out_dir, n="auto", rule="slope", restarts=20, seed
     _write_csv(out / "residuals.csv", t, res.residual_torque, [f"{j}_Nm" for j in res.joints])
     report = {"input": str(src), "model": model, "n_synergies": int(res.n), "rule": res.rule,
               "r2_sim": res.r2_sim, "static_optimisation_residual_Nm": res.residual, "seconds": res.seconds,
-              "seed": int(seed), "recording": info, "adapted": adapt_report,
+              "seed": int(seed), "recording": info, "adapted": adapt_report, "physics": physics, "notes": notes,
               "files": ["synergies.json", "arm.json", "activations.csv", "residuals.csv", "report.json"]}
     (out / "report.json").write_text(json.dumps(report, indent=2))
     return report
+
+
+def thesis_physics(desc, arm, src, res, q, info, cutoff_hz=None, side="auto", adapted=None):
+    """The ``physics`` block (``workflows.physics.physics_block``) of the thesis-arm throw ``res``
+    (:class:`MotionSynergies` on the compiled ``arm`` of description ``desc``) against the
+    recording ``src`` (``q`` its targets, ``info`` from :func:`thesis_motion`; the recorded hand
+    of a C3D, ``analysis.hand_marker``; an angles.csv has none).
+
+    The simulated hand: ``sim.thesis.arm.ThesisArm.hand`` over the rollout of a = clip(W C) from
+    the start ``ThesisArm.start`` gives (what ``direct`` simulates, so its original release
+    speed is this one). The kinematic ceiling: the hand speed at release with the three hinges
+    set to the recorded targets ``q`` and their spline rates (``physics.angular_velocity``), no
+    muscles; ``kinematic_ceiling_second_lowpass_m_s`` the same for the targets after the second
+    low-pass (``res.q_target``, what the throw tracks)."""
+    from pathlib import Path
+
+    from ..analysis.hand_marker import recorded_hand
+    from ..sim.thesis import simulate as S
+    from ..sim.thesis.arm import ThesisArm
+    from . import physics as P
+
+    rate = float(res.rate_hz)
+    T = res.C.shape[1]
+    rel = info.get("release_frame")
+    if rel is None or not 0 <= int(rel) < T:
+        return {"note": "no release frame in the recording: no physics block"}
+    rel = int(rel)
+    th = ThesisArm(arm, desc)
+    q0, qd0 = th.start(q[:T], rate, cutoff_hz)
+    states = th.rollout(th.excitations(res.W, res.C), rate, q0=q0, qd0=qd0)
+    v_sim = np.linalg.norm(th.hand(states)[1], axis=-1)
+    mi = S.model_info(arm)
+
+    def played_back(qq):  # hand speed at release with the hinges on qq (T x 3 rad) and its spline rates
+        kin = np.array(states[rel], dtype=float)
+        kin[mi["qadr"]] = qq[rel]
+        kin[1 + arm.nq + mi["vadr"]] = P.angular_velocity(qq, rate)[rel]
+        return float(np.linalg.norm(th.hand(kin[None])[1][0]))
+
+    v_rec, marker = None, "none (an angles.csv has no markers)"
+    if Path(src).suffix.lower() == ".c3d":
+        try:
+            hand = recorded_hand(src, side=side, rate_hz=rate)
+            v_rec = np.full(T, np.nan)
+            n = min(T, len(hand.speed))
+            v_rec[:n] = hand.speed[:n]
+            marker = "+".join(hand.markers)
+        except SynergistError as exc:
+            marker = f"none ({exc})"
+    inv = th.inverse(q[:T], rate, cutoff_hz=cutoff_hz)
+    dofs = (adapted or {}).get("dofs") or {}
+    block = P.physics_block(list(res.joints), res.q_sim, res.q_target, rate, rel, hand_speed_sim=v_sim,
+                            hand_speed_recorded=v_rec, tau_inverse=inv.tau, tau_dofs=list(inv.joints),
+                            residual=res.residual_torque, driven_dofs=list(res.joints),
+                            strength_factor={d: v["strength_factor"] for d, v in dofs.items()
+                                             if "strength_factor" in v},
+                            muscle_driven_dofs=list(res.joints), hand_marker=marker,
+                            kinematic_ceiling_m_s=played_back(np.asarray(q, dtype=float)[:T]))
+    # the same with the targets after the second low-pass (cutoff_hz), the ones the throw is made to track
+    block["kinematic_ceiling_second_lowpass_m_s"] = played_back(res.q_target)
+    block["model_hand_point"] = th.hand_point
+    block["strength_needed"] = {d: v["strength_needed"] for d, v in dofs.items() if "strength_needed" in v}
+    block["published_F0_N"] = {d: float(sum(v["published_F0_N"].values())) for d, v in dofs.items()
+                               if "published_F0_N" in v} if dofs else \
+        {d: float(sum(mu["F0_N"] for mu in desc["muscles"] if mu["dof"] == d)) for d in res.joints}
+    block["second_lowpass_hz"] = cutoff_hz
+    return block
 
 
 def _subset(inv, maps, cols):
@@ -414,6 +517,12 @@ def _motion_build(kinematic=None):
 
 MYOARM_PRESCRIBED = tuple(_motion_build()["kinematic"])  # defaults.MYOARM_MOTION
 MYOARM_REFINE_WEIGHTS = {"shoulder_elv": 1.0, "elbow_flexion": 1.0, "flexion": 0.1}
+# every arm DoF muscle-driven (`--protocol all`, the default): the refinement weighs the four DoF that make
+# the throw (plane, elevation, rotation, elbow) fully and the forearm and wrist at 0.1 (their few-degree
+# targets are the noisiest and a pitch's wrist is a passive whip); with the three weights above, plane and
+# rotation drift (r^2 0.42 / 0.23 on pitch 000870)
+MYOARM_REFINE_WEIGHTS_ALL = {"elv_angle": 1.0, "shoulder_elv": 1.0, "shoulder_rot": 1.0, "elbow_flexion": 1.0,
+                             "pro_sup": 0.1, "flexion": 0.1, "deviation": 0.1}
 
 
 def identity_map(model):
@@ -446,8 +555,8 @@ def from_motion_myoarm(model, q, rate_hz, base=None, n="auto", rule="vaf", n_max
     forward simulation and the refinement start from (default the low-passed recording's first;
     Blender's Simulate starts at MyoArm's reference pose, 0); ``base`` the trunk
     (``sim.base.BaseTrajectory``, same frames, with the model's prescribed arm DoF
-    (``Options.kinematic``, :data:`MYOARM_PRESCRIBED` in :func:`motion_files`: the thesis's
-    protocol, everything kinematic but shoulder elevation, elbow and wrist flexion) as columns
+    (``Options.kinematic``: none by default, :data:`MYOARM_PRESCRIBED`; ``--protocol thesis``:
+    everything kinematic but shoulder elevation, elbow and wrist flexion) as columns
     6.., ``sim.myoarm.targets.prescribed``) or None.
 
     1. inverse dynamics in the seven coordinates (``sim/myoarm/motion.py``; couplings and the
@@ -585,15 +694,19 @@ MYOARM_BUILD = {"lock_fingers": True, "contacts": False, "base": True,
                 **{k: v for k, v in _motion_build().items() if k != "kinematic"}}
 
 
-def myoarm_model(kinematic=MYOARM_PRESCRIBED):
+def myoarm_model(kinematic=MYOARM_PRESCRIBED, strength=None):
     """The MyoArm build of the motion pipeline (``sim.myoarm.arm.motion_build``: locked girdle,
-    no finger muscles, 5 ms) with ``kinematic`` prescribed: a ``sim.myoarm.arm.MyoArm``."""
+    no finger muscles, 5 ms, pitch ranges) with ``kinematic`` prescribed and ``strength``
+    ({group: F0 factor in [1, 3]} or None: published): a ``sim.myoarm.arm.MyoArm``."""
     from ..sim.myoarm.arm import MyoArm
 
-    return MyoArm.build(**_motion_build(kinematic))
+    opts = _motion_build(kinematic)
+    if strength:
+        opts["strength"] = tuple(sorted(strength.items()))
+    return MyoArm.build(**opts)
 
 
-def myoarm_motion(path, model, rate_hz=200.0, cutoff_hz=10.0):
+def myoarm_motion(path, model, rate_hz=200.0, cutoff_hz=None):
     """MyoArm's targets from a C3D with markers: (q (T x 7) rad in ``sim.myoarm.spec.DOFS``
     at ``rate_hz``, gaps bridged linearly; the trunk's trajectory with the model's prescribed
     DoF as columns 6..; info dict: source, side, notes, release frame). ``model`` a compiled
@@ -603,43 +716,107 @@ def myoarm_motion(path, model, rate_hz=200.0, cutoff_hz=10.0):
     return motion_targets(model, path, rate_hz, cutoff_hz)
 
 
-def motion_files_myoarm(path, out_dir, n="auto", rule="vaf", restarts=20, seed=0, rate_hz=200.0, cutoff_hz=10.0,
-                        progress=None, adapt=True, side="auto", **kw):
+def motion_files_myoarm(path, out_dir, n="auto", rule="vaf", restarts=20, seed=0, rate_hz=200.0, cutoff_hz=None,
+                        progress=None, adapt=True, side="auto", protocol="all", **kw):
     """``motion-synergies --model myoarm``: a C3D with markers -> ``out_dir``/synergies.json
     (the ``extract`` format; its muscles are MyoArm's), activations.csv (the feedback pass,
     per muscle), residuals.csv (static optimisation, N m per muscle-driven DoF), myoarm.json
-    (the model build and prescribed DoF) and report.json. Returns the report dict. ``adapt``
-    has no effect (MyoArm keeps its published muscles here); ``side`` the arm (auto, R, L)."""
+    (the model build: prescribed DoF, ranges, fitted strength) and report.json (with its
+    ``physics`` block, ``workflows.physics``). ``protocol`` "all" (every arm DoF muscle-driven,
+    the default) or "thesis" (``defaults.MYOARM_THESIS_PROTOCOL`` prescribed); ``cutoff_hz`` a
+    second low-pass (Hz) of the targets (default None: the markers are filtered once);
+    ``adapt``: fit the bounded athlete strength (``sim.myoarm.strength``; False: published F0);
+    ``side`` the arm (auto, R, L). Returns the report dict."""
     import json
     from pathlib import Path
 
-    arm = myoarm_model()
+    from .. import defaults
+    from ..sim.myoarm import strength as ST
+
+    if protocol not in defaults.MYOARM_PROTOCOLS:
+        raise SynergistError(f"motion synergies (myoarm): --protocol {protocol!r}: choose "
+                             f"{' or '.join(defaults.MYOARM_PROTOCOLS)}")
+    kin = defaults.MYOARM_PROTOCOLS[protocol]
+    arm = myoarm_model(kin)
     src = Path(path)
     q, base, info = arm.motion(src, rate_hz, cutoff_hz, side=side)
+    fit = None
+    if adapt:
+        inv0 = arm.inverse(q, rate_hz, base=base, cutoff_hz=cutoff_hz)
+        fit = ST.fit(arm.model, inv0, dofs=[d for d in arm.dofs if d not in kin])
+        if any(f != 1.0 for f in fit["factors"].values()):
+            arm = myoarm_model(kin, strength=fit["factors"])
+    if not kin:
+        kw.setdefault("refine_weights", MYOARM_REFINE_WEIGHTS_ALL)
     res = from_motion_myoarm(arm.model, q, rate_hz, base=base, n=n, rule=rule, restarts=restarts, seed=seed,
                              cutoff_hz=cutoff_hz, trial=src.stem, progress=progress, **kw)
+    build = {**dict(MYOARM_BUILD), "kinematic": list(res.settings["prescribed"]), "ranges": arm.options["ranges"],
+             "vmax": arm.options["vmax"], "strength": dict(arm.options["strength"])}
+    res.settings["build"] = build
+    res.settings["strength"] = fit or {"factors": {}, "rule": "published F0 (--no-adapt)"}
+    physics = myoarm_physics(arm, src, res, base, info, side=side, cutoff_hz=cutoff_hz)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     syn = res.to_json()
     syn["model"] = "myoarm"
-    syn["motion"].update(input=str(src), recording=info, model=arm.summary(), prescribed=res.settings["prescribed"])
+    syn["motion"].update(input=str(src), recording=info, model=arm.summary(), prescribed=res.settings["prescribed"],
+                         physics=physics)
     (out / "synergies.json").write_text(json.dumps(syn))
-    (out / "myoarm.json").write_text(json.dumps({"model": "myoarm", "build": dict(MYOARM_BUILD),
+    (out / "myoarm.json").write_text(json.dumps({"model": "myoarm", "build": build,
                                                  "kinematic": list(res.settings["prescribed"]),
+                                                 "strength": res.settings["strength"],
                                                  "summary": arm.summary()}, indent=1))
     t = np.arange(q.shape[0]) / rate_hz
     _write_csv(out / "activations.csv", t, res.activations, res.muscles)
     _write_csv(out / "residuals.csv", t, res.residual_torque, [f"{j}_Nm" for j in res.settings["muscle_driven"]])
-    report = {"input": str(src), "model": "myoarm", "n_synergies": int(res.n), "rule": res.rule,
+    report = {"input": str(src), "model": "myoarm", "protocol": protocol, "n_synergies": int(res.n), "rule": res.rule,
               "r2_sim": res.r2_sim, "prescribed": res.settings["prescribed"],
               "muscle_driven": res.settings["muscle_driven"],
               "static_optimisation_residual_Nm": res.residual, "seconds": res.seconds, "seed": int(seed),
               "recording": info, "tracking_r2": res.settings["tracking"]["r2"],
               "feedback_all_muscles_r2": res.settings["feedback_all_muscles"]["r2"],
-              "refinement": res.settings["refinement"],
+              "refinement": res.settings["refinement"], "strength": res.settings["strength"], "physics": physics,
               "files": ["synergies.json", "myoarm.json", "activations.csv", "residuals.csv", "report.json"]}
     (out / "report.json").write_text(json.dumps(report, indent=2))
     return report
+
+
+def myoarm_physics(arm, src, res, base, info, side="auto", cutoff_hz=None):
+    """The ``physics`` block (``workflows.physics.physics_block``) of the MyoArm throw ``res``
+    (:class:`MotionSynergies`) against the recording ``src`` (its hand marker, filtered once)."""
+    from ..analysis.hand_marker import recorded_hand
+    from ..sim.myoarm.motion import playback_speed
+    from . import physics as P
+
+    rate = res.rate_hz
+    T = res.C.shape[1]
+    start = res.q_target[0]
+    states = arm.rollout(np.clip(res.W @ res.C, 0.0, 1.0).T[None], rate, q0=start, base=base)[0]
+    v_sim = np.linalg.norm(arm.hand(states)[1], axis=-1)
+    inv = arm.inverse(res.q_target, rate, base=base, cutoff_hz=None)
+    driven = list(res.settings["muscle_driven"])
+    try:
+        hand = recorded_hand(src, side=side, rate_hz=rate)
+        v_rec, marker = hand.speed[:T], "+".join(hand.markers)
+    except SynergistError as exc:
+        v_rec, marker = None, f"none ({exc})"
+    rel = info.get("release_frame")
+    if rel is None or not 0 <= int(rel) < T:
+        return {"note": "no release frame in the recording: no physics block"}
+    block = P.physics_block(list(res.joints), res.q_sim, res.q_target, rate, int(rel), hand_speed_sim=v_sim,
+                            hand_speed_recorded=v_rec, tau_inverse=inv.tau, tau_dofs=list(inv.joints),
+                            residual=res.residual_torque, driven_dofs=driven,
+                            strength_factor=(res.settings.get("strength") or {}).get("factors") or {},
+                            muscle_driven_dofs=driven, hand_marker=marker,
+                            kinematic_ceiling_m_s=float(playback_speed(arm.model, res.q_target, rate, base,
+                                                                       arm.hand_point)[int(rel)]))
+    block["model_hand_point"] = arm.hand_point
+    block["published_F0_N"] = (res.settings.get("strength") or {}).get("published_F0_N") or {}
+    from ..sim.myoarm import targets as TG
+
+    block["frames_outside_published_range"] = TG.outside_published(res.q_target)
+    block["second_lowpass_hz"] = cutoff_hz
+    return block
 
 
 def _sweep(act, n, n_max, rule, restarts, seed, threshold):

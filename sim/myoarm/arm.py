@@ -29,7 +29,10 @@ class MyoArm:
 
     kind = "myoarm"
     default_rule = "vaf"            # model-order rule of the motion pipeline (workflows.motion_synergies)
-    hand_point = "thirdmc_r"        # the body at the hand (3rd metacarpal: the thesis's hand marker RCAR)
+    # the body at the hand: 2proxph_r's origin is the index finger's MCP joint, the head of the 2nd
+    # metacarpal, where Plug-in Gait puts its hand marker FIN (the shared pitches' hand marker); the ball
+    # leaves from there in Throw to Target and direct, and the physics block compares its speed with FIN's
+    hand_point = "2proxph_r"
     desc = None
 
     def __init__(self, model, options=None, removed=None):
@@ -70,9 +73,18 @@ class MyoArm:
     @classmethod
     def for_synergies(cls, syn, synergies_path, desc_path=None):
         """(arm, None) for synergies JSON ``syn`` made by ``motion-synergies --model myoarm``:
-        the motion build (:func:`motion_build`) with the prescribed DoF of its settings."""
-        kin = (syn.get("settings") or {}).get("prescribed")
-        return cls.build(**motion_build(kin)), None
+        the build written beside them (``settings.build``: the motion build with its prescribed DoF and
+        fitted strength), else the motion build (:func:`motion_build`) with the prescribed DoF of its settings."""
+        settings = syn.get("settings") or {}
+        build = settings.get("build")
+        if isinstance(build, dict):
+            opts = dict(build)
+            if "kinematic" in opts:
+                opts["kinematic"] = tuple(opts["kinematic"])
+            if "strength" in opts and isinstance(opts["strength"], dict):
+                opts["strength"] = tuple(sorted(opts["strength"].items()))
+            return cls.from_spec(**opts), None
+        return cls.build(**motion_build(settings.get("prescribed"))), None
 
     @property
     def info(self):
@@ -126,7 +138,8 @@ class MyoArm:
         return np.asarray(states)[..., 1 + self.info.qadr]
 
     def hand(self, states):
-        """Hand (3rd metacarpal) position (... x 3) m and linear velocity (... x 3) m/s (world)."""
+        """Hand point (:attr:`hand_point`, the 2nd metacarpal's head) position (... x 3) m and linear
+        velocity (... x 3) m/s (world)."""
         import mujoco
 
         from ..hand import hand_kinematics
@@ -163,8 +176,9 @@ class MyoArm:
 
     def motion(self, path, rate_hz=200.0, cutoff_hz=10.0, side="auto"):
         """Targets from a C3D with markers: :func:`motion_targets` on this model (q (T x 7) rad,
-        the trunk's trajectory, info); ``cutoff_hz`` (Hz, None: 10) the targets' low-pass."""
-        return motion_targets(self.model, path, rate_hz, 10.0 if cutoff_hz is None else cutoff_hz, side)
+        the trunk's trajectory, info); ``cutoff_hz`` (Hz) a second low-pass of the trunk and prescribed
+        DoF (None: none; the markers are low-passed once, ``analysis.angles``)."""
+        return motion_targets(self.model, path, rate_hz, cutoff_hz, side)
 
     def start(self, q, rate_hz, cutoff_hz=None):
         """(q0 (7,) rad, None) a throw of the motion ``q`` (T x 7) starts from: its first

@@ -298,3 +298,24 @@ def track(model, q_target, rate_hz, W=None, base=None, omega_hz=4.0, weight=SO.T
     return CM.CMCResult(muscles=list(inf.muscle_names), joints=list(Sp.DOFS), u=u, act=act, q=q, qd=qd,
                         residual=res, r2=CM._r2(q, qs, Sp.DOFS), c=coef, seconds=time.perf_counter() - t0,
                         omega_hz=float(omega_hz))
+
+
+def playback_speed(model, q, rate_hz, base=None, body="2proxph_r"):
+    """(T,) m/s: the world speed of ``body``'s origin when MyoArm plays the seven coordinates ``q``
+    (T x 7 rad at ``rate_hz``, rates from one cubic spline, no filtering) back exactly on the trunk
+    ``base``: the kinematic ceiling of a simulated throw of that motion (no muscles involved)."""
+    qs, qd, qdd = I.derivatives(q, rate_hz, None)
+    b = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, body)
+    if b < 0:
+        raise SynergistError(f"myoarm: the model has no body {body!r}")
+    data = mujoco.MjData(model)
+    out = np.empty(qs.shape[0])
+    vel = np.zeros(6)
+    for k in range(qs.shape[0]):
+        spread(model, data, qs[k], qd[k], qdd[k], base, k)
+        mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
+        mujoco.mj_comVel(model, data)
+        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, b, vel, 0)
+        out[k] = float(np.linalg.norm(vel[3:]))
+    return out

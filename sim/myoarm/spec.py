@@ -73,6 +73,43 @@ PHANTOM_INERTIA = {"humphant_r": (1e-4, 1e-4, 1e-4), "humphant1_r": (1e-2, 1e-2,
 INTRINSIC_PREFIXES = ("OP", "RI", "LU_RB", "UI_UB")
 EXTRINSIC_FINGER_PREFIXES = ("FDS", "FDP", "EDC", "EDM", "EIP", "EPL", "EPB", "FPL", "APL")
 
+# Joint ranges that hold a pitch (deg): MoBL-ARMS's shoulder_rot [-90, 120] cuts about 70 deg of the
+# recorded layback (external rotation is negative shoulder_rot here), its elbow stops at 130 deg (pitches
+# reach 134-145), and a pitch's wrist passes the published flexion/deviation ranges. ``ranges="pitch"``
+# widens those joints to these ranges, MuJoCo's soft joint limits (``solreflimit``/``solimplimit``, as
+# published) acting at the widened bounds instead of clipping the targets; the frames of a target outside
+# the published range are counted in the reports (``sim.myoarm.targets.coordinates``).
+PUBLISHED_RANGES_DEG = {"elv_angle": (-95.0, 130.0), "shoulder_elv": (0.0, 180.0), "shoulder_rot": (-90.0, 120.0),
+                        "elbow_flexion": (0.0, 130.0), "pro_sup": (-90.0, 90.0), "flexion": (-45.0, 45.0),
+                        "deviation": (-10.0, 25.0)}  # myo-sim 0.2.3 (tests/core/test_myoarm_physics.py)
+PITCH_RANGES_DEG = {"shoulder_rot": (-200.0, 130.0), "elbow_flexion": (0.0, 160.0), "flexion": (-80.0, 80.0),
+                    "deviation": (-35.0, 40.0), "pro_sup": (-100.0, 100.0)}
+# Maximum shortening velocity (optimal fibre lengths per s): MoBL-ARMS (Holzbaur, Murray & Delp 2005,
+# Ann Biomed Eng 33:829; Saul et al. 2015) gives every muscle 10 l_o/s; myo-sim 0.2.3 ships 10 on the
+# shoulder and elbow muscles and MuJoCo's default 1.5 on the forearm and wrist muscles (a converter default,
+# not the source), at which a wrist cannot whip.
+VMAX_L0_S = 10.0
+# Muscle groups for the bounded athlete-strength factors (F0 x factor, factor in [1, MAX_STRENGTH_FACTOR]);
+# the published F0 (Holzbaur 2005: a 50th-percentile adult male) stays beside every factor in the reports.
+MUSCLE_GROUPS = {
+    "shoulder": ("DELT1", "DELT2", "DELT3", "SUPSP", "INFSP", "SUBSC", "TMIN", "TMAJ", "PECM1", "PECM2",
+                 "PECM3", "LAT1", "LAT2", "LAT3", "CORB"),
+    "elbow": ("TRIlong", "TRIlat", "TRImed", "ANC", "BIClong", "BICshort", "BRA", "BRD"),
+    "forearm": ("SUP", "PT", "PQ"),
+    "wrist": ("ECRL", "ECRB", "ECU", "FCR", "FCU", "PL", "FDS", "FDP", "EDC", "EDM", "EIP", "EPL", "EPB",
+              "FPL", "APL"),
+}
+MAX_STRENGTH_FACTOR = 3.0
+
+
+def muscle_group(name):
+    """The MUSCLE_GROUPS group of a muscle (extrinsic finger muscles, e.g. FDS5, are wrist), or None."""
+    for g, names in MUSCLE_GROUPS.items():
+        if name in names:
+            return g
+    return "wrist" if name.startswith(EXTRINSIC_FINGER_PREFIXES) else None
+
+
 BASE_BODY = "Full Body"
 from ..base import BASE_ARMATURE, BASE_DOFS, BASE_OMEGA  # noqa: E402,F401  (shared: sim/base.py)
 # The model's thorax frame at rest (columns: ISB thorax X anterior, Y superior, Z right, in
@@ -91,6 +128,9 @@ class Options:
     base: bool = True
     timestep_s: float = 0.002
     kinematic: tuple = ()           # arm DoF prescribed from the recording (see the module doc)
+    ranges: str = "published"       # "published" | "pitch" (PITCH_RANGES_DEG, soft limits beyond the published)
+    vmax: str = "source"            # "source": VMAX_L0_S for every muscle (MoBL-ARMS) | "myo-sim" as shipped
+    strength: tuple = ()            # ((group, factor), ...) F0 factors per MUSCLE_GROUPS group, each in [1, 3]
 
     def __post_init__(self):
         k = self.kinematic
@@ -101,6 +141,12 @@ class Options:
         if isinstance(k, tuple):  # canonical: DOFS order, no repeats (also the build cache's key)
             k = tuple(d for d in DOFS if d in k) + tuple(d for d in dict.fromkeys(k) if d not in DOFS)
         object.__setattr__(self, "kinematic", k)
+        st = self.strength
+        if isinstance(st, dict):
+            st = tuple(sorted(st.items()))
+        if isinstance(st, list):
+            st = tuple(tuple(x) for x in st)
+        object.__setattr__(self, "strength", st)
 
     def check(self):
         if self.hand_muscles not in ("wrist", "none"):
@@ -116,6 +162,18 @@ class Options:
                 raise SynergistError(f"myoarm: kinematic DoF {d!r} is not one of {', '.join(DOFS)}")
         if len(set(self.kinematic)) == len(DOFS):
             raise SynergistError("myoarm: kinematic lists all seven DoF; at least one must be muscle-driven")
+        if self.ranges not in ("published", "pitch"):
+            raise SynergistError(f"myoarm: ranges = {self.ranges!r} must be 'published' or 'pitch'")
+        if self.vmax not in ("source", "myo-sim"):
+            raise SynergistError(f"myoarm: vmax = {self.vmax!r} must be 'source' or 'myo-sim'")
+        for item in self.strength:
+            if not (isinstance(item, tuple) and len(item) == 2 and item[0] in MUSCLE_GROUPS):
+                raise SynergistError(f"myoarm: strength entry {item!r} must be (group, factor), group one of "
+                                     f"{', '.join(MUSCLE_GROUPS)}")
+            f = item[1]
+            if not (isinstance(f, (int, float)) and 1.0 <= f <= MAX_STRENGTH_FACTOR):
+                raise SynergistError(f"myoarm: strength factor of {item[0]} = {f!r} must be in "
+                                     f"[1, {MAX_STRENGTH_FACTOR:g}] (athlete strength, bounded)")
         if self.kinematic and not self.base:
             raise SynergistError("myoarm: kinematic DoF need the moving base (base=True) to be prescribed with it")
         return self
@@ -179,6 +237,10 @@ def edit(spec, options):
     for name, inertia in PHANTOM_INERTIA.items():  # the published 1 kg m^2 is an artefact (see there)
         spec.body(name).inertia = list(inertia)
     spec.option.timestep = float(options.timestep_s)
+    if options.ranges == "pitch":
+        for d, (lo, hi) in PITCH_RANGES_DEG.items():
+            j = spec.joint(JOINT[d])  # myo-sim's compiler reads radians
+            j.range = np.minimum(np.radians(lo), j.range[0]), np.maximum(np.radians(hi), j.range[1])
     if options.base:
         _add_base(spec)
     _add_kinematic(spec, options.kinematic)
@@ -251,6 +313,22 @@ def _place_base(model):
     return model
 
 
+def _set_muscles(model, options):
+    """vmax (``Options.vmax``) and the strength factors (``Options.strength``) on the compiled model:
+    gainprm[2] (F0, N) and gainprm[6] (vmax, l_o/s), and the same entries of biasprm (the passive
+    force's and the force-velocity's scale; myo-sim ships some with a biasprm F0 unlike the gainprm's)."""
+    factors = dict(options.strength)
+    for a in range(model.nu):
+        if model.actuator_dyntype[a] != mujoco.mjtDyn.mjDYN_MUSCLE:
+            continue
+        if options.vmax == "source":
+            model.actuator_gainprm[a, 6] = model.actuator_biasprm[a, 6] = VMAX_L0_S
+        f = factors.get(muscle_group(model.actuator(a).name), 1.0)
+        if f != 1.0:
+            model.actuator_gainprm[a, 2] *= f  # active and passive force scale together
+            model.actuator_biasprm[a, 2] *= f
+
+
 _CACHE = {}
 
 
@@ -270,6 +348,7 @@ def build(options=None, cache=True):
             model = _place_base(spec.compile())
     except ValueError as exc:
         raise SynergistError(f"myoarm: the edited model does not compile ({exc})") from None
+    _set_muscles(model, options)
     if cache:
         _CACHE[key] = (model, removed)
     return model, removed

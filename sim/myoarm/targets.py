@@ -147,6 +147,11 @@ def coordinates(model, A):
     q[:, 4] = A["forearm_pronation"] - PRO_SUP_OFFSET_RAD
     q[:, 5] = A["wrist_flexion"]
     q[:, 6] = A["wrist_deviation"]
+    for d, frames in outside_published(q).items():
+        if frames and not np.allclose(np.degrees(inf.range[Sp.DOFS.index(d)]), Sp.PUBLISHED_RANGES_DEG[d], atol=0.1):
+            lo, hi = Sp.PUBLISHED_RANGES_DEG[d]
+            notes.append(f"{d}: {frames} frames outside the published range [{lo:.0f}, {hi:.0f}] deg, inside the "
+                         f"model's widened range (soft limit)")
     for j, d in enumerate(Sp.DOFS):
         col = q[:, j]
         m = np.isfinite(col)
@@ -157,6 +162,17 @@ def coordinates(model, A):
                          f"(target span {np.degrees(np.nanmin(col)):.0f}..{np.degrees(np.nanmax(col)):.0f} deg)")
         col[m] = np.clip(col[m], inf.range[j, 0], inf.range[j, 1])
     return q, notes
+
+
+def outside_published(q):
+    """{dof: frames of ``q`` (T x 7 rad) outside MoBL-ARMS's published range} (NaN frames not counted)."""
+    q = np.asarray(q, dtype=float)
+    out = {}
+    for j, d in enumerate(Sp.DOFS):
+        lo, hi = np.radians(Sp.PUBLISHED_RANGES_DEG[d])
+        col = q[:, j]
+        out[d] = int(np.sum(np.isfinite(col) & ((col < lo - 1e-9) | (col > hi + 1e-9))))
+    return out
 
 
 def prescribed(base, q, dofs, cutoff_hz=10.0):

@@ -91,3 +91,20 @@ def test_ball_path_for_baking_ends_where_the_report_lands(throw):
                        atol=1e-9)
     _, dragged, _, land_d = direct.ball_path(arm, res, drag=ballistics.Drag())
     assert np.linalg.norm(land_d[:2] - path[rel][:2]) <= np.linalg.norm(land[:2] - path[rel][:2]) + 1e-9
+
+
+def test_starts_from_the_given_c_even_above_one(throw):
+    """Issue 22: motion-synergies' refined c_i exceed 1 (a = W c is what saturates); direct's
+    original throw is the one those C drive, not a copy clipped to [0, 1], and its key bounds
+    contain them."""
+    arm, W, C = throw
+    C = 1.6 * C  # c_1 peaks at 1.44
+    assert C.max() > 1.2
+    rel = 80
+    res = direct.direct(arm, W, C, direct.Goals(release_speed_factor=1.05, release_frame=rel))
+    given = direct.original_release(arm, W, C, release_frame=rel)["release_speed_m_s"]
+    clipped = direct.original_release(arm, W, np.clip(C, 0.0, 1.0), release_frame=rel)["release_speed_m_s"]
+    assert abs(given - clipped) > 0.01 * given  # the clip would change the throw
+    assert res.original["release_speed_m_s"] == pytest.approx(given, rel=1e-9)
+    assert abs(res.errors["release_speed_relative"]) < 0.02
+    assert res.C.max() > 1.0 and res.C.max() <= C.max() + 1e-9  # curves in [0, max(1, C_i.max())]

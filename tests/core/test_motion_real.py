@@ -35,11 +35,16 @@ def pitch():
 def test_pitch_synergies_from_markers_reproduce_shoulder_and_elbow(pitch):
     _, q, info, res, report = pitch
     assert res.rule == "slope" and 2 <= res.n < 6  # N chosen by the rule, below the 6 muscles
-    assert res.r2_sim["shoulder"] >= 0.9 and res.r2_sim["elbow"] >= 0.9, res.r2_sim
+    # bounded strength (F0 x 3 at most, issue 22): measured 0.770 / 0.808; it was >= 0.9 (0.94 / 0.89 at
+    # restarts 5) when adapt_to_motion scaled F0 without bound (x35 shoulder, x9 elbow, x24 wrist)
+    assert res.r2_sim["shoulder"] >= 0.75 and res.r2_sim["elbow"] >= 0.78, res.r2_sim
     assert set(res.r2_sim) == {"shoulder", "elbow", "wrist"}  # every DoF reported (the wrist is not reproduced)
-    for dof, r in res.residual.items():  # the adapted arm meets the inverse-dynamics torques
-        assert r["rms_Nm"] < 0.01 * r["rms_id_Nm"], (dof, r)
-    assert report["dofs"]["shoulder"]["strength_factor"] > 1.0  # a pitch needs a stronger arm than the thesis's
+    for dof, r in res.residual.items():
+        # the capped arm leaves part of the inverse-dynamics torque to the residual (measured rms 18.4 of
+        # 30.3 N m shoulder, 3.6 of 16.7 elbow, 1.1 of 2.2 wrist); unbounded it was below 1 %
+        assert 0.1 * r["rms_id_Nm"] < r["rms_Nm"] < 0.7 * r["rms_id_Nm"], (dof, r)
+    for dof in ("shoulder", "elbow", "wrist"):  # a pitch needs a far stronger arm than the thesis's: capped
+        assert report["dofs"][dof]["strength_factor"] == 3.0 and report["dofs"][dof]["strength_needed"] > 3.0
     assert info["release_frame"] == pytest.approx(1.450 * RATE_HZ, abs=2)
 
 
@@ -54,7 +59,13 @@ def test_directing_the_pitch(pitch):
     ahead = np.array(orig["release_velocity_m_s"]) * [1.0, 1.0, 0.0]
     target = np.array(orig["landing_m"]) + ahead / np.linalg.norm(ahead)
     hit = direct.direct(throw, res.W, res.C, direct.Goals(target_m=tuple(target), release_frame=info["release_frame"]))
-    assert hit.errors["landing_m"] < 0.1, hit.errors
+    # bounded strength (F0 x 3 at most, issue 22): 1 m farther is out of the capped arm's reach (measured:
+    # 0.58 m short, converged with 13 of 24 free keys at their bounds; 0.57 m with 150 iterations); the
+    # unbounded arm (F0 x35 on the shoulder) reached it within 0.1 m
+    assert not hit.reached and 0.3 < hit.errors["landing_m"] < 0.65, hit.errors
+    gain = np.dot(np.subtract(hit.achieved["landing_m"], orig["landing_m"]), ahead / np.linalg.norm(ahead))
+    assert gain > 0.35, gain  # yet it throws farther, toward the target (measured 0.42 m)
+    assert hit.limits["keys_at_bounds"] > 0
     assert min(hit.r2_joints.values()) > 0.9  # the throw stays close to the recorded one up to release
 
 

@@ -132,8 +132,12 @@ def test_shoulder_coordinates_invert_the_model(setup):
 def test_screened_march_leaves_a_joint_limit_the_local_solve_cannot():
     """Triceps full on, biceps off: the elbow sits on its extension limit, where a small change
     of the keys moves nothing (zero difference Jacobian). The unscreened march stays there;
-    the screened one (KeyProblem.march(screen=...)) finds the flexed target."""
-    model = Sp.build(FAST)[0]
+    the screened one (KeyProblem.march(screen=...)) finds the flexed target. On the muscles as
+    myo-sim ships them (vmax 1.5 l_o/s on the forearm muscles): with the source's 10 l_o/s the
+    unscreened march already leaves the limit (r^2 0.91), so the limit case needs the slow muscles."""
+    from dataclasses import replace
+
+    model = Sp.build(replace(FAST, vmax="myo-sim"))[0]
     mm = MM.build(["TrpLg", "Bic"], MS.info(model).muscle_names)
     W, T = np.eye(2), 81
     kf = K.key_grid(T, 10)

@@ -1,0 +1,94 @@
+"""Benchmark of the physics in the MyoArm motion report (issue 22, item 6), per shared pitch.
+
+For each pitch of ``../shared/data/real-throws`` (read in place, never copied):
+``workflows.motion_synergies.motion_files(path, tmp, model="myoarm")`` with its defaults, timed
+(wall s, goal <= 60 s per pitch on this 2-core machine), then a table from ``report["physics"]``
+("missing" where the report has no such value): release hand speed (m/s) recorded vs
+simulated, peak elbow extension and internal-rotation velocity (deg/s) simulated vs recorded vs
+the dataset's own values (its README, Visual3D, 20 Hz filter). The recorded hand marker is also
+measured directly (``analysis.hand_marker.recorded_hand``: peak and release speed).
+Run: ``.venv/bin/python bench/physics.py [--pitch 000870] [--out DIR]``.
+"""
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the folder holding the package
+warnings.simplefilter("ignore")
+
+DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "real-throws"
+PITCHES = ["000870_003252_74_195_002_FF_808.c3d", "001002_003132_72_216_001_FF_924.c3d"]
+# the dataset's "points of interest" (README): peak internal-rotation and elbow-extension velocity, deg/s
+DATASET = {"000870": {"ir": 4494.0, "ext": 2759.7}, "001002": {"ir": 4590.5, "ext": 2536.7}}
+GOAL_S = 60.0
+
+
+def _get(block, key, which):
+    v = (block or {}).get(key)
+    v = v.get(which) if isinstance(v, dict) else None
+    return v
+
+
+def _f(x, fmt="{:.1f}"):
+    return "missing" if x is None else fmt.format(x)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--pitch", action="append", default=None,
+                    help="a file name or its first digits (repeatable; default: both pitches)")
+    ap.add_argument("--out", default=None, help="keep the outputs under this folder (default: a temporary one)")
+    args = ap.parse_args()
+    names = [p for p in PITCHES if not args.pitch or any(p.startswith(s) for s in args.pitch)]
+    if not names:
+        ap.error(f"--pitch {args.pitch}: choose from {', '.join(PITCHES)}")
+
+    from synergist.analysis.hand_marker import recorded_hand
+    from synergist.workflows.motion_synergies import motion_files
+
+    print(f"# bench/physics.py  cpus {os.cpu_count()}  motion_files(model='myoarm', defaults)  goal {GOAL_S:g} s")
+    rows = []
+    for name in names:
+        src = DATA / name
+        if not src.is_file():
+            sys.exit(f"shared test data missing: {src}")
+        hand = recorded_hand(src)
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(args.out) / src.stem if args.out else Path(tmp)
+            t0 = time.perf_counter()
+            report = motion_files(src, out, model="myoarm")
+            wall = time.perf_counter() - t0
+        ph = report.get("physics")
+        ref = DATASET[name[:6]]
+        rows.append((name[:6], hand, ph, ref, wall))
+        print(f"{name}: {wall:.1f} s, hand marker {'+'.join(hand.markers)} ({hand.side}) peak "
+              f"{hand.peak_speed_m_s:.2f} m/s at {hand.peak_s:.3f} s, release {hand.release_speed_m_s:.2f} m/s "
+              f"at {hand.release_s:.3f} s; physics block {'present' if ph else 'missing'}", flush=True)
+
+    head = ("pitch", "v_rel rec", "v_rel sim", "ext sim", "ext rec", "ext OBP", "IR sim", "IR rec", "IR OBP", "wall s")
+    print("\n" + "  ".join(f"{h:>9}" for h in head))
+    print("  ".join(f"{'':>9}" for _ in head[:1]) + "  " + "  ".join(f"{u:>9}" for u in
+          ("m/s", "m/s", "deg/s", "deg/s", "deg/s", "deg/s", "deg/s", "deg/s", "s")))
+    for pid, hand, ph, ref, wall in rows:
+        cells = [pid,
+                 _f(_get(ph, "release_hand_speed_m_s", "recorded"), "{:.2f}"),
+                 _f(_get(ph, "release_hand_speed_m_s", "simulated"), "{:.2f}"),
+                 _f(_get(ph, "peak_elbow_extension_deg_s", "simulated"), "{:.0f}"),
+                 _f(_get(ph, "peak_elbow_extension_deg_s", "recorded"), "{:.0f}"),
+                 f"{ref['ext']:.0f}",
+                 _f(_get(ph, "peak_internal_rotation_deg_s", "simulated"), "{:.0f}"),
+                 _f(_get(ph, "peak_internal_rotation_deg_s", "recorded"), "{:.0f}"),
+                 f"{ref['ir']:.0f}",
+                 f"{wall:.1f}"]
+        print("  ".join(f"{c:>9}" for c in cells))
+    worst = max(r[-1] for r in rows)
+    print(f"\ngoal {GOAL_S:g} s per pitch: {'met' if worst <= GOAL_S else 'missed'} (slowest {worst:.1f} s)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,206 @@
+"""The ``physics`` block of a motion report: one simulated throw against its recording (bpy-free).
+
+Plain arrays in, a JSON-ready dict out, so both arms use it. Conventions:
+
+- Angular velocities: the derivative of a cubic spline (:class:`scipy.interpolate.CubicSpline`,
+  not-a-knot, through the finite frames, no extra filtering) at the frames, the same rule for
+  the simulated and the recorded angles; peaks are taken within the throwing phase, in deg/s.
+- Elbow extension velocity = -d(elbow flexion)/dt (flexion positive), so its peak is the
+  fastest extension. Internal-rotation velocity = d/dt of the internal-rotation angle, a
+  linear combination of DoF: MyoArm (MoBL-ARMS) ``shoulder_rot - elv_angle`` = the ISB
+  humerus-thorax axial rotation, internal rotation positive (``sim.myoarm.targets``); the
+  thesis arm (sagittal hinges) has none: None.
+- Torques: the generalised force on one DoF (N m). Internal-rotation torque: MyoArm's
+  ``shoulder_rot`` (about the humerus's long axis), its peak the largest value in the
+  internal (+) direction; elbow torque: the largest |torque| on the elbow flexion DoF. Both
+  within the throwing phase.
+- Throwing phase: release - 0.5 s .. release + 0.2 s, clipped to the clip.
+- r^2: :func:`analysis.metrics.r2` per DoF over the frames with a finite target.
+- Residual share: rms(residual) / rms(inverse-dynamics torque) per muscle-driven DoF, whole clip.
+- Values that cannot be computed are None (JSON null).
+"""
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from ..analysis import metrics
+from ..errors import SynergistError
+
+PHASE_BEFORE_S = 0.5
+PHASE_AFTER_S = 0.2
+
+# which DoF mean what: angle = sum(coefficient x DoF); torque = one DoF's generalised force
+MYOARM_DOF_MAP = {"elbow_flexion": {"elbow_flexion": 1.0},
+                  "internal_rotation": {"shoulder_rot": 1.0, "elv_angle": -1.0},
+                  "elbow_torque": "elbow_flexion", "internal_rotation_torque": "shoulder_rot"}
+THESIS_DOF_MAP = {"elbow_flexion": {"elbow": 1.0}, "internal_rotation": None,
+                  "elbow_torque": "elbow", "internal_rotation_torque": None}
+
+CEILING_NOTE = ("kinematic_ceiling_m_s: the hand speed at release when the model plays the recorded "
+                "targets back exactly (kinematics only), the most the simulated throw could reach")
+
+
+def _num(x):
+    """float, or None for None / NaN / inf."""
+    if x is None:
+        return None
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+def angular_velocity(q, rate_hz):
+    """d q / dt (rad/s) of a (T,) or (T x k) angle array (rad) at ``rate_hz`` Hz: a not-a-knot
+    cubic spline through the finite frames of each column, differentiated at every frame;
+    NaN where ``q`` is NaN or a column has fewer than 4 finite frames."""
+    q = np.asarray(q, dtype=float)
+    flat = q.reshape(len(q), -1)
+    out = np.full(flat.shape, np.nan)
+    t = np.arange(len(q)) / float(rate_hz)
+    for j in range(flat.shape[1]):
+        ok = np.isfinite(flat[:, j])
+        if ok.sum() >= 4:
+            out[ok, j] = CubicSpline(t[ok], flat[ok, j])(t[ok], 1)
+    return out.reshape(q.shape)
+
+
+def throwing_phase(release_frame, n_frames, rate_hz, before_s=PHASE_BEFORE_S, after_s=PHASE_AFTER_S):
+    """(first, last) frames (inclusive) of release - before_s .. release + after_s, in the clip."""
+    a = max(0, int(np.ceil(release_frame - before_s * rate_hz - 1e-9)))
+    b = min(n_frames - 1, int(np.floor(release_frame + after_s * rate_hz + 1e-9)))
+    return a, b
+
+
+def _combine(q, names, combo, what):
+    """sum(coefficient x column) of q (T x dofs) for ``combo`` {dof: coefficient}; None if combo is."""
+    if combo is None:
+        return None
+    if isinstance(combo, str):
+        combo = {combo: 1.0}
+    missing = [d for d in combo if d not in names]
+    if missing:
+        raise SynergistError(f"physics: {what} needs DoF {missing[0]} (the joints are {', '.join(names)})")
+    return sum(float(c) * q[:, names.index(d)] for d, c in combo.items())
+
+
+def _peak(x, a, b, absolute=False):
+    if x is None:
+        return None
+    w = np.asarray(x, dtype=float)[a:b + 1]
+    w = np.abs(w) if absolute else w
+    return _num(np.nanmax(w)) if np.isfinite(w).any() else None
+
+
+def _r2(pred, target, a=0, b=None):
+    p, t = pred[a:None if b is None else b + 1], target[a:None if b is None else b + 1]
+    ok = np.isfinite(p) & np.isfinite(t)
+    return _num(metrics.r2(p[ok], t[ok])) if ok.sum() >= 2 else None
+
+
+def _rms(x):
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(x * x))) if x.size else np.nan
+
+
+def _speed_at(v, frame, n, what):
+    """A speed (m/s) at ``frame`` of (T,) speeds or (T x 3) velocities, or a scalar as is."""
+    if v is None:
+        return None
+    v = np.asarray(v, dtype=float)
+    if v.ndim == 0:
+        return _num(v)
+    if v.ndim == 2 and v.shape[1] == 3:
+        v = np.linalg.norm(v, axis=1)
+    if v.ndim != 1 or len(v) != n:
+        raise SynergistError(f"physics: {what} must be a number, (T,) speeds or (T x 3) velocities "
+                             f"with T = {n}, got shape {v.shape}")
+    return _num(v[frame])
+
+
+def _torque_peaks(tau, names, dof, a, b, absolute, what):
+    if tau is None or dof is None:
+        return None
+    tau = np.asarray(tau, dtype=float)
+    if tau.ndim != 2 or tau.shape[1] != len(names):
+        raise SynergistError(f"physics: {what} torques {tau.shape} must be T x {len(names)} ({', '.join(names)})")
+    if dof not in names:
+        return None
+    return _peak(tau[:, names.index(dof)], a, b, absolute)
+
+
+def physics_block(joint_names, q_sim, q_target, rate_hz, release_frame, hand_speed_sim=None,
+                  hand_speed_recorded=None, tau_inverse=None, tau_dofs=None, residual=None, driven_dofs=None,
+                  strength_factor=None, muscle_driven_dofs=None, dof_map=None, tau_sim=None,
+                  hand_marker=None, kinematic_ceiling_m_s=None):
+    """The report's ``physics`` block (module doc) of one throw.
+
+    ``joint_names`` the columns of ``q_sim`` and ``q_target`` (T x dofs, rad, at ``rate_hz``
+    Hz); ``release_frame`` the recorded release at that rate; ``hand_speed_sim`` and
+    ``hand_speed_recorded``: (T,) m/s (or T x 3 velocities, or a number at release);
+    ``tau_inverse`` (T x len(tau_dofs)) N m inverse dynamics of the targets (``tau_dofs``
+    default ``joint_names``), ``tau_sim`` the same for the simulated throw; ``residual``
+    (T x len(driven_dofs)) N m; ``strength_factor`` {group: x}; ``dof_map`` which DoF mean
+    elbow flexion and internal rotation (:data:`MYOARM_DOF_MAP`, default by the joint names,
+    :data:`THESIS_DOF_MAP`); ``hand_marker`` the recorded marker's name;
+    ``kinematic_ceiling_m_s`` the release hand speed of the played-back targets.
+    """
+    names = [str(n) for n in joint_names]
+    qs = np.asarray(q_sim, dtype=float)
+    qt = np.asarray(q_target, dtype=float)
+    if qs.ndim != 2 or qs.shape[1] != len(names) or qs.shape != qt.shape:
+        raise SynergistError(f"physics: simulated {qs.shape} and target {qt.shape} angles must both be "
+                             f"T x {len(names)} ({', '.join(names)})")
+    if not (isinstance(rate_hz, (int, float, np.number)) and np.isfinite(rate_hz) and rate_hz > 0):
+        raise SynergistError(f"physics: rate must be > 0 Hz, got {rate_hz!r}")
+    T = qs.shape[0]
+    rel = int(release_frame)
+    if not 0 <= rel < T:
+        raise SynergistError(f"physics: release frame {rel} outside the clip (0..{T - 1})")
+    if dof_map is None:
+        dof_map = MYOARM_DOF_MAP if "shoulder_rot" in names else THESIS_DOF_MAP
+    a, b = throwing_phase(rel, T, float(rate_hz))
+    tau_names = names if tau_dofs is None else [str(n) for n in tau_dofs]
+
+    def velocities(combo, sign, what):
+        out = {}
+        for key, q in (("simulated", qs), ("recorded", qt)):
+            x = _combine(q, names, combo, what)
+            out[key] = None if x is None else _peak(np.degrees(sign * angular_velocity(x, rate_hz)), a, b)
+        return out
+
+    def torques(dof, absolute, what):
+        return {"inverse_dynamics": _torque_peaks(tau_inverse, tau_names, dof, a, b, absolute, what),
+                "simulated": _torque_peaks(tau_sim, tau_names, dof, a, b, absolute, what)}
+
+    share = {}
+    if residual is not None:
+        res = np.asarray(residual, dtype=float)
+        driven = [str(n) for n in (driven_dofs if driven_dofs is not None else tau_names)]
+        if res.ndim != 2 or res.shape[1] != len(driven):
+            raise SynergistError(f"physics: residual torques {res.shape} must be T x {len(driven)} "
+                                 f"({', '.join(driven)})")
+        tau = None if tau_inverse is None else np.asarray(tau_inverse, dtype=float)
+        for j, d in enumerate(driven):
+            ref = _rms(tau[:, tau_names.index(d)]) if tau is not None and d in tau_names else np.nan
+            share[d] = _num(_rms(res[:, j]) / ref) if ref > 0 else None
+    block = {
+        "release_frame": rel,
+        "throwing_phase_s": [a / float(rate_hz), b / float(rate_hz)],
+        "hand_marker": hand_marker,
+        "release_hand_speed_m_s": {"simulated": _speed_at(hand_speed_sim, rel, T, "simulated hand speed"),
+                                   "recorded": _speed_at(hand_speed_recorded, rel, T, "recorded hand speed")},
+        "peak_elbow_extension_deg_s": velocities(dof_map.get("elbow_flexion"), -1.0, "elbow extension"),
+        "peak_internal_rotation_deg_s": velocities(dof_map.get("internal_rotation"), 1.0, "internal rotation"),
+        "peak_internal_rotation_torque_n_m": torques(dof_map.get("internal_rotation_torque"), False,
+                                                     "internal rotation"),
+        "peak_elbow_torque_n_m": torques(dof_map.get("elbow_torque"), True, "elbow"),
+        "residual_share": share,
+        "r2_throwing_phase": {d: _r2(qs[:, j], qt[:, j], a, b) for j, d in enumerate(names)},
+        "r2_whole_clip": {d: _r2(qs[:, j], qt[:, j]) for j, d in enumerate(names)},
+        "strength_factor": {str(g): _num(x) for g, x in (strength_factor or {}).items()},
+        "muscle_driven_dofs": [str(d) for d in (muscle_driven_dofs or [])],
+    }
+    if kinematic_ceiling_m_s is not None:
+        block["kinematic_ceiling_m_s"] = _num(kinematic_ceiling_m_s)
+        block["note"] = CEILING_NOTE
+    return block
