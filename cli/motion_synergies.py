@@ -68,7 +68,12 @@ def run(args):
     if phys.get("kinematic_ceiling_m_s") is not None:
         print(f"kinematic ceiling {phys['kinematic_ceiling_m_s']:.2f} m/s (hand speed at release with the recorded "
               "targets played back exactly, no muscles)")
-    for note in rep.get("notes") or []:
+    strength = rep.get("strength") or {}
+    if strength.get("factors"):  # MyoArm's fitted athlete strength, beside the published F0
+        print("strength (F0 x, bounded to 3): " + ", ".join(
+            f"{g} {f:g} (needs {strength['needed'][g]:g}, published {strength['published_F0_N'][g]:g} N)"
+            for g, f in strength["factors"].items()))
+    for note in (rep.get("notes") or []) + list(strength.get("notes") or []):
         print(f"note: {note}")
     print(f"seconds {sum(rep['seconds'].values()):.1f}")
     print(f"wrote {args.out}/" + ", ".join(rep.get("files", [])))

@@ -785,7 +785,7 @@ def myoarm_physics(arm, src, res, base, info, side="auto", cutoff_hz=None):
     """The ``physics`` block (``workflows.physics.physics_block``) of the MyoArm throw ``res``
     (:class:`MotionSynergies`) against the recording ``src`` (its hand marker, filtered once)."""
     from ..analysis.hand_marker import recorded_hand
-    from ..sim.myoarm.motion import playback_speed
+    from ..sim.myoarm.motion import muscle_torques, playback_speed
     from . import physics as P
 
     rate = res.rate_hz
@@ -808,6 +808,7 @@ def myoarm_physics(arm, src, res, base, info, side="auto", cutoff_hz=None):
                             residual=res.residual_torque, driven_dofs=driven,
                             strength_factor=(res.settings.get("strength") or {}).get("factors") or {},
                             muscle_driven_dofs=driven, hand_marker=marker,
+                            tau_sim=muscle_torques(arm.model, states),
                             kinematic_ceiling_m_s=float(playback_speed(arm.model, res.q_target, rate, base,
                                                                        arm.hand_point)[int(rel)]))
     block["model_hand_point"] = arm.hand_point

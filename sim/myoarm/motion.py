@@ -319,3 +319,21 @@ def playback_speed(model, q, rate_hz, base=None, body="2proxph_r"):
         mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, b, vel, 0)
         out[k] = float(np.linalg.norm(vel[3:]))
     return out
+
+
+def muscle_torques(model, states):
+    """(T x 7) N m: the muscles' generalised force in the seven arm coordinates (G^T qfrc_actuator of
+    the muscle actuators, ``coupling_jacobian``) at full-physics ``states`` (T x nstate) of a simulated
+    throw; the base's and prescribed DoF's actuators are left out."""
+    inf = MSim.info(model)
+    data = mujoco.MjData(model)
+    states = np.asarray(states, dtype=float)
+    out = np.empty((states.shape[0], len(Sp.DOFS)))
+    others = np.setdiff1d(np.arange(model.nu), inf.muscles)
+    for k, s in enumerate(states):
+        mujoco.mj_setState(model, data, s, _FULL)
+        mujoco.mj_forward(model, data)
+        f = data.actuator_force.copy()
+        f[others] = 0.0
+        out[k] = coupling_jacobian(model, data).T @ (SO.moment_matrix(model, data).T @ f)
+    return out

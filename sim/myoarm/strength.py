@@ -19,6 +19,8 @@ import numpy as np
 from . import motion as MM
 from . import spec as Sp
 
+CAPACITY_FLOOR_NM = 1.0  # a direction the muscles can hardly pull (capacity < 1 N m) counts as 1 N m, so the
+# reported need stays a ratio of torques (a 1e-6 floor reported 1.4e7 x on pitch 001002's shoulder)
 GROUP_DOFS = {"shoulder": ("elv_angle", "shoulder_elv", "shoulder_rot"), "elbow": ("elbow_flexion",),
               "forearm": ("pro_sup",), "wrist": ("flexion", "deviation")}
 
@@ -42,7 +44,7 @@ def fit(model, inv, percentile=90.0, active=0.2, frames=None, dofs=None):
     if frames is not None:
         pos, neg = pos[frames], neg[frames]
     cap = np.where(tau >= 0.0, pos, -neg)
-    ratio = np.abs(tau) / np.maximum(cap, 1e-6)
+    ratio = np.abs(tau) / np.maximum(cap, CAPACITY_FLOOR_NM)
     from . import simulate as MSim
 
     inf = MSim.info(model)

@@ -69,6 +69,7 @@ def test_cli_motion_synergies_then_direct_on_myoarm(tmp_path, capsys):
         assert main(["motion-synergies", src, "--model", "myoarm", "--restarts", "5", "--out", str(tmp_path)]) == 0
         out = capsys.readouterr().out
         assert "r2 shoulder_rot" in out and "prescribed" not in out and "release hand speed" in out
+        assert "strength (F0 x, bounded to 3): shoulder 3" in out and "note: the shoulder muscles would need" in out
         rep = json.loads((tmp_path / "report.json").read_text())
         assert rep["prescribed"] == [] and rep["muscle_driven"] == list(Sp.DOFS)
         phys = rep["physics"]
@@ -78,6 +79,9 @@ def test_cli_motion_synergies_then_direct_on_myoarm(tmp_path, capsys):
         assert 20.0 < phys["release_hand_speed_m_s"]["recorded"] < 30.0  # the hand marker, filtered once
         assert set(phys["r2_throwing_phase"]) == set(Sp.DOFS) and set(phys["residual_share"]) == set(Sp.DOFS)
         assert phys["strength_factor"] and all(1.0 <= f <= 3.0 for f in phys["strength_factor"].values())
+        # the muscles' own torque in the simulated throw, beside the inverse dynamics' demand
+        ir = phys["peak_internal_rotation_torque_n_m"]
+        assert 0 < ir["simulated"] < ir["inverse_dynamics"], ir
         assert phys["second_lowpass_hz"] is None and phys["frames_outside_published_range"]["shoulder_rot"] > 0
         # issue 22's goal (r^2 >= 0.9 on the four DoF that make the throw, release speed >= 0.9x the hand
         # marker's) is not reached; measured 0.92 / 0.65 / 0.79 / 0.79 and 15.7 of 26.3 m/s (kinematic

@@ -70,10 +70,9 @@ def test_strength_is_bounded_and_the_need_reported(pitch_q):
     assert max(m["F0_N"] for m in free["muscles"]) > 10 * max(m["F0_N"] for m in desc["muscles"]) / 3
 
 
-def test_a_motion_within_the_bound_is_not_capped():
-    from conftest import planted_motion
-
-    _, _, _, q, _ = planted_motion()
+def test_a_motion_within_the_bound_is_not_capped(synergy_motion):
+    _, _, _, q, _ = synergy_motion  # tests/core/conftest.py's planted motion (a name clash with
+    # tests/blender/conftest.py on sys.path rules out importing it)
     _, rep = MS.adapt_to_motion(description.default_description(), q, 100.0)
     assert rep["notes"] == []
     for d in rep["dofs"].values():
