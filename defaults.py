@@ -54,6 +54,10 @@ MYOARM_BUILD = MappingProxyType({
     "girdle": "coupled",    # "coupled" | "locked"
     "hand_muscles": "none",  # "none" | "wrist" (extrinsic finger muscles kept)
     "timestep_s": 0.005,    # physics step (s)
+    # myo-sim's shipped vmax (1.5 l_o/s on the 8 forearm and wrist muscles, 10 on the rest): with the source's
+    # 10 everywhere (the motion build's, below), the Blender MyoArm From Motion test clip's elbow fell from
+    # r^2 0.99 to 0.55-0.73 on bpy 4.2 / 4.5 / 5.2 (tests/blender/test_from_motion.py); kept until that holds
+    "vmax": "myo-sim",
 })
 
 # The motion pipeline's changes over MYOARM_BUILD (`motion-synergies --model myoarm`, *From Motion*,
@@ -67,6 +71,7 @@ MYOARM_MOTION = MappingProxyType({
     "girdle": "locked",
     "kinematic": (),
     "ranges": "pitch",
+    "vmax": "source",       # 10 l_o/s for every muscle, as MoBL-ARMS (sim.myoarm.spec.VMAX_L0_S)
 })
 
 # The thesis's protocol on MyoArm (METHOD.md section 6; `--protocol thesis`, never the default): everything

@@ -17,7 +17,7 @@ its own throw lands, so no heading turn is needed), at z 0 and z 0.8 m.
 Judged per rig: the detected hinge axes are the true ones; From Motion -> Simulate in world space
 (the evaluated rig: the angle between the upper-arm and forearm bone directions, the upper arm
 against the chest) r^2 >= 0.9 on shoulder and elbow against the source clip; Simulate's r^2 is
-From Motion's (1e-6); each throw either lands the baked ball within 0.5 m of the Empty, or fails
+From Motion's (1e-5, float32 keys); each throw either lands the baked ball within 0.5 m of the Empty, or fails
 with the miss distance in its message and leaves the scene unchanged (test_transactions'
 snapshot: every Action's keys, every object, the Synergist properties, the Texts).
 
@@ -49,7 +49,9 @@ TARGET_HEIGHTS_M = (0.0, 0.8)
 TAIL = 60  # frames after the clip for the ball's flight (the animator extends the scene range)
 SHOULDER_HEIGHT_M = 1.45  # the standing character's right shoulder (a 1.77 m adult)
 FORWARD = (0.0, -1.0, 0.0)  # Blender's front
-R2_SAME = 1e-6  # Simulate's r^2 against From Motion's (the panel's r^2 is float32)
+# Simulate's r^2 against From Motion's: both score the same reduced c_i keys, Simulate through the F-curves'
+# float32 keys; measured at most 1e-7 on bpy 5.0 and 5.9e-6 on 4.2 (random rolls, legacy Action API)
+R2_SAME = 1e-5
 
 TABLE = []  # (rig, step, worked, r2 / detail, seconds)
 

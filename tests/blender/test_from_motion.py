@@ -223,9 +223,7 @@ def test_from_motion_on_myoarm_writes_its_synergies_and_simulate_replays_them(fa
     muscles = list(fast_myoarm.muscles)
     n = summary["n"]
     assert summary["rule"] == "vaf" and summary["vaf"][n - 1] >= 0.91 > summary["vaf"][n - 2]
-    # N = 4 with myo-sim's vmax 1.5 l_o/s on the forearm muscles; with the source's 10 (issue 22) the clip's
-    # VAF reaches 0.91 at N = 3 on bpy 5.0 (the rule's check above holds either way)
-    assert n in (3, 4) and ctl.n_of(obj) == n and ctl.muscles_of(obj) == muscles
+    assert n == 4 and ctl.n_of(obj) == n and ctl.muscles_of(obj) == muscles
     action = fcurves.active_action(obj)
     assert action.name == "clip [motion] synergies"
     C, rate, f0 = ctl.get_dense(action)
