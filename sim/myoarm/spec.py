@@ -129,7 +129,7 @@ class Options:
     timestep_s: float = 0.002
     kinematic: tuple = ()           # arm DoF prescribed from the recording (see the module doc)
     ranges: str = "published"       # "published" | "pitch" (PITCH_RANGES_DEG, soft limits beyond the published)
-    vmax: str = "source"            # "source": VMAX_L0_S for every muscle (MoBL-ARMS) | "myo-sim" as shipped
+    vmax: str = "myo-sim"           # "myo-sim": as shipped | "source": VMAX_L0_S for every muscle (MoBL-ARMS)
     strength: tuple = ()            # ((group, factor), ...) F0 factors per MUSCLE_GROUPS group, each in [1, 3]
 
     def __post_init__(self):
