@@ -67,8 +67,8 @@ def _pairs(text, what):
     return out
 
 
-THESIS_DRIVEN = ("shoulder_elv", "elbow_flexion", "flexion")
-PROTOCOLS = {"thesis": THESIS_DRIVEN}  # protocol=NAME: the muscle-driven DoF (METHOD.md section 6)
+# protocol=NAME: the DoF it prescribes (the thesis's, METHOD.md section 6: defaults.MYOARM_THESIS_PROTOCOL)
+PROTOCOLS = {"thesis": defaults.MYOARM_THESIS_PROTOCOL}
 
 
 def _dof_list(text, what):
@@ -88,11 +88,12 @@ def _options(text):
     pairs = {**_pairs(DEFAULT_BUILD, "--myoarm"), **_pairs(text, "--myoarm")}
     driven = None
     if "protocol" in pairs:
-        driven = PROTOCOLS.get(pairs["protocol"])
-        if driven is None:
+        kin = PROTOCOLS.get(pairs["protocol"])
+        if kin is None:
             raise SynergistError(f"--myoarm: protocol={pairs['protocol']!r}: the only protocol is "
                                  f"{', '.join(repr(p) for p in PROTOCOLS)}")
         pairs.pop("protocol")
+        driven = tuple(d for d in DOFS if d not in kin)
     if "driven" in pairs:
         if driven is not None:
             raise SynergistError("--myoarm: give driven= or protocol=thesis, not both")

@@ -109,11 +109,11 @@ def protocol_dofs(protocol):
     """The DoF MyoArm prescribes from the target under the panel's ``protocol`` ("ALL": none;
     "THESIS": all but shoulder elevation, elbow and wrist flexion, the command line's
     ``--myoarm protocol=thesis``)."""
-    from .....sim.myoarm.spec import DOFS
+    from ..... import defaults
 
     if protocol not in PROTOCOLS:
         raise SynergistError(f"MyoArm: protocol {protocol!r} is not one of {', '.join(PROTOCOLS)}")
-    return () if protocol == "ALL" else tuple(d for d in DOFS if d not in SHOWN)
+    return () if protocol == "ALL" else tuple(defaults.MYOARM_THESIS_PROTOCOL)
 
 
 PROTOCOLS = ("ALL", "THESIS")  # the Simulation panel's MyoArm protocol (props/sim.py: myoarm_protocol)
