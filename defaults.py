@@ -34,7 +34,11 @@ OPTIMISE = MappingProxyType({
     "key_step": 10,         # a c_i key every this many frames (and on the last frame)
     "reg_orig": 1e-2,       # weight of keeping c_i close to the start curves
     "reg_effort": 1e-4,     # weight of the effort term
-    "max_iter": 30,         # solver iterations
+    "max_iter": 100,        # solver iterations (at most)
+    # stop when two successive iterations each lower the objective by less than this share of it:
+    # 1e-3 stopped the shared EMG trial's solve early, at points 0.04 r^2 apart for inputs 1e-7
+    # apart (float32 F-curves, NumPy 1.26 vs 2.3); at 1e-4 both reach the same minimum (84 iterations)
+    "ftol": 1e-4,
     "weights": (1.0, 1.0, 1.0),  # per DoF: shoulder, elbow, wrist
     "seed": 0,
 })

@@ -220,7 +220,7 @@ def run_blend(args):
         adapt="not run: --blend optimises the scene's arm as it is (its adapted model when it holds one)",
         targets=f"the {inp.target_idx.size} keyed frames of Action {inp.target_name}")
     out["settings"]["key_step"] = inp.key_step
-    out["settings"]["defaults"] = {k: O[k] for k in ("key_step", "reg_orig", "reg_effort", "max_iter")}
+    out["settings"]["defaults"] = {k: O[k] for k in ("key_step", "reg_orig", "reg_effort", "max_iter", "ftol")}
     for line in Rp.r2_rows(out.get("table_4_2", ())):  # the thesis arm's Table 4.2 rows
         print(line)
     for m in results:

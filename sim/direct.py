@@ -450,8 +450,8 @@ class _Problem:
         dC = self.curve_jacobian(ev["values"])[:, :self.Tr]                # N x Tr x n
         W = ev["W"]
         u_raw = (W @ ev["C"][:, :self.Tr]).T
-        inside = (u_raw > 0) & (u_raw < 1)
-        G = np.einsum("mn,ntj->tmj", W, dC) * inside[:, :, None]           # Tr x 6 x n
+        raw = np.einsum("mn,ntj->tmj", W, dC)
+        G = roll.clipped_derivative(u_raw, raw)                             # Tr x 6 x n
         touched = np.flatnonzero(np.any(G != 0, axis=(1, 2)))
         n = G.shape[2]
         nx = roll.nx
@@ -463,9 +463,8 @@ class _Problem:
         if k0 == 0:
             Sx[act_rows] = G[0]  # the first activations are settled at u_0
         if k0 < self.rel:
-            A, B = roll.linearise(ev["states"][k0:], ev["u"][k0:])
-            for i, k in enumerate(range(k0, self.rel)):
-                Sx = A[i] @ Sx + B[i] @ G[k]
+            A, B, switch = roll.linearise(ev["states"][k0:], ev["u"][k0:], branches=True)
+            for k, Sx in zip(range(k0, self.rel), roll.propagate(A, B, G[k0:], Sx, switch)):
                 dq[k + 1] = Sx[q_rows]
         # goal residual derivative wrt the release state (qpos, qvel), by differences
         st = ev["states"][self.rel]
@@ -541,9 +540,10 @@ def direct(arm, W, C, goals, settings=None, progress=None, cancel=None):
         x, _ = mjmin.least_squares(x0, prob.residual, bounds=[prob.lower, prob.upper], eps=1e-6,
                                    jacobian=jac, max_iter=int(settings.max_iter), verbose=mjmin.Verbosity.SILENT,
                                    iter_callback=on_iter, xtol=1e-8, gtol=1e-10)
-        message = f"{iters[0]} iterations"
-    except solver.Converged as done:
+        message = f"stopped after {iters[0]} iterations (max_iter {settings.max_iter})"
+    except solver.Converged as done:  # stalled: "converged" only when the goal holds (below)
         x, message = done.x, f"converged after {iters[0]} iterations"
+    stalled_after = f"the solver stalled after {iters[0]} iterations"
     best, start = prob.evaluate(np.stack([x, x0], axis=1))
     if float(best["r"] @ best["r"]) > float(start["r"] @ start["r"]):
         best, x = start, x0
@@ -557,7 +557,8 @@ def direct(arm, W, C, goals, settings=None, progress=None, cancel=None):
     if unmet:
         message = (f"goal not reached ({', '.join(f'{n} {v:.3g} x its tolerance' for n, v in unmet.items())}; "
                    f"{limits['keys_at_bounds']} of {limits['keys']} free keys at their bounds, "
-                   f"{limits['saturated_muscles']} of {limits['muscles']} muscles saturated at release) after {message}")
+                   f"{limits['saturated_muscles']} of {limits['muscles']} muscles saturated at release); "
+                   f"{stalled_after if message.startswith('converged') else message}")
 
     r2j = {n: float(v) for n, v in zip(arm.joints, metrics.r2(best["q"], prob.q_orig, axis=0))}
     return DirectResult(key_frames=prob.frames.copy(), key_values=best["values"].copy(), C=best["C"].copy(),

@@ -193,7 +193,8 @@ def from_motion(model, q, rate_hz=100.0, joints=None, muscles=None, n="auto", ru
             return float(np.sum(w * (1.0 - np.array(list(_r2(qq, inv.q, joints).values())))))
 
         kf = K.key_grid(C.shape[1], key_step)
-        st = optimise.OptimiseSettings(reg_orig=1e-4, reg_effort=1e-5, max_iter=int(refine_iter), weights=weights)
+        st = optimise.OptimiseSettings(reg_orig=1e-4, reg_effort=1e-5, max_iter=int(refine_iter), weights=weights,
+                                       ftol=1e-3)  # rounds, each restarted from the best, instead of a tight ftol
         best = (score(np.asarray(fwd(W, C), dtype=float)), C)
         rounds = []
         for _ in range(max(int(refine_rounds), 1) if best[0] > REFINE_SKIP else 0):

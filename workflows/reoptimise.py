@@ -41,7 +41,7 @@ def curves_report(C_start, C_new, rate_hz):
 
 
 def optimise_throw(desc, W, C_start, target_idx, target_q, rate_hz=100.0, methods=("keyframes",),
-                   key_step=10, weights=None, reg_orig=None, reg_effort=None, max_iter=30,
+                   key_step=10, weights=None, reg_orig=None, reg_effort=None, max_iter=None,
                    desc_initial=None, seed=0, threads=2, progress=None, cancel=None):
     """Optimise one throw's coefficients on the arm ``desc``; returns a JSON-ready dict.
 
@@ -76,8 +76,9 @@ def optimise_throw(desc, W, C_start, target_idx, target_q, rate_hz=100.0, method
               else "initial synergies (no adaptation)", **r2_of(arm, C_start)}]
     out = {"seed": int(seed), "rate_hz": float(rate_hz), "n_synergies": int(W.shape[1]),
            "n_frames": int(T), "n_targets": int(idx.size), "table_4_2": table}
-    kw = {k: v for k, v in (("reg_orig", reg_orig), ("reg_effort", reg_effort)) if v is not None}
-    settings = optimise.OptimiseSettings(weights=weights, max_iter=max_iter, threads=threads, seed=seed, **kw)
+    kw = {k: v for k, v in (("reg_orig", reg_orig), ("reg_effort", reg_effort), ("max_iter", max_iter))
+          if v is not None}
+    settings = optimise.OptimiseSettings(weights=weights, threads=threads, seed=seed, **kw)
     if "keyframes" in methods:
         kf = K.key_grid(T, key_step)
         res = optimise.optimise_keys(arm, W, kf, C_start[:, kf], idx, tq, settings, rate_hz=rate_hz,

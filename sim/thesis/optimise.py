@@ -71,7 +71,7 @@ class OptimiseSettings:
     reg_effort: float = REG_EFFORT
     optimise_frames: bool = False
     max_iter: int = defaults.OPTIMISE["max_iter"]
-    ftol: float = 1e-3
+    ftol: float = defaults.OPTIMISE["ftol"]
     atol: float = 1e-5
     threads: int = 2
     seed: int = 0
@@ -287,10 +287,9 @@ class KeyProblem:
         dC = self.curve_jacobian(ev)
         Wt = self.W if self.W.ndim == 3 else np.broadcast_to(self.W, (self.T,) + self.W.shape)
         raw = np.einsum("tmn,ntj->tmj", Wt, dC)
-        inside = (np.einsum("tmn,nt->tm", Wt, ev["C"]) > 0) & (np.einsum("tmn,nt->tm", Wt, ev["C"]) < 1)
-        G = raw * inside[:, :, None]                                  # T x 6 x n
-        A, B = self.sim.linearise(ev["states"], ev["a"])
-        dq = self.sim.angle_sensitivities(A, B, G)                    # T x 3 x n
+        G = self.sim.clipped_derivative(np.einsum("tmn,nt->tm", Wt, ev["C"]), raw)  # T x 6 x n
+        A, B, switch = self.sim.linearise(ev["states"], ev["a"], branches=True)
+        dq = self.sim.angle_sensitivities(A, B, G, branches=switch)   # T x 3 x n
         J_q = (dq[self.idx] * self.row_scale[None, :, None]).transpose(1, 0, 2).reshape(-1, dq.shape[2])
         return np.concatenate([J_q, self.s_orig * dC.reshape(-1, dC.shape[2]),
                                self.s_eff * G.reshape(-1, G.shape[2])])

@@ -9,6 +9,13 @@ call, then propagates S_{k+1} = A_k S_k + B_k G_k for any number of decision var
 (G_k = du_k/dp): the cost is about nx + nu + 1 = 19 throws whatever the number of variables,
 against one throw per variable for finite differences of whole rollouts.
 
+Muscle activation switches time constant with the sign of u - act (MuJoCo's muscle dynamics:
+the fast activation one when u > act, the slow deactivation one below), so where u == act (a
+muscle settled off, u = act = 0, the usual state of a synergy that is off, or saturated) the
+map is piecewise linear: which branch a perturbation takes depends on its own du - dact. There
+:meth:`linearise` measures both branches and :meth:`angle_sensitivities` picks one per decision
+variable (a single Jacobian there was 5x off for keys of a synergy that is off).
+
 The arm must have no kinematic (servo) DoFs. :class:`ArmRollout` reproduces
 ``simulate.simulate`` exactly (same initial state: the model's keyframe pose or ``q0``,
 activations settled at u_0; checked by the tests), on a moving trunk too (``base``: a
@@ -25,6 +32,14 @@ from . import simulate as S
 _FULL = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
+def clipped_derivative(u_raw, raw):
+    """d clip(u_raw, 0, 1) / dp (T x 6 x n) from ``raw`` = d u_raw / dp: at a bound, the one-sided
+    derivative into the range (W, C >= 0 sit at u = 0 wherever the synergies driving a muscle are
+    off: a zero there hides what raising their keys does, and the solver stalls)."""
+    u = np.asarray(u_raw)[:, :, None]
+    return np.where(u <= 0.0, np.maximum(raw, 0.0), np.where(u >= 1.0, np.minimum(raw, 0.0), raw))
+
+
 class ArmRollout:
     """Batched rollouts of one arm model returning the full state at every sample.
 
@@ -32,6 +47,8 @@ class ArmRollout:
     initial pose and rates (default as ``simulate.simulate``); ``threads`` worker threads;
     ``base`` the trunk's trajectory (``sim.base.BaseTrajectory``, the throw's frames) or None.
     """
+
+    clipped_derivative = staticmethod(clipped_derivative)
 
     def __init__(self, model, rate_hz=100.0, q0=None, qd0=None, threads=2, base=None):
         self.model = model
@@ -125,11 +142,14 @@ class ArmRollout:
         """Joint angles (... x T x 3) rad from states returned by :meth:`run`."""
         return states[..., self.qcols]
 
-    def linearise(self, states, ctrl, eps=1e-6):
+    def linearise(self, states, ctrl, eps=1e-6, branches=False):
         """A (T-1 x nx x nx) and B (T-1 x nx x 6) of the sample map along one trajectory.
 
         ``states`` (T x nstate) from :meth:`run`, ``ctrl`` (T x 6) its excitations. One-sided
         differences of size ``eps``, pointing away from the nearer bound of u and act in [0, 1].
+        ``branches``: also return, for the samples where a muscle's u == act (the dynamics'
+        switch), the other branch's act column of A and u column of B (a :class:`Branches`, for
+        :meth:`angle_sensitivities`).
         """
         T = states.shape[0]
         nx, nu = self.nx, ctrl.shape[1]
@@ -159,22 +179,91 @@ class ArmRollout:
         xe = out[:, -1, self.xcols].reshape(T - 1, npert, nx)
         A = (xe[:, 1:1 + nx] - xe[:, :1]) / hx[:, :, None]           # (T-1) x nx(j) x nx(i)
         Bm = (xe[:, 1 + nx:] - xe[:, :1]) / hu[:, :, None]
-        return np.swapaxes(A, 1, 2), np.swapaxes(Bm, 1, 2)
+        A, Bm = np.swapaxes(A, 1, 2), np.swapaxes(Bm, 1, 2)
+        if not branches:
+            return A, Bm
+        return A, Bm, self._branches(states, u, x, xe, hu, A, Bm, eps)
 
-    def angle_sensitivities(self, A, B, G, G0_act=None):
+    def _branches(self, states, u, x, xe, hu, A, Bm, eps):
+        """The other branch at each sample k and muscle m where u == act (within ``eps``).
+
+        A's act column came from act alone moved by s eps (s = sign of hu: the branch of du - dact
+        = -s), B's u column from u alone (branch +s). Two more one-interval runs per switch: act by
+        s eps / 2 with u by s eps (branch +s: A's column against the u-alone run), and act by s eps
+        with u by s eps / 2 (branch -s: B's column against the act-alone run)."""
+        nx = self.nx
+        act_x = self.info["act_state"] - 1                 # each muscle's activation inside x
+        k, m = np.nonzero(np.abs(u - x[:, act_x]) <= eps)
+        if k.size == 0:
+            return Branches(k, m, np.zeros(0), np.zeros((0, nx)), np.zeros((0, nx)))
+        h = hu[k, m]
+        B_ = 2 * k.size
+        s0 = np.repeat(states[k][:, None, :], 2, axis=1)  # switch x 2 x nstate
+        c0 = np.repeat(u[k][:, None, :], 2, axis=1)
+        col = self.xcols[act_x[m]]
+        s0[np.arange(k.size), 0, col] += 0.5 * h
+        c0[np.arange(k.size), 0, m] += h
+        s0[np.arange(k.size), 1, col] += h
+        c0[np.arange(k.size), 1, m] += 0.5 * h
+        out = np.empty((B_, self.n_sub, self.info["nstate"]))
+        controls = np.repeat(self._controls(c0.reshape(B_, 1, -1)), self.n_sub, axis=1)
+        if self.base is not None:
+            bc = self._base_ctrl[:(len(u)) * self.n_sub].reshape(len(u), self.n_sub, -1)[k]
+            controls.reshape(k.size, 2, self.n_sub, -1)[:, :, :, self.info["base"]["act"]] = bc[:, None]
+        datas = self.datas
+        self.pool.rollout([self.model] * B_, datas, s0.reshape(B_, -1), controls, nstep=self.n_sub,
+                          state=out, skip_checks=True, chunk_size=max(1, B_ // (8 * self.threads)))
+        self.rollouts += B_ / len(u)
+        xe2 = out[:, -1, self.xcols].reshape(k.size, 2, nx)
+        run_u = xe[k, 1 + nx + m]                          # u alone
+        run_act = xe[k, 1 + act_x[m]]                      # act alone
+        A_other = (xe2[:, 0] - run_u) / (0.5 * h)[:, None]
+        B_other = (xe2[:, 1] - run_act) / (0.5 * h)[:, None]
+        return Branches(k, m, np.sign(h), A_other - A[k, :, act_x[m]], B_other - Bm[k, :, m])
+
+    def angle_sensitivities(self, A, B, G, G0_act=None, branches=None):
         """dq_k/dp (T x 3 x n) from the linearisation and G (T x 6 x n) = du_k/dp.
 
         The initial activations equal the clipped u_0 (settled start), so they move with
-        u_0: ``G0_act`` (6 x n) overrides that derivative (default G[0]).
+        u_0: ``G0_act`` (6 x n) overrides that derivative (default G[0]). ``branches`` (from
+        ``linearise(..., branches=True)``): where u == act, each variable p takes the branch of
+        its own du - dact (A's act column and B's u column of that branch).
         """
         T, n = G.shape[0], G.shape[2]
         Sx = np.zeros((self.nx, n))
-        act_rows = np.arange(self.model.nq + self.model.nv, self.nx)
-        Sx[act_rows] = G[0] if G0_act is None else G0_act
+        Sx[self.info["act_state"] - 1] = G[0] if G0_act is None else G0_act
         q_rows = self.qcols - 1
         out = np.empty((T, len(q_rows), n))
         out[0] = Sx[q_rows]
-        for k in range(T - 1):
-            Sx = A[k] @ Sx + B[k] @ G[k]
+        for k, Sx in enumerate(self.propagate(A, B, G, Sx, branches)):
             out[k + 1] = Sx[q_rows]
+        return out
+
+    def propagate(self, A, B, G, Sx, branches=None):
+        """Yield the state sensitivities S_{k+1} = A_k S_k + B_k G_k (nx x n) for k = 0 .. len(A) - 1
+        from S_0 = ``Sx``; where u == act (``branches``), each column takes its own branch."""
+        act_x = self.info["act_state"] - 1
+        at = {} if branches is None else branches.by_sample()
+        for k in range(len(A)):
+            nxt = A[k] @ Sx + B[k] @ G[k]
+            for m, s, dA, dB in at.get(k, ()):
+                du, dact = G[k, m], Sx[act_x[m]]
+                plus = s * (du - dact) > 0     # the u-alone branch: A's other column; else B's other one
+                nxt += np.outer(dA, np.where(plus, dact, 0.0)) + np.outer(dB, np.where(plus, 0.0, du))
+            Sx = nxt
+            yield Sx
+
+
+class Branches:
+    """The samples ``k`` and muscles ``m`` (arrays) where u == act, the sign ``s`` of their
+    perturbations, and the other branch's columns as differences from A's act column (``dA``) and
+    B's u column (``dB``), each (switches x nx)."""
+
+    def __init__(self, k, m, s, dA, dB):
+        self.k, self.m, self.s, self.dA, self.dB = k, m, s, dA, dB
+
+    def by_sample(self):
+        out = {}
+        for i in range(len(self.k)):
+            out.setdefault(int(self.k[i]), []).append((int(self.m[i]), float(self.s[i]), self.dA[i], self.dB[i]))
         return out

@@ -23,7 +23,7 @@ import bpy
 import numpy as np
 import pytest
 
-from synergist import cli
+from synergist import cli, defaults
 from synergist.addon.bridge import fcurves
 from synergist.addon.scene import armature, controls as ctl, optimise as optimise_scene, rig as demo_rig
 from synergist.addon.scene import simulate as simulate_scene
@@ -32,7 +32,7 @@ from synergist.workflows import experiment
 
 TRIAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real" / "markers_analogs.c3d"
 MAP = "m5=none,m6=none"
-MAX_ITER = 30  # both sides: the command line's default (both converge after 22 iterations)
+MAX_ITER = defaults.OPTIMISE["max_iter"]  # both sides: the command line's default (both converge in 84)
 
 
 @pytest.fixture(scope="module")
@@ -132,13 +132,12 @@ def test_panel_simulate_then_optimise_equals_the_command_line_on_the_emg_trial(c
     blend_kf = json.loads(out.read_text())["keyframes"]
     for j, d in enumerate(D.DOFS):
         assert blend_kf["r2_after"][d] == pytest.approx(after[j], abs=1e-6), d
-    # Against ``optimise --targets`` (float64 inputs) the result is not 1e-6: the solve is chaotic in
-    # its start (ill-conditioned, stopped by ftol at objectives 3.21-3.38): the command line's own elbow
-    # "after" moves by 0.044 when its start keys move by 1e-9 (relative; float32 rounds them by 6e-8),
-    # and by 0.03 between NumPy 1.26 and 2.3. Blender's float32 F-curves (W 1e-8, C and keys 5e-8,
-    # targets 1.6e-7 rad apart) take it on another path: measured (shoulder, elbow) gap +0.0023, +0.019
-    # on bpy 5.0.1 (NumPy 1.26), +0.0006, -0.017 on 5.2.3 (NumPy 2.3); before the keys were kept
-    # unclipped (they were clipped to 1) it was 0.006 and -0.043.
+    # Against ``optimise --targets`` (float64 inputs) the result is not 1e-6: the solve is ill-conditioned
+    # and the stopping rule decides where on its slow valley it stops. With ftol 1e-3 (before) the command
+    # line stopped 0.044 r^2 apart on NumPy 1.26 and 2.3, and Blender's float32 F-curves (W 1e-8, C and
+    # keys 5e-8, targets 1.6e-7 rad apart) 0.019-0.047 from it. With ftol 1e-4 (defaults.OPTIMISE) the
+    # command line reaches the same minimum on both NumPy versions (84 iterations, objective 3.1797),
+    # and the panel's float32 path stops within (shoulder, elbow) +0.0078, -0.0039 of it (bpy 5.0.1).
     for j, d in enumerate(D.DOFS[:2]):
         assert after[j] > before[j] + 0.15, d  # Optimise improves, as on the command line
         assert after[j] == pytest.approx(cli_after[d], abs=0.03), d

@@ -350,11 +350,10 @@ def test_detect_from_motion_simulate_on_real_conventions(name):
         assert math.degrees(math.acos(np.clip(np.asarray(used[j]) @ tv, -1, 1))) <= armature.SNAP_MAX_DEG, j
         if isinstance(t, str):
             assert (s.axis_upper_arm, s.axis_forearm)[j] == t
-    # rolled mixamo's elbow: its axis is now the measured one (2 deg from the truth; the old 25 deg snap used
-    # a local axis 22 deg off) and From Motion's fit of it reaches 0.891, below the issue's 0.9 (issue 18
-    # stays open on it; more refinement rounds or iterations do not move it): this bound keeps it there
-    elbow_goal = 0.885 if name == "rolled mixamo" else 0.9
-    assert world["shoulder"] >= 0.9 and world["elbow"] >= elbow_goal, world
+    # rolled mixamo's elbow (its axis the measured one, 2 deg from the truth) reached 0.891 only while the
+    # keyframe refinement's Jacobian hid what raising a key of a synergy that is off does (the
+    # refinement stalled on "insufficient reduction"); 0.954 since
+    assert world["shoulder"] >= 0.9 and world["elbow"] >= 0.9, world
     for dof in ("shoulder", "elbow"):
         assert sm[dof] == pytest.approx(fm[dof], abs=1e-3), (dof, sm, fm)
 

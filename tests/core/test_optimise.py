@@ -82,6 +82,58 @@ def test_rollout_matches_simulate_and_sensitivities_match_differences(arm, throw
     assert np.abs(dq - fd).max() < 1e-3 * np.abs(fd).max()
 
 
+def test_sensitivities_from_muscles_that_are_off_take_the_activation_branch(arm):
+    """Muscles settled off (u = act = 0): MuJoCo's activation switches time constant with the sign of
+    u - act, so a single linearisation there is wrong for sustained rises (5x) or for a one-sample
+    pulse; the branch-aware sensitivities match differences for pulses of 1, 3 and 10 samples."""
+    T = 60
+    a = np.zeros((T, 6))
+    a[40:] = 0.3
+    sim = sensitivity.ArmRollout(arm, RATE_HZ)
+    states = sim.run(a[None])[0]
+    A, B, switch = sim.linearise(states, a, branches=True)
+    assert switch.k.size >= 6 * 30  # every muscle off for the first 40 samples
+    A0, B0 = sim.linearise(states, a)
+    np.testing.assert_array_equal(A, A0)
+    np.testing.assert_array_equal(B, B0)
+    for start, length in ((5, 1), (5, 3), (5, 10), (30, 5)):
+        d = np.zeros_like(a)
+        d[start:start + length, 0] = 1.0
+        h = 1e-6
+        fd = (sim.angles(sim.run((a + h * d)[None])[0]) - sim.angles(states)) / h
+        dq = sim.angle_sensitivities(A, B, d[:, :, None], branches=switch)[:, :, 0]
+        assert np.abs(fd).max() > 0.5
+        assert np.abs(dq - fd).max() < 1e-4 * np.abs(fd).max(), (start, length)
+        if length > 1:  # one Jacobian (no branches) is far off
+            plain = sim.angle_sensitivities(A, B, d[:, :, None])[:, :, 0]
+            assert np.abs(plain - fd).max() > 0.3 * np.abs(fd).max()
+
+
+def test_key_jacobian_matches_differences_where_a_synergy_is_off(arm, throw):
+    """The tangent Jacobian of the key problem is its forward differences, also for keys at 0
+    where a = W c = 0 (a synergy off: raising its key raises a; the clip's inside mask hid that,
+    so a keyframe refinement with synergies off stalled on 'insufficient reduction')."""
+    W, C, q_t = throw
+    T = C.shape[1]
+    kf = every(10, T)
+    v = C[:, kf].copy()
+    v[:, :6] = 0.0  # both synergies off over the first 6 keys: every a = W c = 0 there
+    v[1, -6:] = 0.0
+    prob = optimise.KeyProblem(arm, W, kf, v, np.arange(T), q_t)
+    x = prob.x0()
+    assert np.any(np.einsum("mn,nt->tm", W, prob.evaluate(x)["C"]) <= 0.0)
+    J = prob.jacobian(x)
+    r0 = prob.evaluate(x)["r"].copy()
+    h = 1e-6
+    cols = [1, 3, 8, prob.K + 2, prob.K + prob.K - 3, prob.K + 8]  # keys at 0 (both curves) and inside
+    for j in cols:
+        xp = x.copy()
+        xp[j] += h
+        fd = (prob.evaluate(xp)["r"] - r0) / h
+        assert np.abs(fd).max() > 1e-3, j
+        assert np.abs(J[:, j] - fd).max() < 1e-3 * np.abs(fd).max(), (j, np.abs(J[:, j] - fd).max(), np.abs(fd).max())
+
+
 # --- keyframe method ----------------------------------------------------------------------
 def test_keyframes_reach_dense_targets_from_perturbed_start(arm, throw):
     W, C, q_t = throw
