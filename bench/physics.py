@@ -5,7 +5,10 @@ For each pitch of ``../shared/data/real-throws`` (read in place, never copied):
 (wall s, goal <= 60 s per pitch on this 2-core machine), then a table from ``report["physics"]``
 ("missing" where the report has no such value): release hand speed (m/s) recorded vs
 simulated, peak elbow extension and internal-rotation velocity (deg/s) simulated vs recorded vs
-the dataset's own values (its README, Visual3D, 20 Hz filter). The recorded hand marker is also
+the dataset's own values (its README, Visual3D, 20 Hz filter), the shoulder's internal-rotation
+torque (N m: the inverse dynamics' peak in arm cocking, where the literature reports it, the
+simulated muscles' own there, and the inverse dynamics' peak over the throwing phase) and the
+recorded maximum external rotation (deg). The recorded hand marker is also
 measured directly (``analysis.hand_marker.recorded_hand``: peak and release speed).
 Run: ``.venv/bin/python bench/physics.py [--pitch 000870] [--out DIR]``.
 """
@@ -70,10 +73,11 @@ def main():
               f"{hand.peak_speed_m_s:.2f} m/s at {hand.peak_s:.3f} s, release {hand.release_speed_m_s:.2f} m/s "
               f"at {hand.release_s:.3f} s; physics block {'present' if ph else 'missing'}", flush=True)
 
-    head = ("pitch", "v_rel rec", "v_rel sim", "ext sim", "ext rec", "ext OBP", "IR sim", "IR rec", "IR OBP", "wall s")
+    head = ("pitch", "v_rel rec", "v_rel sim", "ext sim", "ext rec", "ext OBP", "IR sim", "IR rec", "IR OBP",
+            "IRt cock", "IRt sim", "IRt phase", "MER rec", "wall s")
     print("\n" + "  ".join(f"{h:>9}" for h in head))
     print("  ".join(f"{'':>9}" for _ in head[:1]) + "  " + "  ".join(f"{u:>9}" for u in
-          ("m/s", "m/s", "deg/s", "deg/s", "deg/s", "deg/s", "deg/s", "deg/s", "s")))
+          ("m/s", "m/s", "deg/s", "deg/s", "deg/s", "deg/s", "deg/s", "deg/s", "N m", "N m", "N m", "deg", "s")))
     for pid, hand, ph, ref, wall in rows:
         cells = [pid,
                  _f(_get(ph, "release_hand_speed_m_s", "recorded"), "{:.2f}"),
@@ -84,8 +88,15 @@ def main():
                  _f(_get(ph, "peak_internal_rotation_deg_s", "simulated"), "{:.0f}"),
                  _f(_get(ph, "peak_internal_rotation_deg_s", "recorded"), "{:.0f}"),
                  f"{ref['ir']:.0f}",
+                 _f(_get(ph, "peak_internal_rotation_torque_arm_cocking_n_m", "inverse_dynamics"), "{:.0f}"),
+                 _f(_get(ph, "peak_internal_rotation_torque_arm_cocking_n_m", "simulated"), "{:.0f}"),
+                 _f(_get(ph, "peak_internal_rotation_torque_n_m", "inverse_dynamics"), "{:.0f}"),
+                 _f(_get(ph, "max_external_rotation_deg", "recorded"), "{:.0f}"),
                  f"{wall:.1f}"]
         print("  ".join(f"{c:>9}" for c in cells))
+    print("IRt: shoulder internal-rotation torque, inverse dynamics of the recording (cock: arm cocking, to max "
+          "external rotation, where the literature reports 67 +- 11 N m, Fleisig 1995; sim: the simulated muscles' "
+          "own there; phase: the whole throwing phase); MER: max external rotation")
     worst = max(r[-1] for r in rows)
     print(f"\ngoal {GOAL_S:g} s per pitch: {'met' if worst <= GOAL_S else 'missed'} (slowest {worst:.1f} s)")
 

@@ -65,6 +65,13 @@ def run(args):
         rec = speed.get("recorded")
         print(f"release hand speed {speed['simulated']:.2f} m/s simulated"
               + (f", {rec:.2f} m/s recorded ({phys.get('hand_marker')})" if rec is not None else ""))
+    cock = phys.get("peak_internal_rotation_torque_arm_cocking_n_m") or {}
+    whole = phys.get("peak_internal_rotation_torque_n_m") or {}
+    if cock.get("inverse_dynamics") is not None:  # MyoArm: the literature's 67 +- 11 N m (Fleisig 1995)
+        mer = (phys.get("max_external_rotation_deg") or {}).get("recorded")
+        print(f"shoulder internal-rotation torque (inverse dynamics): peak {cock['inverse_dynamics']:.0f} N m in "
+              f"arm cocking (to max external rotation, {mer:.0f} deg), {whole['inverse_dynamics']:.0f} N m over "
+              "the throwing phase")
     if phys.get("kinematic_ceiling_m_s") is not None:
         print(f"kinematic ceiling {phys['kinematic_ceiling_m_s']:.2f} m/s (hand speed at release with the recorded "
               "targets played back exactly, no muscles)")

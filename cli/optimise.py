@@ -174,7 +174,7 @@ def run_real(args):
         print(line)
     kf = out["keyframes"]
     print(f"keyframes: {kf['seconds']:.2f} s, {out['stop']['iterations']} iterations ({out['stop']['reason']})")
-    for note in inp.drive.notes + inp.targets.notes:
+    for note in inp.drive.notes + inp.targets.notes + list(kf.get("notes", [])):
         print(f"note: {note}")
     if args.out:
         target_options.write_report(args.out, out)

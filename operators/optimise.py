@@ -32,7 +32,8 @@ class SYNERGIST_OT_optimise(jobs.JobOperator, bpy.types.Operator):
             result.seconds, backup.name,
             ", ".join(f"{d} {result.r2_before[d]:.3f} -> {result.r2_after[d]:.3f}"
                       for d in (DOFS if DOFS[0] in result.r2_after else result.r2_after))) +
-            (f"; re-keyed: {inputs.note}" if getattr(inputs, "note", "") else ""))
+            (f"; re-keyed: {inputs.note}" if getattr(inputs, "note", "") else "") +
+            "".join(f"; {n}" for n in getattr(result, "notes", [])))
 
 
 # Restore (synergist.restore_backup) lives in operators/backups.py.

@@ -175,6 +175,7 @@ def optimise_real(desc, inp, desc_initial=None, key_step=None, target_step=1, re
         "keyframes": {"r2_before": res.r2_before, "r2_after": res.r2_after,
                       "r2_dense_after": res.r2_dense_after, "seconds": res.seconds,
                       "iterations": res.iterations, "rollouts": res.rollouts, "message": res.message,
+                      "notes": list(res.notes), "weights": dict(res.weights),
                       "objective_before": res.objective_before, "objective_after": res.objective_after,
                       "key_frames_1based": (kf + 1).tolist(),
                       "key_values": np.round(res.key_values, 6).tolist(),
@@ -182,6 +183,6 @@ def optimise_real(desc, inp, desc_initial=None, key_step=None, target_step=1, re
         "settings": {"key_step": key_step, "target_step": target_step, "reg_orig": reg_orig,
                      "reg_effort": reg_effort, "max_iter": max_iter, "weights": weights,
                      "perturb": 0.0, "start": "the given coefficients (not perturbed, not clipped)",
-                     "defaults": {k: O[k] for k in ("key_step", "reg_orig", "reg_effort", "max_iter")}},
+                     "defaults": {k: O[k] for k in ("key_step", "reg_orig", "reg_effort", "max_iter", "ftol")}},
         **inp.report(), "trajectories": traj,
     }

@@ -15,6 +15,13 @@ Plain arrays in, a JSON-ready dict out, so both arms use it. Conventions:
   internal (+) direction; elbow torque: the largest |torque| on the elbow flexion DoF. Both
   within the throwing phase.
 - Throwing phase: release - 0.5 s .. release + 0.2 s, clipped to the clip.
+- Arm cocking: the throwing phase's start .. maximum external rotation (MER: the least
+  internal-rotation angle before release; ``max_external_rotation_deg`` its value, the layback),
+  each throw its own MER. The pitching literature reports the shoulder's internal-rotation torque
+  there: it peaks just before MER (Fleisig et al. 1995, Am J Sports Med 23(2): 67 +- 11 N m in adult
+  pitchers); ``peak_internal_rotation_torque_arm_cocking_n_m`` is that peak, while
+  ``peak_internal_rotation_torque_n_m`` spans the whole throwing phase (around release the arm's
+  deceleration drives it further).
 - r^2: :func:`analysis.metrics.r2` per DoF over the frames with a finite target.
 - Residual share: rms(residual) / rms(inverse-dynamics torque) per muscle-driven DoF, whole clip.
 - Values that cannot be computed are None (JSON null).
@@ -172,6 +179,19 @@ def physics_block(joint_names, q_sim, q_target, rate_hz, release_frame, hand_spe
         return {"inverse_dynamics": _torque_peaks(tau_inverse, tau_names, dof, a, b, absolute, what),
                 "simulated": _torque_peaks(tau_sim, tau_names, dof, a, b, absolute, what)}
 
+    # maximum external rotation (the least internal-rotation angle, release - 0.5 s .. release) per throw
+    mer = {}
+    for key, q in (("simulated", qs), ("recorded", qt)):
+        x = _combine(q, names, dof_map.get("internal_rotation"), "internal rotation")
+        w = None if x is None else x[a:rel + 1]
+        mer[key] = (a + int(np.nanargmin(w)), float(np.nanmin(w))) if w is not None and np.isfinite(w).any() else None
+
+    def cocking_torques(dof, what):
+        out = {}
+        for key, tau, throw in (("inverse_dynamics", tau_inverse, "recorded"), ("simulated", tau_sim, "simulated")):
+            out[key] = None if mer[throw] is None else _torque_peaks(tau, tau_names, dof, a, mer[throw][0], False, what)
+        return out
+
     share = {}
     if residual is not None:
         res = np.asarray(residual, dtype=float)
@@ -194,6 +214,10 @@ def physics_block(joint_names, q_sim, q_target, rate_hz, release_frame, hand_spe
         "peak_internal_rotation_torque_n_m": torques(dof_map.get("internal_rotation_torque"), False,
                                                      "internal rotation"),
         "peak_elbow_torque_n_m": torques(dof_map.get("elbow_torque"), True, "elbow"),
+        "max_external_rotation_deg": {k: None if v is None else _num(-np.degrees(v[1])) for k, v in mer.items()},
+        "arm_cocking_s": {k: None if v is None else [a / float(rate_hz), v[0] / float(rate_hz)] for k, v in mer.items()},
+        "peak_internal_rotation_torque_arm_cocking_n_m": cocking_torques(dof_map.get("internal_rotation_torque"),
+                                                                         "internal rotation"),
         "residual_share": share,
         "r2_throwing_phase": {d: _r2(qs[:, j], qt[:, j], a, b) for j, d in enumerate(names)},
         "r2_whole_clip": {d: _r2(qs[:, j], qt[:, j]) for j, d in enumerate(names)},

@@ -117,6 +117,7 @@ def method_report(res, C_start, rate_hz):
         kf = np.asarray(res.key_frames)
         kf = kf[0] if kf.ndim == 2 and np.all(kf == kf[:1]) else kf
         extra = {"iterations": res.iterations, "rollouts": res.rollouts, "message": res.message,
+                 "notes": list(getattr(res, "notes", [])),
                  "objective_before": res.objective_before, "objective_after": res.objective_after,
                  "key_frames": kf.tolist(), "key_values": np.round(res.key_values, 6).tolist()}
     else:

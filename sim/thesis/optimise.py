@@ -43,7 +43,7 @@ from .. import solver
 from ..results import OptResult  # noqa: F401  (the one result of both arms)
 from . import sensitivity
 from . import simulate as S
-from .description import DOFS, MUSCLES
+from .description import DOFS, MUSCLE_DOF, MUSCLES
 
 REG_ORIG = defaults.OPTIMISE["reg_orig"]      # keep-close-to-the-original-c_i weight (defaults.py)
 REG_EFFORT = defaults.OPTIMISE["reg_effort"]  # effort weight (defaults.py)
@@ -163,7 +163,19 @@ class KeyProblem:
             [weights.get(d, 1.0) for d in DOFS] if isinstance(weights, dict) else weights, dtype=float)
         if w.shape != (len(DOFS),) or np.any(w < 0) or not np.all(np.isfinite(w)):
             raise SynergistError(f"optimise: weights {weights!r} must be 3 non-negative numbers")
-        w = w * np.array([d in dofs for d in DOFS])
+        # A DoF none of whose muscles the synergies drive (their W rows 0: e.g. mapped to none: the shared
+        # upper-limb trial has no forearm EMG) is not matched: the c_i move it only through the other
+        # joints' swing, so matching it trades their fit for it (that trial's second window: elbow
+        # r^2 0.918 matching the passive wrist, 1.000 without)
+        Wa = np.asarray(W, dtype=float)
+        driven = np.any(Wa.reshape(-1, *Wa.shape[-2:]) != 0, axis=(0, 2)) if Wa.ndim >= 2 else np.ones(len(MUSCLES))
+        self.undriven = tuple(d for d in DOFS if d in dofs and len(driven) == len(MUSCLES)
+                              and not any(driven[j] for j, m in enumerate(MUSCLES) if MUSCLE_DOF[m] == d))
+        if len(self.undriven) == len([d for d in dofs if d in DOFS]):
+            raise SynergistError(f"optimise: no synergy drives a muscle of {', '.join(self.undriven)} "
+                                 "(their weights W are 0: mapped to none?): nothing to match")
+        w = w * np.array([d in dofs and d not in self.undriven for d in DOFS])
+        self.weights = dict(zip(DOFS, (float(x) for x in w)))
         self.model, self.rate_hz, self.T, self.N, self.K = model, float(rate_hz), T, N, nk
         # private copies: nothing the caller changes later (in place) can reach cached evaluations
         self.W = np.array(W, dtype=float)
@@ -348,7 +360,9 @@ def optimise_keys(model, W, key_frames, key_values, target_idx, target_q, settin
             objective_before=float(ev0["r"] @ ev0["r"]), objective_after=float(ev["r"] @ ev["r"]),
             seconds=time.perf_counter() - t0, iterations=iters[0], rollouts=prob.sim.rollouts,
             seed=int(seed), cancelled=cancelled, message=message, q0=prob.q0.copy(), qd0=prob.qd0.copy(),
-            c_max=prob.c_max.copy())
+            c_max=prob.c_max.copy(), weights=dict(prob.weights),
+            notes=[f"{d}: not matched (weight 0): no synergy drives its muscles "
+                   f"{', '.join(m for m in MUSCLES if MUSCLE_DOF[m] == d)} (W rows 0)" for d in prob.undriven])
         if q_reference is not None:
             ref = np.asarray(q_reference, dtype=float)
             if ref.shape != (prob.T, len(DOFS)):

@@ -11,7 +11,7 @@ rig's hinge angle is the ISB angle, not a rig's re-measurement of it), the contr
 frame with the drive's W and C, the command line's default arm as the scene's arm, its key step
 (10 samples) and its settings; then the panel's Simulate and Optimise run and their r^2 per DoF
 are compared with the command line's: Simulate and Optimise's "before" to 1e-6; Optimise's result
-within 0.03 on shoulder and elbow (the test says why it is not 1e-6), and exactly (1e-6) the result of
+within 1e-3 on shoulder and elbow (the test says why it is not 1e-6), and exactly (1e-6) the result of
 ``optimise --blend`` on the saved scene (the command line on Blender's own float32 keys). The keys are
 written as the optimiser's (up to 1.13, each c_i's range raised to its c_max_i: no clip).
 """
@@ -32,7 +32,7 @@ from synergist.workflows import experiment
 
 TRIAL = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "real" / "markers_analogs.c3d"
 MAP = "m5=none,m6=none"
-MAX_ITER = defaults.OPTIMISE["max_iter"]  # both sides: the command line's default (both converge in 84)
+MAX_ITER = defaults.OPTIMISE["max_iter"]  # both sides: the command line's default (both converge in 27-31)
 
 
 @pytest.fixture(scope="module")
@@ -132,12 +132,13 @@ def test_panel_simulate_then_optimise_equals_the_command_line_on_the_emg_trial(c
     blend_kf = json.loads(out.read_text())["keyframes"]
     for j, d in enumerate(D.DOFS):
         assert blend_kf["r2_after"][d] == pytest.approx(after[j], abs=1e-6), d
-    # Against ``optimise --targets`` (float64 inputs) the result is not 1e-6: the solve is ill-conditioned
-    # and the stopping rule decides where on its slow valley it stops. With ftol 1e-3 (before) the command
-    # line stopped 0.044 r^2 apart on NumPy 1.26 and 2.3, and Blender's float32 F-curves (W 1e-8, C and
-    # keys 5e-8, targets 1.6e-7 rad apart) 0.019-0.047 from it. With ftol 1e-4 (defaults.OPTIMISE) the
-    # command line reaches the same minimum on both NumPy versions (84 iterations, objective 3.1797),
-    # and the panel's float32 path stops within (shoulder, elbow) +0.0078, -0.0039 of it (bpy 5.0.1).
+    # Against ``optimise --targets`` (float64 inputs) the result is not 1e-6: Blender's float32 F-curves
+    # (W 1e-8, C and keys 5e-8, targets 1.6e-7 rad apart) take the solver on its own path. It stopped
+    # 0.019-0.047 r^2 from the command line's while the passive wrist (m5, m6 without drive) was matched
+    # and ftol was 1e-3; the command line itself moved 0.044 between NumPy 1.26 and 2.3. Matching only
+    # the driven joints (the wrist is not: a note says so) with ftol 1e-4 (defaults.OPTIMISE), the
+    # measured (shoulder, elbow) gap is -1.3e-4, -7e-5 on bpy 4.2.23, 4.5.4 and 5.0.1 (NumPy 1.26) and
+    # +1.1e-5, -1.2e-5 on 5.2.3 (NumPy 2.3).
     for j, d in enumerate(D.DOFS[:2]):
         assert after[j] > before[j] + 0.15, d  # Optimise improves, as on the command line
-        assert after[j] == pytest.approx(cli_after[d], abs=0.03), d
+        assert after[j] == pytest.approx(cli_after[d], abs=1e-3), d

@@ -109,6 +109,25 @@ def test_sensitivities_from_muscles_that_are_off_take_the_activation_branch(arm)
             assert np.abs(plain - fd).max() > 0.3 * np.abs(fd).max()
 
 
+def test_a_dof_whose_muscles_no_synergy_drives_is_not_matched(arm, throw):
+    """W rows 0 for m5, m6 (mapped to none): the wrist is left out of the objective (weight 0, a
+    note), its r^2 still reported; every matched DoF undriven is refused in one line."""
+    W, C, q_t = throw
+    T = C.shape[1]
+    W0 = W.copy()
+    W0[4:] = 0.0
+    kf = every(10, T)
+    res = optimise.optimise_keys(arm, W0, kf, C[:, kf], np.arange(T), q_t, optimise.OptimiseSettings(max_iter=3))
+    assert res.weights == {"shoulder": 1.0, "elbow": 1.0, "wrist": 0.0}
+    assert res.notes == ["wrist: not matched (weight 0): no synergy drives its muscles m5, m6 (W rows 0)"]
+    assert set(res.r2_after) == {"shoulder", "elbow", "wrist"}
+    full = optimise.optimise_keys(arm, W, kf, C[:, kf], np.arange(T), q_t, optimise.OptimiseSettings(max_iter=0))
+    assert full.notes == [] and full.weights["wrist"] == 1.0
+    with pytest.raises(SynergistError, match=r"^optimise: no synergy drives a muscle of wrist"):
+        optimise.optimise_keys(arm, W0, kf, C[:, kf], np.arange(T), q_t,
+                               optimise.OptimiseSettings(dofs=("wrist",), max_iter=1))
+
+
 def test_key_jacobian_matches_differences_where_a_synergy_is_off(arm, throw):
     """The tangent Jacobian of the key problem is its forward differences, also for keys at 0
     where a = W c = 0 (a synergy off: raising its key raises a; the clip's inside mask hid that,

@@ -117,6 +117,7 @@ def test_residual_share_torque_peaks_hand_speed_and_fields():
     assert set(b) == {"release_frame", "throwing_phase_s", "hand_marker", "release_hand_speed_m_s",
                       "peak_elbow_extension_deg_s", "peak_internal_rotation_deg_s",
                       "peak_internal_rotation_torque_n_m", "peak_elbow_torque_n_m", "residual_share",
+                      "max_external_rotation_deg", "arm_cocking_s", "peak_internal_rotation_torque_arm_cocking_n_m",
                       "r2_throwing_phase", "r2_whole_clip", "strength_factor", "muscle_driven_dofs",
                       "kinematic_ceiling_m_s", "note"}
     assert "note" not in P.physics_block(MYO, q, q, RATE, REL)
@@ -167,3 +168,26 @@ def test_recorded_hand_falls_back_on_the_wrist_midpoint():
     assert np.all(np.isfinite(h.speed)) and 10.0 < h.peak_speed_m_s < 30.0
     with pytest.raises(SynergistError, match="C3D"):
         recorded_hand(THROWS / "angles.csv")
+
+
+def test_arm_cocking_ends_at_maximum_external_rotation_and_holds_the_literature_torque_peak():
+    """MER is the least internal-rotation angle (shoulder_rot - elv_angle) before release, per throw;
+    the arm-cocking internal-rotation torque peak is taken from the phase's start to it (a larger
+    peak after MER, around release, is the throwing phase's, not the arm cocking's)."""
+    ir_rec = -np.radians(170) * np.exp(-((t - 1.35) / 0.1) ** 2)  # MER 170 deg at 1.35 s (frame 270)
+    ir_sim = -np.radians(150) * np.exp(-((t - 1.30) / 0.1) ** 2)  # the simulation's: 150 deg at 1.30 s
+    q_rec, q_sim = _q(shoulder_rot=ir_rec), _q(shoulder_rot=ir_sim)
+    tau = np.zeros((T, len(MYO)))
+    tau[:, MYO.index("shoulder_rot")] = 80 * np.exp(-((t - 1.33) / 0.02) ** 2) + 190 * np.exp(-((t - 1.5) / 0.01) ** 2)
+    b = P.physics_block(MYO, q_sim, q_rec, RATE, REL, tau_inverse=tau, tau_sim=0.5 * tau)
+    assert b["max_external_rotation_deg"] == {"simulated": pytest.approx(150.0, abs=0.01),
+                                              "recorded": pytest.approx(170.0, abs=0.01)}
+    assert b["arm_cocking_s"] == {"simulated": [1.0, 1.3], "recorded": [1.0, 1.35]}
+    cock = b["peak_internal_rotation_torque_arm_cocking_n_m"]
+    assert cock["inverse_dynamics"] == pytest.approx(80.0, abs=0.1)  # before the recorded MER
+    # the simulated throw's MER (1.30 s) comes before the 1.33 s peak: its cocking peak is the rise to it
+    assert cock["simulated"] == pytest.approx(0.5 * 80 * np.exp(-(0.03 / 0.02) ** 2), abs=0.05)
+    assert b["peak_internal_rotation_torque_n_m"]["inverse_dynamics"] == pytest.approx(190.0, abs=0.5)
+    thesis = P.physics_block(["shoulder", "elbow", "wrist"], np.zeros((T, 3)), np.zeros((T, 3)), RATE, REL)
+    assert thesis["max_external_rotation_deg"] == {"simulated": None, "recorded": None}
+    assert thesis["peak_internal_rotation_torque_arm_cocking_n_m"] == {"inverse_dynamics": None, "simulated": None}

@@ -89,3 +89,29 @@ def test_report_holds_table_4_2_trajectories_and_stop(experiment):
         print(f"  {row['stage']:<45} " + " / ".join(f"{row[d]:.3f}" if row[d] is not None else "n/a" for d in D.DOFS))
     print(f"  stop: {rep['stop']['iterations']} iterations ({rep['stop']['reason']}); thesis after "
           f"optimisation {thesis['shoulder']:.3f} / {thesis['elbow']:.3f} / {thesis['wrist']:.3f}")
+
+
+WINDOWS = ("0:1.9", "1.9:3.8", "3.8:5.8")  # three disjoint windows of the 5.8 s trial
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_the_experiment_holds_on_three_disjoint_windows(n, tmp_path):
+    """Issue 19 item 10: ``extract --n N --window W`` -> ``optimise --targets`` with the CLI's
+    defaults (adaptation included) on each window reaches the thesis's r^2 (shoulder 0.886, elbow
+    0.949) on every one. The wrist, whose muscles get no drive, is left out of the match (a note says
+    so) and reported; matching it took the second window's elbow to 0.918 (N = 2)."""
+    r2 = {}
+    for w in WINDOWS:
+        out = tmp_path / w.replace(":", "-")
+        assert cli.main(["extract", str(TRIAL), "--n", str(n), "--window", w, "--out", str(out)]) == 0
+        assert cli.main(["optimise", "--targets", str(TRIAL), "--synergies", str(out / "synergies.json"),
+                         "--muscle-map", "m5=none,m6=none", "--out", str(out / "optimise.json")]) == 0
+        rep = json.loads((out / "optimise.json").read_text())
+        kf = rep["keyframes"]
+        assert kf["weights"]["wrist"] == 0.0 and any(n_.startswith("wrist: not matched") for n_ in kf["notes"])
+        assert kf["weights"]["shoulder"] == kf["weights"]["elbow"] == 1.0
+        r2[w] = kf["r2_after"]
+    print(f"\nN = {n}: r^2 after (shoulder / elbow / wrist) per window: " +
+          "; ".join(f"{w} s {v['shoulder']:.3f} / {v['elbow']:.3f} / {v['wrist']:.3f}" for w, v in r2.items()))
+    for w, v in r2.items():
+        assert v["shoulder"] >= 0.886 and v["elbow"] >= 0.949, (w, v)
