@@ -59,5 +59,10 @@ def run(args):
     print(f"N = {result['n']}; best k = {clus['best_k']} (silhouette {clus['best_silhouette']:.3f}, "
           f"{clus['interpretation']}); W_All . W_kmeans = "
           f"{', '.join(f'{d:.3f}' for d in clus['w_all_vs_kmeans_dot'])}")
+    rv = result.get("release_speed_vs_coefficients") or {}
+    for row in rv.get("synergies", []):  # Spearman's rho (p) of the release speed with each c_i feature
+        cells = [f"{k} {row[k]['rho']:+.2f} (p {row[k]['p']:.2g})" if row[k]["rho"] is not None else f"{k} n/a"
+                 for k in ("energy", "peak", "peak_to_release_s")]
+        print(f"release speed vs c{row['synergy']} over {rv['n_trials']} trials: " + ", ".join(cells))
     print(f"wrote {paths['study.json']} and {len(paths) - 1} plots")
     return 0

@@ -253,12 +253,63 @@ def analyse(study, n=None, n_max=None, rule="slope", restarts=10, seed=0, ks=Non
     say(f"  method 2: best k = {clus['best_k']} (silhouette {clus['best_silhouette']:.3f}, "
         f"{clus['interpretation']}), W_All . W_kmeans = {np.round(clus['w_all_vs_kmeans_dot'], 3).tolist()}")
     result["subsets"] = _subsets(subset_W, study, subjects, n)
+    result["release_speed_vs_coefficients"] = _release_vs_coefficients(study, jobs, C_all_trials, n)
     result["release_speed_by_condition"] = dict(result["kinematics"]["all"]["v_mps"])
     result["release_height_by_condition"] = dict(result["kinematics"]["all"]["h_ratio"])
     result["energy_by_condition"] = {c: result["common"]["energy"][c]["mean"] for c in conditions}
     result["seconds"] = time.perf_counter() - t_start
     say(f"study {study.name}: done in {result['seconds']:.1f} s")
     return jsonable(result)
+
+
+COEFFICIENT_FEATURES = ("energy", "peak", "peak_to_release_s")
+
+
+def coefficient_features(C, rate_hz, t_rel_s):
+    """Per synergy (rows of C, N x T at ``rate_hz`` Hz): energy (sum c^2, Eq 3.8's per trial), peak
+    (max c_i) and the time of that peak relative to release (s; negative before it)."""
+    C = np.asarray(C, dtype=float)
+    k = np.argmax(C, axis=1)
+    return {"energy": np.sum(C * C, axis=1), "peak": C.max(axis=1), "peak_to_release_s": k / float(rate_hz) - t_rel_s}
+
+
+def _release_vs_coefficients(study, jobs, C_trials, n):
+    """Release speed against the c_i features of the common synergies (W_All's C), trials pooled over
+    subjects and conditions: Spearman's rank correlation (scipy.stats.spearmanr) per synergy and
+    feature, None below 4 trials or for a constant feature."""
+    from scipy import stats as sps
+
+    v, feats, names = [], {f: [] for f in COEFFICIENT_FEATURES}, []
+    k = 0
+    for s in study.subjects:
+        rel = {name: r for pairs in jobs[s.name]["releases"].values() for name, r in pairs}
+        for t in s.trials:
+            r = rel[t.name]
+            f = coefficient_features(C_trials[k], t.rate_hz, r.t_rel_s)
+            for key in COEFFICIENT_FEATURES:
+                feats[key].append(f[key])
+            v.append(r.v_mps)
+            names.append(f"{s.name}/{t.name}")
+            k += 1
+    v = np.asarray(v, dtype=float)
+    out = []
+    for i in range(n):
+        row = {"synergy": i + 1}
+        for key in COEFFICIENT_FEATURES:
+            x = np.array([f[i] for f in feats[key]], dtype=float)
+            if v.size < 4 or np.ptp(x) == 0 or np.ptp(v) == 0:
+                row[key] = {"rho": None, "p": None}
+            else:
+                rho, p = sps.spearmanr(x, v)
+                row[key] = {"rho": float(rho), "p": float(p)}
+        out.append(row)
+    return {"method": "Spearman rank correlation (scipy.stats.spearmanr) of the release speed (m/s) with "
+                      "each common synergy's c_i feature, trials pooled over subjects and conditions",
+            "features": {"energy": "sum of c_i^2 over the trial (Eq 3.8, per trial)", "peak": "max c_i",
+                         "peak_to_release_s": "time of the c_i peak minus the release time (s)"},
+            "n_trials": int(v.size), "trials": names, "release_speed_m_s": v.tolist(),
+            "coefficients": {key: [[float(f[i]) for i in range(n)] for f in feats[key]] for key in COEFFICIENT_FEATURES},
+            "synergies": out}
 
 
 def _kinematics_all(subjects, conditions, seed, kmeans_restarts):

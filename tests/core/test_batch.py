@@ -266,3 +266,7 @@ def test_study_over_a_batch(tmp_path):
     assert study["source"].endswith("batch.json") and len(study["subjects"]) == 3
     assert study["conditions"] == st.conditions
     assert study["figures"] and all((tmp_path / "s" / f).is_file() for f in study["figures"].values())
+    # release speed against the c_i features over the batch's trials (printed, and in study.json)
+    rv = study["release_speed_vs_coefficients"]
+    assert rv["n_trials"] == n and len(rv["synergies"]) == study["n"]
+    assert res.stdout.count("release speed vs c") == study["n"] and f"over {n} trials" in res.stdout

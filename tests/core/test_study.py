@@ -49,6 +49,28 @@ def test_energy_and_release_rise_with_distance(demo):
     assert sum(sig) >= len(sig) - 1
 
 
+def test_release_speed_against_the_coefficients(demo):
+    """Release speed against each common synergy's c_i features, trials pooled: the demo plants
+    energy and speed rising together with the distance, so energy correlates with speed; the
+    numbers are scipy.stats.spearmanr's on the reported arrays."""
+    from scipy import stats as sps
+
+    st, _, res = demo
+    rv = res["release_speed_vs_coefficients"]
+    n_trials = sum(len(s.trials) for s in st.subjects)
+    assert rv["n_trials"] == n_trials == len(rv["release_speed_m_s"]) == len(rv["trials"])
+    assert len(rv["synergies"]) == res["n"]
+    for i, row in enumerate(rv["synergies"]):
+        assert row["energy"]["rho"] > 0.5 and row["energy"]["p"] < 1e-3, row
+        for key in ("energy", "peak", "peak_to_release_s"):
+            x = [c[i] for c in rv["coefficients"][key]]
+            rho, p = sps.spearmanr(x, rv["release_speed_m_s"])
+            assert row[key]["rho"] == pytest.approx(rho) and row[key]["p"] == pytest.approx(p)
+    f = study.analysis.coefficient_features(np.array([[0.0, 1.0, 3.0, 2.0], [2.0, 0.0, 0.0, 0.0]]), 10.0, 0.25)
+    assert f["energy"].tolist() == [14.0, 4.0] and f["peak"].tolist() == [3.0, 2.0]
+    assert f["peak_to_release_s"] == pytest.approx([-0.05, -0.25])
+
+
 def test_clustering_matches_scipy_run_directly(demo):
     _, _, res = demo
     clus = res["clustering"]
