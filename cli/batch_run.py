@@ -7,11 +7,11 @@ package root's ``register()`` fills, so the Blender layer never imports ``cli``.
 :func:`run_batch` collects the trials (files, folders searched recursively by extension, or a
 study manifest), skips those whose complete result is already in ``DIR/batch.json`` with the
 same key (inputs' SHA-256, steps, seed: ``batch_index.trial_key``), and submits one task per
-trial (its steps in order, ``batch_steps.run_trial``) to a ``dask.distributed`` cluster: a
+trial and step (``batch_steps.run_step``, each after the trial's previous step) to a ``dask.distributed`` cluster: a
 ``LocalCluster`` of worker processes (one thread each, on 127.0.0.1) by default, or an
 existing scheduler (``tcp://HOST:PORT`` or a scheduler file) that dask-jobqueue (SLURM, PBS) or
 dask-kubernetes started; the workers must see DIR and the inputs at the same paths (a shared
-file system). Without ``distributed`` installed (e.g. inside Blender) the same tasks run on a
+file system). Without ``distributed`` installed (e.g. inside Blender) the trials run (one task each) on a
 local process pool (threads, one at a time, inside a Blender binary).
 
 Nothing lost, nothing twice: a trial is written under ``DIR/.partial`` and renamed when complete;
@@ -144,6 +144,7 @@ class _Dask:
         from distributed import Client, LocalCluster
 
         self.cluster = None
+        self.chains = {}  # a trial's last step -> all of its steps' futures
         if scheduler:
             if os.path.isfile(scheduler):
                 self.client = Client(scheduler_file=scheduler, timeout="30s")
@@ -172,8 +173,16 @@ class _Dask:
             say("batch: dashboard off (pip install bokeh>=3.1 to see it)")
 
     def submit(self, spec):
-        return self.client.submit(BS.run_trial, spec, key=f"trial-{spec['name']}-{spec['record']['key'][:12]}",
-                                  pure=False)
+        """One task per trial and step, each after the trial's previous one; the last one's future
+        (its result: the trial's record). A worker lost mid-step has that step rerun (and the steps
+        whose results died with it)."""
+        base = f"trial-{spec['name']}-{spec['record']['key'][:12]}"
+        fut, chain = None, []
+        for k, (verb, _) in enumerate(spec["steps"]):
+            fut = self.client.submit(BS.run_step, spec, k, fut, key=f"{base}-{k + 1}-{verb}", pure=False)
+            chain.append(fut)
+        self.chains[fut] = chain
+        return fut
 
     def wait(self, pending, timeout):
         from distributed import wait
@@ -190,7 +199,7 @@ class _Dask:
 
     def cancel(self, futures):
         try:
-            self.client.cancel(list(futures), force=True)
+            self.client.cancel([f for fut in futures for f in self.chains.get(fut, [fut])], force=True)
         except Exception:  # noqa: BLE001  (a closing cluster: nothing left to cancel)
             pass
 
@@ -319,6 +328,7 @@ def run_batch(inputs, steps, out_dir, seed=0, resume=True, scheduler=None, worke
                     raise KeyboardInterrupt
                 for fut in runner.wait(pending, 0.5):
                     spec = pending.pop(fut)
+                    getattr(runner, "chains", {}).pop(fut, None)  # its steps' results can go
                     try:
                         rec = fut.result()
                     except Exception as exc:  # noqa: BLE001  (a task the cluster gave up on)

@@ -144,28 +144,44 @@ def run_trial(spec):
     write into ``out_dir/.partial/<name>.<id>/``; when every step succeeded that folder is renamed
     to ``out_dir/<name>`` (an older result of the same name is replaced), so a trial folder is
     always complete. BLAS libraries run one thread (threadpoolctl) and MuJoCo rollouts in the
-    calling thread while the trial runs.
-    """
+    calling thread while the trial runs. The same as :func:`run_step` for each step in turn (how
+    the Dask backend runs it: one task per trial and step)."""
+    state = None
+    for k in range(len(spec["steps"])):
+        state = run_step(spec, k, state)
+    return state
+
+
+def run_step(spec, k, state):
+    """Step ``k`` of the trial ``spec`` (:func:`run_trial`), in this process, after ``state`` (the
+    previous step's return; None for the first: the trial's folder under ``.partial`` is made).
+    Returns the state for step k + 1, or, after the last step, the trial's batch.json record. A
+    failed step skips the ones after it. Run again with the same ``state`` (a worker lost mid-step,
+    rerun by the scheduler) it writes the same files again in the same folder."""
     from threadpoolctl import threadpool_limits
 
     out_dir = Path(spec["out_dir"])
     name = spec["name"]
     partial = out_dir / BI.PARTIAL
-    partial.mkdir(parents=True, exist_ok=True)
-    tmp = partial / f"{name}.{uuid.uuid4().hex[:12]}"
-    tmp.mkdir()
-    record = dict(spec.get("record") or {}, name=name, worker=_worker_name())
-    t0, c0 = time.perf_counter(), time.process_time()
-    log = io.StringIO()
-    old_env = os.environ.get(ROLLOUT_THREADS_ENV)
-    os.environ[ROLLOUT_THREADS_ENV] = "1"
-    argvs = []
-    try:
-        with threadpool_limits(limits=1), contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
-            for verb, opts in spec["steps"]:
+    if state is None:
+        partial.mkdir(parents=True, exist_ok=True)
+        tmp = partial / f"{name}.{uuid.uuid4().hex[:12]}"
+        tmp.mkdir()
+        state = {"tmp": str(tmp), "argvs": [], "error": None, "wall_s": 0.0, "cpu_s": 0.0, "log": [], "steps": []}
+    else:
+        state = {**state, "argvs": list(state["argvs"]), "log": list(state["log"]), "steps": list(state["steps"])}
+    tmp = Path(state["tmp"])
+    if state["error"] is None:
+        verb, opts = spec["steps"][k]
+        t0, c0 = time.perf_counter(), time.process_time()
+        log = io.StringIO()
+        old_env = os.environ.get(ROLLOUT_THREADS_ENV)
+        os.environ[ROLLOUT_THREADS_ENV] = "1"
+        try:
+            with threadpool_limits(limits=1), contextlib.redirect_stdout(log), contextlib.redirect_stderr(log):
                 syn = tmp / "synergies.json"
                 argv = step_argv(verb, opts, spec["input"], tmp, syn if syn.exists() else None)
-                argvs.append([verb] + argv)
+                state["argvs"].append([verb] + argv)
                 module, parser = _parser(verb)
                 args = _parse(parser, verb, argv)
                 args.debug = False
@@ -174,26 +190,44 @@ def run_trial(spec):
                     code = int(module.run(args) or 0)
                 if code != 0:
                     raise SynergistError(f"{verb} exited with code {code}")
-        files = BI.list_files(tmp)
-        final = out_dir / name
-        _replace_dir(tmp, final, partial)
-        record.update(status="done", files=files, error=None)
-    except Exception as exc:  # a failed trial is a record, never a stopped batch
+        except Exception as exc:  # a failed trial is a record, never a stopped batch
+            kind = "" if isinstance(exc, (SynergistError, OSError)) else f"internal error: {type(exc).__name__}: "
+            state["error"] = f"{verb}: {kind}{_one_line(exc)}"
+        finally:
+            if old_env is None:
+                os.environ.pop(ROLLOUT_THREADS_ENV, None)
+            else:
+                os.environ[ROLLOUT_THREADS_ENV] = old_env
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        state["wall_s"] += wall
+        state["cpu_s"] += cpu  # the worker processes' CPU time over the trial's tasks
+        state["log"] += [ln for ln in log.getvalue().splitlines() if ": warning: " in ln]
+        state["steps"].append({"verb": verb, "worker": _worker_name(), "wall_s": round(wall, 3)})
+    if k < len(spec["steps"]) - 1:
+        return state
+    return _finish(spec, state, partial)
+
+
+def _finish(spec, state, partial):
+    """The trial's record after its last step: its folder renamed into place when every step succeeded."""
+    tmp = Path(state["tmp"])
+    record = dict(spec.get("record") or {}, name=spec["name"], worker=_worker_name())
+    if state["error"] is None:
+        try:
+            files = BI.list_files(tmp)
+            _replace_dir(tmp, Path(spec["out_dir"]) / spec["name"], partial)
+            record.update(status="done", files=files, error=None)
+        except OSError as exc:
+            state["error"] = f"batch: {_one_line(exc)}"
+    if state["error"] is not None:
         shutil.rmtree(tmp, ignore_errors=True)
-        kind = "" if isinstance(exc, (SynergistError, OSError)) else f"internal error: {type(exc).__name__}: "
-        step = argvs[-1][0] if argvs else "batch"
-        record.update(status="failed", files=[], error=f"{step}: {kind}{_one_line(exc)}")
-    finally:
-        if old_env is None:
-            os.environ.pop(ROLLOUT_THREADS_ENV, None)
-        else:
-            os.environ[ROLLOUT_THREADS_ENV] = old_env
-    record["wall_s"] = round(time.perf_counter() - t0, 3)
-    record["cpu_s"] = round(time.process_time() - c0, 3)  # the worker process's CPU time over the task
+        record.update(status="failed", files=[], error=state["error"])
+    record["wall_s"] = round(state["wall_s"], 3)
+    record["cpu_s"] = round(state["cpu_s"], 3)
     record["finished"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-    record["argv"] = argvs
-    warn = [ln for ln in log.getvalue().splitlines() if ": warning: " in ln]
-    record["warnings"] = warn[:20]
+    record["argv"] = state["argvs"]
+    record["tasks"] = state["steps"]  # per step: verb, worker, wall_s
+    record["warnings"] = state["log"][:20]
     return record
 
 

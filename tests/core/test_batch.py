@@ -5,6 +5,7 @@ scheduler on 127.0.0.1, and ``study`` over a batch. Reads ../shared/data (never 
 repository; copies for the study go to pytest's tmp folder)."""
 
 import json
+import re
 import os
 import shutil
 import signal
@@ -109,6 +110,9 @@ def test_batch_matches_the_single_verbs(killed_batch, single_verbs):
         assert rec["seed"] == 0 and rec["wall_s"] > 0 and rec["worker"].startswith("tcp://127.0.0.1:")
         assert rec["inputs"][0]["sha256"] == __import__("hashlib").sha256(p.read_bytes()).hexdigest()
         assert [s[0] for s in rec["steps"]] == ["angles", "motion-synergies"]
+        # one Dask task per trial and step, each on a worker of the cluster
+        assert [t["verb"] for t in rec["tasks"]] == ["angles", "motion-synergies"]
+        assert all(t["worker"].startswith("tcp://127.0.0.1:") and t["wall_s"] > 0 for t in rec["tasks"])
         # exactly the single verbs' files
         assert {f.name for f in folder.iterdir()} == {f.name for f in alone.iterdir()} == ANGLES_FILES | MS_FILES
         assert set(rec["files"]) == ANGLES_FILES | MS_FILES
@@ -124,6 +128,8 @@ def test_batch_matches_the_single_verbs(killed_batch, single_verbs):
 def test_a_killed_worker_loses_nothing_and_resume_does_no_work(killed_batch):
     out, killed, summary = killed_batch
     assert "pid" in killed, "no worker was killed"
+    # the worker died in one step's task (one task per trial and step): that step ran again
+    assert re.search(r"-[12]-(angles|motion-synergies)$", killed["key"]), killed["key"]
     index = json.loads((out / "batch.json").read_text())
     names = [t["name"] for t in index["trials"]]
     assert len(names) == len(set(names)) == 3 and all(t["status"] == "done" for t in index["trials"])
