@@ -184,6 +184,10 @@ class _Dask:
         self.chains[fut] = chain
         return fut
 
+    def forget(self, fut):
+        """A trial's last step is in: its steps' results can go."""
+        self.chains.pop(fut, None)
+
     def wait(self, pending, timeout):
         from distributed import wait
 
@@ -231,6 +235,9 @@ class _Local:
 
     def submit(self, spec):
         return self.pool.submit(BS.run_trial, spec)
+
+    def forget(self, fut):
+        """Nothing to release: one task per trial."""
 
     def wait(self, pending, timeout):
         done, _ = cf.wait(list(pending), timeout=timeout, return_when=cf.FIRST_COMPLETED)
@@ -328,7 +335,7 @@ def run_batch(inputs, steps, out_dir, seed=0, resume=True, scheduler=None, worke
                     raise KeyboardInterrupt
                 for fut in runner.wait(pending, 0.5):
                     spec = pending.pop(fut)
-                    getattr(runner, "chains", {}).pop(fut, None)  # its steps' results can go
+                    runner.forget(fut)
                     try:
                         rec = fut.result()
                     except Exception as exc:  # noqa: BLE001  (a task the cluster gave up on)

@@ -540,10 +540,10 @@ def direct(arm, W, C, goals, settings=None, progress=None, cancel=None):
         x, _ = mjmin.least_squares(x0, prob.residual, bounds=[prob.lower, prob.upper], eps=1e-6,
                                    jacobian=jac, max_iter=int(settings.max_iter), verbose=mjmin.Verbosity.SILENT,
                                    iter_callback=on_iter, xtol=1e-8, gtol=1e-10)
-        message = f"stopped after {iters[0]} iterations (max_iter {settings.max_iter})"
+        message = f"stopped after {iters[0]} iterations" + (
+            f" (max_iter {settings.max_iter})" if iters[0] >= settings.max_iter else "")
     except solver.Converged as done:  # stalled: "converged" only when the goal holds (below)
         x, message = done.x, f"converged after {iters[0]} iterations"
-    stalled_after = f"the solver stalled after {iters[0]} iterations"
     best, start = prob.evaluate(np.stack([x, x0], axis=1))
     if float(best["r"] @ best["r"]) > float(start["r"] @ start["r"]):
         best, x = start, x0
@@ -558,7 +558,8 @@ def direct(arm, W, C, goals, settings=None, progress=None, cancel=None):
         message = (f"goal not reached ({', '.join(f'{n} {v:.3g} x its tolerance' for n, v in unmet.items())}; "
                    f"{limits['keys_at_bounds']} of {limits['keys']} free keys at their bounds, "
                    f"{limits['saturated_muscles']} of {limits['muscles']} muscles saturated at release); "
-                   f"{stalled_after if message.startswith('converged') else message}")
+                   + (f"the solver stalled after {iters[0]} iterations" if message.startswith("converged")
+                      else message))
 
     r2j = {n: float(v) for n, v in zip(arm.joints, metrics.r2(best["q"], prob.q_orig, axis=0))}
     return DirectResult(key_frames=prob.frames.copy(), key_values=best["values"].copy(), C=best["C"].copy(),

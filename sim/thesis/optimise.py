@@ -163,23 +163,22 @@ class KeyProblem:
             [weights.get(d, 1.0) for d in DOFS] if isinstance(weights, dict) else weights, dtype=float)
         if w.shape != (len(DOFS),) or np.any(w < 0) or not np.all(np.isfinite(w)):
             raise SynergistError(f"optimise: weights {weights!r} must be 3 non-negative numbers")
+        # private copies: nothing the caller changes later (in place) can reach cached evaluations
+        self.W = np.array(W, dtype=float)
+        S.activations_from_synergies(self.W, np.zeros((N, T)))  # W's shape against the N curves, T frames
         # A DoF none of whose muscles the synergies drive (their W rows 0: e.g. mapped to none: the shared
         # upper-limb trial has no forearm EMG) is not matched: the c_i move it only through the other
         # joints' swing, so matching it trades their fit for it (that trial's second window: elbow
         # r^2 0.918 matching the passive wrist, 1.000 without)
-        Wa = np.asarray(W, dtype=float)
-        driven = np.any(Wa.reshape(-1, *Wa.shape[-2:]) != 0, axis=(0, 2)) if Wa.ndim >= 2 else np.ones(len(MUSCLES))
-        self.undriven = tuple(d for d in DOFS if d in dofs and len(driven) == len(MUSCLES)
-                              and not any(driven[j] for j, m in enumerate(MUSCLES) if MUSCLE_DOF[m] == d))
-        if len(self.undriven) == len([d for d in dofs if d in DOFS]):
+        driven = dict(zip(MUSCLES, np.any(self.W.reshape(-1, *self.W.shape[-2:]) != 0, axis=(0, 2))))
+        self.undriven = tuple(d for d in DOFS if d in dofs and not any(driven[m] for m in MUSCLES if MUSCLE_DOF[m] == d))
+        if all(d in self.undriven for d in dofs):
             raise SynergistError(f"optimise: no synergy drives a muscle of {', '.join(self.undriven)} "
                                  "(their weights W are 0: mapped to none?): nothing to match")
         w = w * np.array([d in dofs and d not in self.undriven for d in DOFS])
         self.weights = dict(zip(DOFS, (float(x) for x in w)))
         self.model, self.rate_hz, self.T, self.N, self.K = model, float(rate_hz), T, N, nk
-        # private copies: nothing the caller changes later (in place) can reach cached evaluations
-        self.W = np.array(W, dtype=float)
-        self.c_max = c_max(self.W, v) if self.W.shape[-1] == N else np.maximum(1.0, v.max(axis=1))
+        self.c_max = c_max(self.W, v)
         self.frames0, self.values0 = f, np.clip(v, 0.0, self.c_max[:, None])
         self.idx, self.tq, self.dofs = idx.astype(int), tq.copy(), tuple(d for d in DOFS if d in dofs)
         self.t_frames = np.arange(T, dtype=float)
@@ -198,7 +197,6 @@ class KeyProblem:
             raise SynergistError(f"optimise: the trunk trajectory has {base.n_frames} frames, the throw {T}")
         self.sim = sensitivity.ArmRollout(model, rate_hz, q0, qd0, threads, base=base)
         self.q0, self.qd0 = self.sim.start_pose()
-        S.activations_from_synergies(self.W, self.C_orig)  # shape check of W against C
         self.cancel = cancel
         self._cache = {}
         lo_v, hi_v = np.zeros(N * nk), np.repeat(self.c_max, nk)

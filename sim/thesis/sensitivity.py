@@ -210,8 +210,7 @@ class ArmRollout:
         if self.base is not None:
             bc = self._base_ctrl[:(len(u)) * self.n_sub].reshape(len(u), self.n_sub, -1)[k]
             controls.reshape(k.size, 2, self.n_sub, -1)[:, :, :, self.info["base"]["act"]] = bc[:, None]
-        datas = self.datas
-        self.pool.rollout([self.model] * B_, datas, s0.reshape(B_, -1), controls, nstep=self.n_sub,
+        self.pool.rollout([self.model] * B_, self.datas, s0.reshape(B_, -1), controls, nstep=self.n_sub,
                           state=out, skip_checks=True, chunk_size=max(1, B_ // (8 * self.threads)))
         self.rollouts += B_ / len(u)
         xe2 = out[:, -1, self.xcols].reshape(k.size, 2, nx)
@@ -246,10 +245,11 @@ class ArmRollout:
         at = {} if branches is None else branches.by_sample()
         for k in range(len(A)):
             nxt = A[k] @ Sx + B[k] @ G[k]
-            for m, s, dA, dB in at.get(k, ()):
-                du, dact = G[k, m], Sx[act_x[m]]
-                plus = s * (du - dact) > 0     # the u-alone branch: A's other column; else B's other one
-                nxt += np.outer(dA, np.where(plus, dact, 0.0)) + np.outer(dB, np.where(plus, 0.0, du))
+            if k in at:  # the muscles m at their switch: each column p on the branch of its du - dact
+                m, s, dA, dB = at[k]
+                du, dact = G[k, m], Sx[act_x[m]]                      # switches x n
+                plus = s[:, None] * (du - dact) > 0  # the u-alone branch: A's other column; else B's other one
+                nxt += dA.T @ np.where(plus, dact, 0.0) + dB.T @ np.where(plus, 0.0, du)
             Sx = nxt
             yield Sx
 
@@ -263,7 +263,6 @@ class Branches:
         self.k, self.m, self.s, self.dA, self.dB = k, m, s, dA, dB
 
     def by_sample(self):
-        out = {}
-        for i in range(len(self.k)):
-            out.setdefault(int(self.k[i]), []).append((int(self.m[i]), float(self.s[i]), self.dA[i], self.dB[i]))
-        return out
+        """{k: (m, s, dA, dB)} of each sample's switches (arrays, one row per muscle)."""
+        return {int(k): (self.m[self.k == k], self.s[self.k == k], self.dA[self.k == k], self.dB[self.k == k])
+                for k in np.unique(self.k)}
