@@ -55,11 +55,17 @@ class BaseTrajectory:
 
     def controls(self, n_sub, timestep_s):
         """Base actuator controls ((T-1) n_sub x 6) for the physics steps, each evaluated at
-        its step's start time."""
+        its step's start time. The last result is kept (live updates roll the same trunk out
+        again and again) while ``qpos`` holds the same values; callers get a copy."""
+        memo = self.__dict__.get("_controls")
+        if memo is not None and memo[0] == (n_sub, timestep_s) and np.array_equal(memo[1], self.qpos):
+            return memo[2].copy()
         s = self.spline()
         t = np.arange((self.n_frames - 1) * n_sub) * timestep_s
         w = BASE_OMEGA
-        return s(t, 2) + w * w * s(t) + 2.0 * w * s(t, 1)
+        out = s(t, 2) + w * w * s(t) + 2.0 * w * s(t, 1)
+        self.__dict__["_controls"] = ((n_sub, timestep_s), self.qpos.copy(), out)
+        return out.copy()
 
     def head(self, n_frames):
         """The first ``n_frames`` samples (a new trajectory)."""

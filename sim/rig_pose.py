@@ -270,10 +270,13 @@ def shoulder_angles(R_th):
     """ISB shoulder angles {plane, elevation, rotation: (T,) rad} of humerus-thorax rotations
     ``R_th`` (T x 3 x 3, humerus axes in thorax-anatomical coordinates; e.g. MyoArm's
     torso^T humerus body rotation, whose body frames follow the ISB axes)."""
-    R = np.asarray(R_th, dtype=float)
-    eye = np.broadcast_to(np.eye(3), R.shape)
-    a = angles_from_frames({"thorax": eye, "humerus": R, "forearm": R, "hand": R})
-    return {k: a[k] for k in ("shoulder_plane", "shoulder_elevation", "shoulder_rotation")}
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # gimbal lock at elevation 0: angles stay valid
+        yxy = Rotation.from_matrix(np.asarray(R_th, dtype=float)).as_euler("YXY")  # as angles_from_frames
+    return {"shoulder_plane": _continuous(yxy[:, 0] - np.pi), "shoulder_elevation": yxy[:, 1],
+            "shoulder_rotation": _continuous(yxy[:, 2] - np.pi)}
 
 
 def isb_from_mobl(q):
@@ -359,13 +362,25 @@ def long_axis_angle(dir_a, dir_b):
     return np.arccos(np.clip(c, -1.0, 1.0))
 
 
-def quaternions(R):
-    """Unit quaternions (T x 4, w x y z, hemisphere continuous over T) of rotations R (T x 3 x 3)."""
-    q = Rotation.from_matrix(np.asarray(R, dtype=float)).as_quat()[:, [3, 0, 1, 2]]
-    for t in range(1, len(q)):
-        if q[t] @ q[t - 1] < 0:
-            q[t] = -q[t]
+def hemisphere_continuous(q):
+    """Quaternions (T x 4) with each row's sign chosen so that consecutive rows have a dot
+    product >= 0 (the same rotations; the first row kept): row t flips when the product of
+    the raw dot signs up to t is negative (a loop flipping row by row, in one pass)."""
+    q = np.array(q, dtype=float)
+    if len(q) > 1:
+        d = np.einsum("ij,ij->i", q[1:], q[:-1])
+        q[1:] *= np.cumprod(np.where(d < 0, -1.0, 1.0))[:, None]
     return q
+
+
+def quaternions(R):
+    """Unit quaternions (T x 4, w x y z, hemisphere continuous over T) of rotations R (T x 3 x 3).
+    Rotations orthonormal to 1e-6 (products of a rig's float32 rest matrices) skip scipy's
+    orthogonalisation (an SVD per matrix; the quaternions differ by < 1e-6)."""
+    R = np.asarray(R, dtype=float)
+    err = np.abs(np.einsum("tji,tjk->tik", R, R) - np.eye(3)).max() if R.size else 0.0
+    rot = Rotation.from_matrix(R, assume_valid=bool(err < 1e-6 and np.all(np.linalg.det(R) > 0)))
+    return hemisphere_continuous(rot.as_quat()[:, [3, 0, 1, 2]])
 
 
 # ---------------------------------------------------------------- left arms

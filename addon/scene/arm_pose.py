@@ -102,10 +102,12 @@ def new_action(rig, name, names):
     return action
 
 
-def bake(rig, drv, local, frames, action, rest=None):
+def bake(rig, drv, local, frames, action, rest=None, fast=False):
     """Key ``local`` {segment: T x 3 x 3 local rotations} on the bones ``drv`` {segment: name}
     at scene ``frames`` into ``action`` (LINEAR, each bone's own rotation mode). ``rest``: the
-    RestArm the rotations were computed on (a mirrored left arm's are turned back first)."""
+    RestArm the rotations were computed on (a mirrored left arm's are turned back first).
+    ``fast`` (live updates): curves that already hold one key per frame get only their key
+    coordinates rewritten (``fcurves.set_key_values``)."""
     frames = np.asarray(frames, dtype=float)
     if rest is not None:
         local = RP.unmirror_local(rest, local)
@@ -116,7 +118,10 @@ def bake(rig, drv, local, frames, action, rest=None):
         values = armature.quats_to_values(RP.quaternions(local[seg]), mode)
         for i in range(k):
             fc = fcurves.ensure(action, f'pose.bones["{name}"].{path}', index=i, group=name, id_data=rig)
-            fcurves.write_keys(fc, frames, values[:, i], interpolation="LINEAR")
+            if fast:
+                fcurves.set_key_values(fc, frames, values[:, i], interpolation="LINEAR")
+            else:
+                fcurves.write_keys(fc, frames, values[:, i], interpolation="LINEAR")
     return action
 
 

@@ -45,6 +45,7 @@ import numpy as np
 
 from ..bridge import fcurves
 from ...errors import SynergistError
+from ...sim import rig_pose as RP
 
 SEGMENTS = ("upper_arm", "forearm", "hand")
 
@@ -641,10 +642,7 @@ def quats_to_values(quats, rotation_mode):
     continuous over T (quaternion hemisphere and Euler branch follow the previous frame)."""
     q = np.atleast_2d(np.asarray(quats, dtype=float)).copy()
     if rotation_mode == "QUATERNION":
-        for t in range(1, len(q)):
-            if q[t] @ q[t - 1] < 0:
-                q[t] = -q[t]
-        return q
+        return RP.hemisphere_continuous(q)
     if rotation_mode == "AXIS_ANGLE":
         out = []
         for row in q:

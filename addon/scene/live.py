@@ -3,8 +3,10 @@
 A ``depsgraph_update_post`` handler computes a cheap fingerprint of the controls object's
 active Action (every synergy/weight key's frame, value and handles, one foreach_get per
 curve) and, when it changed, re-simulates synchronously: the static inputs (mapping, model,
-target, q0) are gathered once and cached, so an update is sample W(t), C -> one MuJoCo
-rollout of the clip -> rewrite the sim Action's keys in place (foreach_set). The handler's
+target, q0) are gathered once and cached, so an update is sample W(t), C -> a MuJoCo rollout
+resumed at the last checkpoint before the first changed excitation (``sim.resume``: the frames
+before the edited key's support keep the previous update's states and rig poses; the result
+equals a full re-simulation) -> rewrite the sim Action's keys in place (foreach_set). The handler's
 own writes change only the sim Action, so they do not retrigger it. Debounce: in the UI the
 handler only schedules one ``bpy.app.timers`` call 20 ms later (several edits in a drag
 coalesce into one update); headless (no timers run) it updates at once.
@@ -24,7 +26,7 @@ from ..props import settings
 DEBOUNCE_S = 0.02
 
 _state = {"enabled": False, "scene": None, "fingerprint": None, "static": None, "pending": False,
-          "busy": False, "error": ""}
+          "busy": False, "error": "", "out": None, "resume": True}
 
 
 def fingerprint(controls_obj):
@@ -54,13 +56,13 @@ def update_now(scene, force=False):
     if not force and fp == _state["fingerprint"] and _state["static"] is not None:
         return None
     if _state["static"] is None or _state["scene"] != scene.name:
-        _state["static"], _state["scene"] = _static_inputs(scene), scene.name
+        _state["static"], _state["scene"], _state["out"] = _static_inputs(scene), scene.name, None
     inp, model = _state["static"]
     muscles, W, C = ctl.sample_synergies(controls, inp.sim_frames)
     inp = arm_room(inp).simulate.with_synergies(scene, inp, muscles, W, C)
-    out = simulate_scene.compute(inp, model=model)
+    out = simulate_scene.compute(inp, model=model, previous=_state["out"] if _state["resume"] else None)
     simulate_scene.apply(scene, inp, out, rebuild=False)
-    _state["fingerprint"] = fp
+    _state["fingerprint"], _state["out"] = fp, out
     ms = (time.perf_counter() - t0) * 1000.0
     settings(scene).sim.live_ms = ms
     return ms
@@ -118,6 +120,17 @@ def invalidate():
 
 def last_error():
     return _state["error"]
+
+
+def last_output():
+    """The last live update's output (its room's SimOutput / MyoOutput, with ``run``), or None."""
+    return _state["out"]
+
+
+def set_resume(on):
+    """Live updates resume the last rollout where the excitations first changed (True, the
+    default) or re-simulate the whole clip (False: the old way, for bench/live_myoarm.py)."""
+    _state["resume"], _state["out"] = bool(on), None
 
 
 @persistent

@@ -81,10 +81,12 @@ def gather(scene, rig=None, controls=None):
     return arm_room(scene).simulate.gather(scene, rig, controls, scene_frames(scene), target_action(scene, rig))
 
 
-def compute(inp, progress=None, model=None):
+def compute(inp, progress=None, model=None, previous=None):
     """Simulate ``inp`` (bpy-free) with its arm's room; ``model``: a compiled model to reuse (live
-    updates). Raises errors.Cancelled when ``progress`` (a jobs.Progress) is cancelled."""
-    return arm_room(inp).simulate.compute(inp, progress, model)
+    updates); ``previous``: the last output of the same inputs with other synergies (live
+    updates: the rollout resumes where the excitations first changed, ``sim.resume``). Raises
+    errors.Cancelled when ``progress`` (a jobs.Progress) is cancelled."""
+    return arm_room(inp).simulate.compute(inp, progress, model, previous)
 
 
 def apply(scene, inp, out, rebuild=True):

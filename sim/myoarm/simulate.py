@@ -164,10 +164,8 @@ def controls(model, u, base=None, rate_hz=100.0):
     return full
 
 
-def run(model, u, rate_hz=100.0, q0=None, qd0=None, base=None, threads=2, models=None, full_state=False):
-    """Roll out excitations ``u`` (B x T x muscles) in [0, 1]. Returns (q (B x T x 7) rad,
-    act (B x T x muscles), seconds) or, with ``full_state``, the states (B x T x nstate) at
-    the samples instead of q."""
+def _prepare(model, u, rate_hz, q0, qd0, base):
+    """(info, excitations checked, steps per sample, per-step controls, initial states) of :func:`run`."""
     inf = info(model)
     if base is None and inf.kinematic:
         raise SynergistError(f"myoarm simulation: the DoF {', '.join(inf.kinematic)} are prescribed: give their "
@@ -177,9 +175,31 @@ def run(model, u, rate_hz=100.0, q0=None, qd0=None, base=None, threads=2, models
                              f"model prescribes {len(inf.base_act)} (6 base + kinematic {list(inf.kinematic)})")
     u = _check_excitations(inf, u)
     n_sub = steps_per_sample(model, rate_hz)
-    B, T = u.shape[:2]
     ctrl = controls(model, u, base, rate_hz)
-    state0 = initial_state(model, q0, qd0, u[:, 0], base, B)
+    state0 = initial_state(model, q0, qd0, u[:, 0], base, u.shape[0])
+    return inf, u, n_sub, ctrl, state0
+
+
+def run_resumable(model, u, rate_hz=100.0, q0=None, qd0=None, base=None, previous=None):
+    """One throw of excitations ``u`` (T x muscles) as :func:`run` with ``full_state``, kept as a
+    ``sim.resume.Run`` (states T x nstate at the samples, checkpoints): with ``previous`` (the
+    last call's Run) only the samples from the last checkpoint before the first changed
+    excitation are re-simulated; the states equal a full :func:`run` exactly."""
+    from .. import resume
+
+    u = np.asarray(u, dtype=float)
+    if u.ndim != 2:
+        raise SynergistError(f"myoarm simulation: excitations of shape {u.shape} are not T x muscles")
+    inf, u, n_sub, ctrl, state0 = _prepare(model, u[None], rate_hz, q0, qd0, base)
+    return resume.resume(model, inf.data(1)[0], previous, state0[0], ctrl[0], n_sub)
+
+
+def run(model, u, rate_hz=100.0, q0=None, qd0=None, base=None, threads=2, models=None, full_state=False):
+    """Roll out excitations ``u`` (B x T x muscles) in [0, 1]. Returns (q (B x T x 7) rad,
+    act (B x T x muscles), seconds) or, with ``full_state``, the states (B x T x nstate) at
+    the samples instead of q."""
+    inf, u, n_sub, ctrl, state0 = _prepare(model, u, rate_hz, q0, qd0, base)
+    B, T = u.shape[:2]
     nstep = (T - 1) * n_sub
     out = np.empty((B, nstep, inf.nstate))
     nthread = threads if B > 1 else 0

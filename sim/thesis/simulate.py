@@ -245,6 +245,22 @@ def states(model, ctrl, rate_hz=100.0, q0=None, qd0=None, kinematic=None, base=N
     return st[0]
 
 
+def states_resumable(model, ctrl, rate_hz=100.0, q0=None, qd0=None, kinematic=None, base=None, previous=None):
+    """:func:`states` kept as a ``sim.resume.Run`` (states T x nstate at the samples, checkpoints):
+    with ``previous`` (the last call's Run) only the samples from the last checkpoint before the
+    first changed control are re-simulated; the states equal :func:`states` exactly."""
+    from .. import resume
+
+    ctrl = np.asarray(ctrl, dtype=float)
+    if ctrl.ndim != 2:
+        raise SynergistError(f"simulation: excitations of shape {ctrl.shape} are not T x 6")
+    info = model_info(model)
+    n_sub = steps_per_sample(model, rate_hz)
+    controls, servo_start = _controls(model, info, ctrl[None], n_sub, kinematic, 1, rate_hz, base)
+    state0 = _initial_state(model, info, q0, qd0, np.clip(ctrl[None, 0], 0.0, 1.0), servo_start, 1, base)
+    return resume.resume(model, _datas(model, info, 1)[0], previous, state0[0], controls[0], n_sub)
+
+
 def base_positions(model, states_):
     """The trunk's base joint positions (T x 6: m, m, m, rad, rad, rad; ``sim.base.BASE_DOFS``)
     inside states from :func:`states`."""

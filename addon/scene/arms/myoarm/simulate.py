@@ -62,12 +62,15 @@ MyoInputs.__doc__ = ("Plain inputs of a MyoArm bake: the rig's bones (armature.A
                      "posed by it, as Optimise gathers its targets), or None without a target; kinematic: the DoF "
                      "prescribed from the target (the panel's protocol, :data:`PROTOCOLS`), prescribed_angles: the "
                      "target's ISB angles at the simulation frames they follow (None when nothing is prescribed).")
-MyoOutput = namedtuple("MyoOutput", "q local paths seconds r2 report sim_seconds angles")
+MyoOutput = namedtuple("MyoOutput", "q local paths seconds r2 report sim_seconds angles run poses",
+                       defaults=(None, None))
 MyoOutput.__doc__ = ("q (T x 7 rad, MoBL coordinates at the scene frames), local {segment: T x 3 x 3}, "
                      "paths {muscle: T x K x 3 armature-space m} or None, seconds (s, all of compute), "
                      "r2 {MyoArm DoF: r^2} against the target Action's arm pose at every scene frame where it is "
                      "defined (MyoArm's 7 coordinates, sim.myoarm.targets.coordinates), or None; report (muscle map), sim_seconds (s, the rollout alone), angles {ISB dof: (T,) rad} "
-                     "baked (shoulder from the model's humerus-thorax rotation, the rest by the relations of analysis/angles).")
+                     "baked (shoulder from the model's humerus-thorax rotation, the rest by the relations of analysis/angles); "
+                     "run (sim.resume.Run: the rollout with its checkpoints, for the next live update) and poses "
+                     "(clavicle and humerus-thorax rotations per frame, re-used where the rollout did not change).")
 
 _ARM = {}
 R2_KEY = "synergist_r2"  # JSON {MyoArm DoF: r^2} of the last Simulate, on the sim Action
@@ -276,12 +279,21 @@ def _kinematics(model, qpos_t, rest, want_paths, muscle_names, chest_arm=None):
         if chest_arm is not None:
             Mc = rest.frames["thorax_bone"]
             h0 = rest.chest[0]
+    if not want_paths:  # the rig's pose only: four bodies' rotations per frame, the products at once
+        X = np.empty((T, 4, 9))
+        rows = [torso, clav, thorax, hum]
+        for t in range(T):
+            data.qpos[:] = qpos_t[t]
+            mujoco.mj_kinematics(model, data)
+            X[t] = data.xmat[rows]
+        X = X.reshape(T, 4, 3, 3)
+        Xb = X[:, 0] @ X0.T  # the base's rotation from rest (world)
+        D[:] = A0.T @ np.swapaxes(Xb, 1, 2) @ X[:, 1] @ Rc0.T @ A0
+        R_th[:] = np.swapaxes(X[:, 2], 1, 2) @ X[:, 3]
+        return D, None, R_th
     for t in range(T):
         data.qpos[:] = qpos_t[t]
-        if want_paths:
-            mujoco.mj_fwdPosition(model, data)
-        else:
-            mujoco.mj_kinematics(model, data)
+        mujoco.mj_fwdPosition(model, data)
         Xb = data.xmat[torso].reshape(3, 3) @ X0.T  # the base's rotation from rest (world)
         Rc = data.xmat[clav].reshape(3, 3)
         D[t] = A0.T @ Xb.T @ Rc @ Rc0.T @ A0
@@ -308,8 +320,12 @@ def _kinematics(model, qpos_t, rest, want_paths, muscle_names, chest_arm=None):
     return D, paths, R_th
 
 
-def compute(inp, progress=None, model=None):
-    """Simulate ``inp`` with MyoArm (bpy-free); raises errors.Cancelled when ``progress`` is cancelled."""
+def compute(inp, progress=None, model=None, previous=None):
+    """Simulate ``inp`` with MyoArm (bpy-free); raises errors.Cancelled when ``progress`` is cancelled.
+    ``previous``: the last :data:`MyoOutput` of the same inputs but other synergies (a live
+    update): the rollout resumes at its last checkpoint before the first changed excitation
+    (``sim.resume``) and the rig poses of the frames before it are re-used; the result equals
+    a full simulation."""
     from ....jobs import as_progress
     from .....sim.myoarm import simulate as MS
 
@@ -321,21 +337,36 @@ def compute(inp, progress=None, model=None):
     u = mm.excitations(inp.W, inp.C)
     progress(0.2, "MyoArm: simulating")
     base = drive(a, inp)
-    states, _, sim_s = MS.run(a.model, u[None], inp.rate_hz, base=base, threads=0, full_state=True)
+    t_sim = time.perf_counter()
+    run = MS.run_resumable(a.model, u, inp.rate_hz, base=base,
+                           previous=getattr(previous, "run", None) if previous is not None else None)
+    sim_s = time.perf_counter() - t_sim
     inf = MS.info(a.model)
-    qpos = states[0][:, 1:1 + a.model.nq]
-    q = states[0][:, 1 + inf.qadr]
+    qpos = run.states[:, 1:1 + a.model.nq]
+    q = run.states[:, 1 + inf.qadr]
+    keep = 0  # frames whose poses the previous output holds unchanged
     if inp.sim_frames is not inp.frames:
         q = np.column_stack([np.interp(inp.frames, inp.sim_frames, q[:, j]) for j in range(q.shape[1])])
         qpos = np.column_stack([np.interp(inp.frames, inp.sim_frames, qpos[:, j]) for j in range(qpos.shape[1])])
+    elif (run.resumed and previous is not None and previous.poses is not None and not inp.paths
+          and previous.poses[0].shape[0] == q.shape[0]):
+        keep = min(run.changed_from, q.shape[0])
     progress(0.6, "MyoArm: posing the rig")
-    D, paths, R_th = _kinematics(a.model, qpos, inp.rest, inp.paths, a.muscles, inp.chest_arm)
+    D, paths, R_th = _kinematics(a.model, qpos[keep:], inp.rest, inp.paths, a.muscles,
+                                 inp.chest_arm[keep:] if inp.chest_arm is not None else None)
+    if keep:
+        D = np.concatenate([previous.poses[0][:keep], D])
+        R_th = np.concatenate([previous.poses[1][:keep], R_th])
     angles = RP.isb_from_mobl(q)
     angles.update(RP.shoulder_angles(R_th))  # the model's own thoracohumeral rotation
-    local = RP.local_rotations(inp.rest, angles, clavicle=D)
+    if keep:  # rotations per frame: the unchanged frames' from the previous output
+        new = RP.local_rotations(inp.rest, {d: v[keep:] for d, v in angles.items()}, clavicle=D[keep:])
+        local = {seg: np.concatenate([previous.local[seg][:keep], new[seg]]) for seg in new}
+    else:
+        local = RP.local_rotations(inp.rest, angles, clavicle=D)
     progress(1.0, "done")
     return MyoOutput(q, local, paths, time.perf_counter() - t0, r2_per_dof(a.model, q, inp.target_angles),
-                     mm.report(), sim_s, angles)
+                     mm.report(), sim_s, angles, run, (D, R_th))
 
 
 def r2_per_dof(model, q, target_angles):
@@ -421,7 +452,7 @@ def apply(scene, inp, out, rebuild=True):
     action = s.sim_action if not rebuild else None
     if action is None or action.name != common.sim_action_name(rig):
         action = _new_sim_action(rig, inp, list(drv.values()))
-    arm_pose.bake(rig, drv, out.local, inp.frames, action, inp.rest)
+    arm_pose.bake(rig, drv, out.local, inp.frames, action, inp.rest, fast=not rebuild)
     action["synergist_model"] = "myoarm"
     action["synergist_rest_pose"] = inp.rest.describe()
     action["synergist_convention"] = RP.CONVENTION

@@ -41,8 +41,9 @@ SimInputs.__doc__ = ("Everything the simulation needs, bpy-free: names, the desc
                      "C (N x S), q_target (T x 3 rad or None), q0 (3,) rad, qd0 (3,) rad/s; kind: the arm's room; "
                      "q_target_sim (S x 3 rad or None): the target at the simulation frames, where r^2 is "
                      "scored when they are not the scene frames (From Motion's samples).")
-SimOutput = namedtuple("SimOutput", "q r2 seconds")
-SimOutput.__doc__ = "q (T x 3) rad at the scene frames; r2 {dof: r^2} or None; seconds (s)."
+SimOutput = namedtuple("SimOutput", "q r2 seconds run", defaults=(None,))
+SimOutput.__doc__ = ("q (T x 3) rad at the scene frames; r2 {dof: r^2} or None; seconds (s); run (sim.resume.Run: "
+                     "the rollout with its checkpoints, for the next live update).")
 
 _MODELS = {}  # description JSON -> compiled MjModel (small cache: live updates reuse it)
 
@@ -161,23 +162,27 @@ def r2_per_dof(q_sim, q_target):
     return sim.r2(q_sim, q_target)
 
 
-def compute(inp, progress=None, model=None):
+def compute(inp, progress=None, model=None, previous=None):
     """Simulate ``inp`` (bpy-free). Returns a :data:`SimOutput`; raises errors.Cancelled when
-    ``progress`` (a jobs.Progress) is cancelled."""
+    ``progress`` (a jobs.Progress) is cancelled. ``previous``: the last output of the same inputs
+    but other synergies (a live update): the rollout resumes at its last checkpoint before the
+    first changed excitation (``sim.resume``); the result equals a full simulation."""
     t0 = time.perf_counter()
     progress = as_progress(progress)
     progress(0.0, "simulating")
     model = model or model_for(inp.desc)
     a = sim.activations_from_synergies(inp.W, inp.C)
-    res = sim.simulate(model, a, rate_hz=inp.rate_hz, q0=inp.q0, qd0=inp.qd0)
-    q = res.q
+    run = sim.states_resumable(model, a, rate_hz=inp.rate_hz, q0=inp.q0, qd0=inp.qd0,
+                               previous=previous.run if previous is not None else None)
+    q_sim = run.states[:, sim.model_info(model)["qadr"]]
+    q = q_sim
     if inp.sim_frames is not inp.frames:
         q = np.column_stack([np.interp(inp.frames, inp.sim_frames, q[:, j]) for j in range(3)])
     progress(1.0, "done")
     r2 = r2_per_dof(q, inp.q_target) if inp.q_target is not None else None
     if getattr(inp, "q_target_sim", None) is not None:  # scored at the simulation samples, as From Motion
-        r2 = r2_per_dof(res.q, inp.q_target_sim)
-    return SimOutput(q, r2, time.perf_counter() - t0)
+        r2 = r2_per_dof(q_sim, inp.q_target_sim)
+    return SimOutput(q, r2, time.perf_counter() - t0, run)
 
 
 def _rotation_paths(bone):
