@@ -7,7 +7,9 @@ Release at the planted release time (1.15 s, frame 115). Three goal changes per 
 release speed +10 %, and target points 0.1 m and 0.3 m beyond the original landing point (in
 the throwing direction, at ground height; the demo throw is slow at release, 0.5-0.9 m/s). Prints per model and goal the median wall time (s)
 over ``--repeats`` runs, the goal error, and the ratio of each time to its goal (2 s on
-the thesis arm, 30 s on MyoArm: the issue's goals on a 2-core machine) and MyoArm / thesis.
+the thesis arm, 1 s on MyoArm: issue 20's goals on a 2-core machine) and MyoArm / thesis; each
+run on a fresh ``direct.Throw``, with the throws resumed from the start they share
+(``sim.resume``) and, beside it, every throw in full (the old way: old/new ratio, same C).
 Run: ``.venv/bin/python bench/direct.py [--repeats 3] [--models thesis,myoarm]``.
 """
 
@@ -21,7 +23,7 @@ from synergist.demo import data as demo_data
 from synergist.sim import direct
 from synergist.sim.thesis import simulate
 
-GOAL_S = {"thesis": 2.0, "myoarm": 30.0}
+GOAL_S = {"thesis": 2.0, "myoarm": 1.0}  # s per goal change (MyoArm: issue 20)
 RELEASE_FRAME = 115
 SEED = 0
 
@@ -41,14 +43,15 @@ STARTS = {"thesis": lambda arm, W, C: simulate.equilibrium(arm.model, simulate.a
 
 
 def arm_for(kind, W, C):
-    """(``direct.Throw`` of the arm ``kind``, model-space W through its muscle map)."""
+    """(a maker of fresh ``direct.Throw``s of the arm ``kind`` (``resume``: re-use shared starts,
+    ``sim.resume``; False: the old way, every throw in full), model-space W through its muscle map)."""
     from synergist.sim.arm import load_arm
 
     arm = load_arm(kind, **BUILDS.get(kind, {}))
     mm = arm.muscle_map(list(demo_data.MUSCLES))
     Wm = np.asarray(mm.weights(W))
     q0 = STARTS[kind](arm, Wm, C) if kind in STARTS else None
-    return direct.Throw(arm, 100.0, q0=q0, baseline=mm.baseline()), Wm
+    return (lambda resume=True: direct.Throw(arm, 100.0, q0=q0, baseline=mm.baseline(), resume=resume)), Wm
 
 
 def main():
@@ -59,8 +62,8 @@ def main():
     W, C = throw()
     rows = {}
     for kind in args.models.split(","):
-        arm, Wm = arm_for(kind, W, C)
-        orig = direct.original_release(arm, Wm, C, RELEASE_FRAME)
+        make, Wm = arm_for(kind, W, C)
+        orig = direct.original_release(make(), Wm, C, RELEASE_FRAME)
         land = np.array(orig["landing_m"])
         forward = np.array(orig["release_velocity_m_s"])
         forward[2] = 0.0
@@ -69,17 +72,22 @@ def main():
                  "target +0.1 m": direct.Goals(target_m=tuple(land + 0.1 * forward), release_frame=RELEASE_FRAME),
                  "target +0.3 m": direct.Goals(target_m=tuple(land + 0.3 * forward), release_frame=RELEASE_FRAME)}
         for name, goal in goals.items():
-            times, res = [], None
-            for _ in range(args.repeats):
-                t0 = time.perf_counter()
-                res = direct.direct(arm, Wm, C, goal)
-                times.append(time.perf_counter() - t0)
-            med = statistics.median(times)
-            rows[(kind, name)] = med
-            err = ", ".join(f"{k} {v:.4g}" for k, v in res.errors.items())
-            print(f"{kind:7s} {name:14s} median {med:7.3f} s over {args.repeats} (goal {GOAL_S[kind]:g} s, "
-                  f"ratio {med / GOAL_S[kind]:.2f}); {res.message}; {res.rollouts} rollouts; errors: {err}; "
-                  f"original speed {res.original['release_speed_m_s']:.3f} m/s")
+            med, res = {}, {}
+            for resume in (True, False):  # each run on a fresh Throw: nothing kept from the last one
+                times = []
+                for _ in range(args.repeats):
+                    t0 = time.perf_counter()
+                    res[resume] = direct.direct(make(resume), Wm, C, goal)
+                    times.append(time.perf_counter() - t0)
+                med[resume] = statistics.median(times)
+            rows[(kind, name)] = med[True]
+            r = res[True]
+            err = ", ".join(f"{k} {v:.4g}" for k, v in r.errors.items())
+            same = np.array_equal(r.C, res[False].C)
+            print(f"{kind:7s} {name:14s} median {med[True]:7.3f} s over {args.repeats} (goal {GOAL_S[kind]:g} s: "
+                  f"{'met' if med[True] <= GOAL_S[kind] else 'NOT met'}); every throw in full {med[False]:7.3f} s "
+                  f"(old/new {med[False] / med[True]:.2f}, same C: {same}); {r.message}; {r.rollouts} rollouts "
+                  f"(full: {res[False].rollouts}); errors: {err}; original speed {r.original['release_speed_m_s']:.3f} m/s")
     for name in ("speed +10%", "target +0.1 m", "target +0.3 m"):
         myo, thesis = (rows.get((k, name)) for k in RATIO)
         if myo is not None and thesis is not None:

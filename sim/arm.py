@@ -32,7 +32,9 @@ class Arm(Protocol):
     - ``excitations(W, C, channels=None, mapping=None)`` -> (T x muscles) in [0, 1] from W
       (rows: muscles, or the named ``channels``) and C (N x T), or through a ``MuscleMap``.
     - ``rollout(U, rate_hz, q0, qd0, base, threads)`` -> full-physics states (B x T x nstate)
-      for U (B x T x muscles); ``angles(states)`` -> (... x dofs) rad; ``hand(states)`` ->
+      for U (B x T x muscles); ``controls(U, rate_hz, q0, qd0, base)`` -> ``sim.resume.Steps``
+      (per-physics-step controls, initial states, steps per sample, model) of that rollout (``sim.resume`` re-uses a
+      rollout's start for others that share it); ``angles(states)`` -> (... x dofs) rad; ``hand(states)`` ->
       (position (... x 3) m, velocity (... x 3) m/s); ``linear_rollout(...)`` a
       linearisable rollout (``sim.thesis.sensitivity.ArmRollout``) or None.
     - ``simulate(u, rate_hz, q0, qd0, base)`` -> SimResult (t, q, seconds, act);
@@ -63,6 +65,8 @@ class Arm(Protocol):
     def excitations(self, W, C, channels=None, mapping=None): ...
 
     def rollout(self, U, rate_hz=100.0, q0=None, qd0=None, base=None, threads=2): ...
+
+    def controls(self, U, rate_hz=100.0, q0=None, qd0=None, base=None): ...
 
     def linear_rollout(self, rate_hz=100.0, q0=None, qd0=None, base=None, threads=2): ...
 

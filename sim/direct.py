@@ -43,6 +43,7 @@ SPEED_RANGE_M_S = (0.0, 60.0)   # goal release speeds (m/s) taken at all
 FACTOR_MAX = 5.0                 # at most 5 x the original speed (+400 %)
 HEIGHT_RANGE_M = (-1.0, 4.0)     # goal release heights (m) above the base
 TARGET_RANGE_M = 200.0           # targets within 200 m of the base
+REFS = 4                         # single throws a Throw keeps to resume others from (sim.resume)
 
 
 @dataclass(frozen=True)
@@ -108,7 +109,8 @@ class DirectSettings:
     relative bound ``W_bound`` (each entry within W0 +- W_bound * max W0 column entry);
     ``max_iter`` solver iterations; ``jacobian`` "tangent" (the thesis arm without
     ``optimise_W``: sensitivities through the linearised sample map, ``sim/thesis/sensitivity.py``) or
-    "fd" (mujoco.minimize's finite differences, one batched rollout of n + 1 throws); stop when two successive iterations each lower the
+    "fd" (mujoco.minimize's finite differences, one batched rollout of n throws, each from the
+    last checkpoint before its key: ``Throw.run``; an arm without a linearisable rollout always); stop when two successive iterations each lower the
     objective by less than ``ftol`` (relative), or, once every goal is within its tolerance,
     one iteration by less than ``ftol_met``; ``threads`` rollout threads; ``seed`` recorded only."""
 
@@ -176,12 +178,13 @@ class Throw:
     a run up to the release uses its first frames) or None; ``threads`` rollout threads;
     ``baseline`` (muscles,) excitations added to W c (a muscle map's baseline), clipped to
     [0, 1]; ``release_hand(states) -> (pos, vel)`` (B x nstate -> B x 3, B x 3) the hand the
-    goals are measured on at release (None: the model's). Where the arm offers a linearisable rollout (``arm.linear_rollout``: the thesis
+    goals are measured on at release (None: the model's); ``resume`` (default True) lets
+    throws re-use the start they share with earlier ones (:meth:`run`). Where the arm offers a linearisable rollout (``arm.linear_rollout``: the thesis
     arm's ``sim.thesis.sensitivity.ArmRollout``) it is ``roll`` and :func:`direct` uses the
     tangent-linear Jacobian; else ``roll`` is None (finite differences)."""
 
     def __init__(self, arm, rate_hz=100.0, q0=None, qd0=None, base=None, threads=2, baseline=None,
-                 release_hand=None):
+                 release_hand=None, resume=True):
         self.arm, self.model, self.rate_hz = arm, arm.model, float(rate_hz)
         self.release_hand = release_hand
         self.muscles, self.joints = list(arm.muscles), list(arm.dofs)
@@ -189,6 +192,8 @@ class Throw:
         self.baseline = None if baseline is None else np.asarray(baseline, dtype=float)
         self.roll = arm.linear_rollout(rate_hz, q0, qd0, base, threads)
         self._rollouts = 0
+        self._refs = []  # sim.resume.Run of the last REFS single throws, the latest first
+        self.resume = bool(resume)  # False: every throw in full (bench/direct.py's old way)
 
     @property
     def rollouts(self):
@@ -196,12 +201,32 @@ class Throw:
         return self._rollouts + (self.roll.rollouts if self.roll is not None else 0)
 
     def run(self, U):
-        """Excitations U (B x T x muscles) -> full-physics states (B x T x nstate)."""
+        """Excitations U (B x T x muscles) -> full-physics states (B x T x nstate). The last
+        :data:`REFS` single throws are kept with their checkpoints (``sim.resume``); later ones
+        resume the one they share the most with, from its last checkpoint before their first
+        changed excitation (the keys :func:`direct` frees lie near the release; a difference
+        column moves one key of the solver's last centre), the same states as full rollouts bit
+        for bit."""
+        from . import resume
+
         U = np.asarray(U, dtype=float)
         if self.roll is not None and (self.base is None or self.base.n_frames == U.shape[1]):
             return self.roll.run(U)
-        self._rollouts += U.shape[0]
-        return self.arm.rollout(U, self.rate_hz, self.q0, self.qd0, self.base, self.threads)
+        if not self.resume:
+            self._rollouts += U.shape[0]
+            return self.arm.rollout(U, self.rate_hz, self.q0, self.qd0, self.base, self.threads)
+        steps = self.arm.controls(U, self.rate_hz, self.q0, self.qd0, self.base)
+        B, T = U.shape[:2]
+        near = resume.closest(self._refs, steps.model, steps.state0, steps.ctrl, steps.n_sub)
+        if B == 1:  # single throws (the original, the solver's centres) are the ones later ones resume
+            ref = resume.resume(steps.model, resume._datas(steps.model, 1)[0], near, steps.state0[0],
+                                steps.ctrl[0], steps.n_sub)
+            self._rollouts += (T - ref.changed_from) / max(T - 1, 1) if ref.resumed else 1
+            self._refs = ([ref] + self._refs)[:REFS]
+            return ref.states[None].copy()
+        states, samples = resume.batch(steps.model, near, steps.state0, steps.ctrl, steps.n_sub, self.threads)
+        self._rollouts += samples / max(T - 1, 1)
+        return states
 
     def angles(self, states):
         """The arm's coordinates (... x dofs) rad at ``states``."""

@@ -11,6 +11,7 @@ the unchunked one bit for bit, so a resumed run equals a full re-simulation exac
 (``tests/test_resume.py``).
 """
 
+from collections import namedtuple
 from dataclasses import dataclass
 
 import mujoco
@@ -18,6 +19,11 @@ import numpy as np
 
 from ..errors import SynergistError
 from .rollout import rollout_pool
+
+Steps = namedtuple("Steps", "ctrl state0 n_sub model")
+Steps.__doc__ = ("What an arm rolls out for B excitation sequences (``Arm.controls``): per-physics-step controls "
+                 "(B x (T-1) n_sub x nu), initial full-physics states (B x nstate), physics steps per sample, "
+                 "the compiled model.")
 
 EVERY = 5  # samples between checkpoints: at most this many samples re-simulated before an edit
 
@@ -102,3 +108,99 @@ def resume(model, data, prev, state0, ctrl, n_sub):
     c = int(diff[0]) // n_sub // prev.every
     run = Run(n_sub, prev.every, state0, ctrl, prev.states.copy(), prev.warm.copy(), c * prev.every, True, model)
     return _chunks(model, data, run, c)
+
+
+_DATAS = []  # [(model, [MjData])]: per-thread data of the models batched lately
+
+
+def _datas(model, n):
+    for m, ds in _DATAS:
+        if m is model:
+            break
+    else:
+        ds = []
+        _DATAS.append((model, ds))
+        del _DATAS[:-8]
+    while len(ds) < max(n, 1):
+        ds.append(mujoco.MjData(model))
+    return ds[:max(n, 1)]
+
+
+def _usable(ref, model, state0, S, nu, n_sub):
+    return (ref is not None and ref.model is model and ref.n_sub == n_sub and ref.ctrl.shape[0] >= S
+            and ref.ctrl.shape[1] == nu and np.all(state0 == ref.state0[None]))
+
+
+def first_changes(ref, model, state0, ctrl, n_sub):
+    """(B,) the first physics step at which each of B control sequences (B x steps x nu) from
+    ``state0`` (B x nstate) leaves ``ref``'s (steps: none), or None where ``ref`` cannot be
+    resumed for them (another model, start or step count)."""
+    state0 = np.atleast_2d(state0)
+    ctrl = ctrl if np.ndim(ctrl) == 3 else np.asarray(ctrl)[None]
+    S = ctrl.shape[1]
+    if not _usable(ref, model, state0, S, ctrl.shape[2], n_sub):
+        return None
+    moved = np.any(ctrl != ref.ctrl[None, :S], axis=2)
+    return np.where(moved.any(axis=1), moved.argmax(axis=1), S)
+
+
+def closest(refs, model, state0, ctrl, n_sub):
+    """The run of ``refs`` that B control sequences share the most steps with (None: none)."""
+    best, most = None, 0
+    for r in refs:
+        f = first_changes(r, model, state0, ctrl, n_sub)
+        if f is not None and int(f.sum()) > most:
+            best, most = r, int(f.sum())
+    return best
+
+
+def batch(model, ref, state0, ctrl, n_sub, threads=2, groups=4):
+    """States (B x T x nstate) at the samples of B rollouts of ``ctrl`` (B x (T-1) n_sub x nu,
+    per physics step) from ``state0`` (B x nstate), and the samples rolled out (all B together:
+    B (T - 1) for full rollouts).
+    Where ``ref`` (a :class:`Run` of ``model``, at least as long) starts where they all do and
+    shares their first controls, each restarts at ref's last checkpoint before its own first
+    changed step, with ref's warm start there, and takes ref's states before (a solver's
+    difference columns for keys near the release re-simulate only from there): the B are
+    sorted by that sample and rolled out in up to ``groups`` batches, each from its earliest
+    checkpoint. Else they roll out in full, cold started as :func:`rollout`. Either way the
+    states equal full rollouts bit for bit."""
+    state0 = np.ascontiguousarray(state0, dtype=float)
+    ctrl = np.ascontiguousarray(ctrl, dtype=float)
+    B, S = ctrl.shape[:2]
+    T = S // n_sub + 1
+    states = np.empty((B, T, state0.shape[1]))
+    first = first_changes(ref, model, state0, ctrl, n_sub)
+    if first is None:
+        states[:, 0] = state0
+        states[:, 1:] = _batched(model, state0, ctrl, None, n_sub, T - 1, threads)
+        return states, B * (T - 1)
+    ck = np.minimum(first // n_sub // ref.every, ref.warm.shape[0] - 1)  # each one's checkpoint
+    order = np.argsort(ck, kind="stable")
+    done = 0
+    for g in np.array_split(order, min(max(1, int(groups)), B)):
+        if g.size == 0:
+            continue
+        c = int(ck[g].min())
+        k0 = c * ref.every
+        if int(first[g].min()) >= S:  # unchanged: ref's throw
+            states[g] = ref.states[None, :T]
+            continue
+        done += g.size * (T - 1 - k0)
+        states[g, :k0 + 1] = ref.states[None, :k0 + 1]
+        states[g, k0 + 1:] = _batched(model, np.repeat(ref.states[k0][None], g.size, axis=0), ctrl[g][:, k0 * n_sub:],
+                                      np.repeat(ref.warm[c][None], g.size, axis=0), n_sub, T - 1 - k0, threads)
+    return states, done
+
+
+def _batched(model, state0, ctrl, warm, n_sub, n_samples, threads):
+    """(B x n_samples x nstate) states at the ends of the samples of one batched rollout."""
+    B = state0.shape[0]
+    nthread = threads if B > 1 else 0
+    nstep = n_samples * n_sub
+    out = np.empty((B, nstep, state0.shape[1]))
+    rollout_pool(nthread).rollout([model] * B, _datas(model, nthread), np.ascontiguousarray(state0),
+                                  np.ascontiguousarray(ctrl), nstep=nstep, state=out, skip_checks=True,
+                                  initial_warmstart=warm,
+                                  chunk_size=max(1, B // (2 * max(nthread, 1))) if B > 1 else None)
+    return out[:, n_sub - 1::n_sub]

@@ -133,6 +133,22 @@ class MyoArm:
         states, _, _ = MS.run(self.model, U, rate_hz, q0, qd0, base, threads=int(threads), full_state=True)
         return states[0] if one else states
 
+    def controls(self, U, rate_hz=100.0, q0=None, qd0=None, base=None):
+        """What :meth:`rollout` rolls out for ``U`` (B x T x muscles): ``sim.resume.Steps``
+        (per-physics-step controls (B x (T-1) n_sub x nu), initial full-physics states (B x
+        nstate), n_sub, the model)."""
+        from ..resume import Steps
+        from . import simulate as MS
+
+        U = np.asarray(U, dtype=float)
+        if base is not None and base.n_frames != U.shape[1]:
+            if base.n_frames < U.shape[1]:
+                raise SynergistError(f"myoarm: the trunk trajectory has {base.n_frames} frames, the "
+                                     f"excitations {U.shape[1]}")
+            base = base.head(U.shape[1])
+        _, _, n_sub, ctrl, state0 = MS._prepare(self.model, U, rate_hz, q0, qd0, base)
+        return Steps(ctrl, state0, n_sub, self.model)
+
     def angles(self, states):
         """The 7 arm coordinates (... x 7) rad of ``states`` (``spec.DOFS``)."""
         return np.asarray(states)[..., 1 + self.info.qadr]

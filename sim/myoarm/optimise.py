@@ -141,11 +141,10 @@ class KeyProblem:
             if self.cancel is not None and self.cancel():
                 raise Cancelled()
             v, C, a = self._parts(x)
-            states, _, _ = MS.run(self.model, a[None], self.rate_hz, self.q0, None, self.base,
-                                  threads=0, full_state=True)
+            run = MS.run_resumable(self.model, a, self.rate_hz, self.q0, None, self.base)
             self.rollouts += 1
-            q = states[0][:, 1 + MS.info(self.model).qadr]
-            self._cache = {key: {"v": v, "C": C, "a": a, "states": states[0], "q": q,
+            q = run.states[:, 1 + MS.info(self.model).qadr]
+            self._cache = {key: {"v": v, "C": C, "a": a, "states": run.states, "run": run, "q": q,
                                  "r": self._residual(q, C, a)}}
         return self._cache[key]
 
@@ -178,17 +177,24 @@ class KeyProblem:
             if s == 0:
                 q = MS.run(self.model, u, self.rate_hz, self.q0, None, self.base, threads=self.threads)[0]
             else:
-                q = self._run_from(ev, s, u[:, s:], inf)
+                q = self._run_from(ev, s, u, inf)
             self.rollouts += g.size * (self.T - s) / self.T
             for j, col in enumerate(g):
                 J[:, col] = (self._residual(q[j], parts[j][1], parts[j][2]) - ev["r"]) / hx[col]
         return J
 
-    def _run_from(self, ev, s, u_tail, inf):
-        """q (B x T x 7): nominal (``ev``) before frame s, then rolled out from its state at s."""
+    def _run_from(self, ev, s, u, inf):
+        """q (B x T x 7) of excitations ``u`` (B x T x muscles) equal to the nominal's (``ev``)
+        before frame s: the nominal's states up to its last checkpoint at or before s, then
+        rolled out from its state and solver warm start there (``sim.resume``: the columns then
+        differ from the nominal by the perturbation alone, not by a cold-started solver)."""
+        if u.shape[1] - s < 2:  # keys past the simulated frames (a user's key beyond the scene's end): no effect
+            return np.repeat(ev["q"][None], u.shape[0], axis=0)
+        run = ev["run"]
+        c = min(s // run.every, run.warm.shape[0] - 1)
+        s = c * run.every
+        u_tail = u[:, s:]
         B, Ts = u_tail.shape[:2]
-        if Ts < 2:  # keys past the simulated frames (a user's key beyond the scene's end): no effect
-            return np.repeat(ev["q"][None], B, axis=0)
         ctrl = np.zeros((B, Ts - 1, self.model.nu))
         ctrl[:, :, inf.muscles] = u_tail[:, :-1]
         ctrl = np.repeat(ctrl, self.n_sub, axis=1)
@@ -200,7 +206,8 @@ class KeyProblem:
         pool = rollout.rollout_pool(self.threads)
         state0 = np.repeat(ev["states"][s][None], B, axis=0)
         pool.rollout([self.model] * B, inf.data(self.threads), state0, ctrl, nstep=nstep, state=out,
-                     skip_checks=True, chunk_size=max(1, B // (2 * self.threads)))
+                     skip_checks=True, initial_warmstart=np.repeat(run.warm[c][None], B, axis=0),
+                     chunk_size=max(1, B // (2 * self.threads)))
         q = np.repeat(ev["q"][None], B, axis=0)
         q[:, s + 1:] = out[:, np.arange(1, Ts) * self.n_sub - 1][:, :, 1 + inf.qadr]
         return q

@@ -131,6 +131,21 @@ class ThesisArm:
         states = self.linear_rollout(rate_hz, q0, qd0, base, threads).run(U)
         return states[0] if one else states
 
+    def controls(self, U, rate_hz=100.0, q0=None, qd0=None, base=None):
+        """What :meth:`rollout` rolls out for ``U`` (B x T x 6): ``sim.resume.Steps`` (per-physics-step
+        controls (B x (T-1) n_sub x nu), initial full-physics states (B x nstate), n_sub, the model)."""
+        U = np.asarray(U, dtype=float)
+        if base is not None and base.n_frames != U.shape[1]:
+            if base.n_frames < U.shape[1]:
+                raise SynergistError(f"thesis arm: the trunk trajectory has {base.n_frames} frames, the "
+                                     f"excitations {U.shape[1]}")
+            base = base.head(U.shape[1])
+        roll = self.linear_rollout(rate_hz, q0, qd0, base, 0)
+        from ..resume import Steps
+
+        ctrl, state0 = roll.step_controls(U)
+        return Steps(ctrl, state0, roll.n_sub, roll.model)
+
     def angles(self, states):
         """Shoulder, elbow, wrist angles (... x 3) rad (relative to the trunk) of ``states``."""
         from . import simulate as S

@@ -117,11 +117,10 @@ class ArmRollout:
         full[..., self.info["muscles"]] = np.clip(u, 0.0, 1.0)
         return full
 
-    def run(self, ctrl):
-        """Roll out excitations ``ctrl`` (B x T x 6) in [0, 1]; returns states (B x T x nstate)
-        at the samples (state[:, 0] the initial state)."""
+    def step_controls(self, ctrl):
+        """(per-step controls (B x (T-1) n_sub x nu), initial states (B x nstate)) of :meth:`run`."""
         ctrl = np.asarray(ctrl, dtype=float)
-        B, T = ctrl.shape[:2]
+        T = ctrl.shape[1]
         state0 = self.initial_state(ctrl[:, 0])
         controls = np.repeat(self._controls(ctrl[:, :-1]), self.n_sub, axis=1)
         if self.base is not None:
@@ -129,6 +128,14 @@ class ArmRollout:
                 raise SynergistError(f"optimisation: the trunk trajectory has {self.base.n_frames} frames, "
                                      f"the excitations {T}")
             controls[:, :, self.info["base"]["act"]] = self._base_ctrl[None]
+        return controls, state0
+
+    def run(self, ctrl):
+        """Roll out excitations ``ctrl`` (B x T x 6) in [0, 1]; returns states (B x T x nstate)
+        at the samples (state[:, 0] the initial state)."""
+        ctrl = np.asarray(ctrl, dtype=float)
+        B, T = ctrl.shape[:2]
+        controls, state0 = self.step_controls(ctrl)
         nstep = (T - 1) * self.n_sub
         out = np.empty((B, nstep, self.info["nstate"]))
         self.pool.rollout([self.model] * B, self.datas, state0, controls, nstep=nstep,
