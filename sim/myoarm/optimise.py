@@ -15,8 +15,9 @@ savings make it cheap:
 
 - locality: a PCHIP key k moves the curve only from key k-2 on, so the perturbed throw is
   identical to the nominal one before that frame; the perturbations are sorted by that start
-  frame and rolled out in ``groups`` batches, each from the nominal state at its earliest
-  start (about 60 % of the full cost with 4 groups);
+  frame and rolled out in ``groups`` batches, each from the nominal's state and solver warm
+  start at its earliest start (``sim.resume`` checkpoints; 62 % of the full cost with 4
+  groups, 53 % with 16, optimise_keys' default);
 - Broyden: between fresh difference Jacobians (every ``refresh`` iterations), the Jacobian
   is updated by Broyden's rank-one rule from the step just taken (one rollout per iteration).
 
@@ -49,6 +50,7 @@ REG_EFFORT = 1e-4
 # degrees rather than by an r^2 whose denominator is near zero and would outweigh the rest.
 MIN_SPREAD_RAD = float(np.radians(2.0))
 FD_STEP = 1e-3
+MU_FACTOR = 10.0 ** 0.1  # mujoco.minimize's regulariser step after a rejected trial point (its default)
 
 
 def r2_at(q, idx, tq):
@@ -130,6 +132,15 @@ class KeyProblem:
         C = self.curves(v)
         return v, C, self.mmap.excitations(self.W, C)
 
+    def _parts_many(self, X):
+        """:meth:`_parts` of the B columns of ``X`` (N K x B), each curve's B variants in one
+        PCHIP (``sim.keys.curve_from_keys`` takes rows of key values): the same values."""
+        V = np.asarray(X, dtype=float).T.reshape(-1, self.N, self.K)
+        C = np.empty((V.shape[0], self.N, self.T))
+        for i in range(self.N):
+            C[:, i] = np.clip(K.curve_from_keys(self.frames[i], V[:, i], self.t_frames), 0.0, self.c_max[i])
+        return [(V[b], C[b], self.mmap.excitations(self.W, C[b])) for b in range(V.shape[0])]
+
     def _residual(self, q, C, a):
         r_q = ((q[self.idx] - self.tq) * self.row).T.ravel()
         r_q = np.where(np.isfinite(r_q), r_q, 10.0)
@@ -172,7 +183,7 @@ class KeyProblem:
             s = int(self.start[g].min())
             X = np.repeat(x[:, None], g.size, axis=1)
             X[g, np.arange(g.size)] += hx[g]
-            parts = [self._parts(X[:, j]) for j in range(g.size)]
+            parts = self._parts_many(X)
             u = np.stack([p[2] for p in parts])
             if s == 0:
                 q = MS.run(self.model, u, self.rate_hz, self.q0, None, self.base, threads=self.threads)[0]
@@ -250,7 +261,7 @@ class KeyProblem:
                 B = Xs.shape[1]
                 X = np.repeat(x[:, None], B, axis=1)
                 X[sel] = Xs
-                parts = [self._parts(X[:, b]) for b in range(B)]
+                parts = self._parts_many(X)
                 u = np.stack([p[2][s0:end + 1] for p in parts])
                 start = (MS.initial_state(self.model, self.q0, None, u[:, 0], self.base, B) if s0 == 0
                          else np.repeat(states[s0][None], B, axis=0))
@@ -315,7 +326,7 @@ class KeyProblem:
 
 def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, rate_hz=100.0, n_frames=None,
                   weights=None, reg_orig=REG_ORIG, reg_effort=REG_EFFORT, C_orig=None, q0=None, base=None,
-                  max_iter=15, ftol=1e-3, atol=1e-5, refresh=3, threads=2, groups=4, seed=0,
+                  max_iter=15, ftol=1e-3, atol=1e-5, refresh=3, threads=2, groups=16, seed=0,
                   march=False, window=4, step=2, lookahead=10, progress=None, cancel=None, c_max=None,
                   march_iter=6, screen=0, march_passes=1):
     """Optimise the c_i key values so that MyoArm's seven DoF hit the targets.
@@ -385,6 +396,7 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
 
     try:
         x, _ = mjmin.least_squares(x_start, prob.residual, bounds=[prob.lower, prob.upper], jacobian=jacobian,
+                                   mu_factor=MU_FACTOR,
                                    max_iter=max_iter, verbose=mjmin.Verbosity.SILENT, iter_callback=on_iter,
                                    xtol=1e-6, gtol=1e-10)
         message = f"{iters[0]} iterations (max_iter {max_iter})"

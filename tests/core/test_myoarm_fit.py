@@ -95,6 +95,10 @@ def test_grouped_jacobian_equals_full_differences(setup):
     a = MO.KeyProblem(model, mm, W, kf, true * 0.9, np.arange(T), q, q0=Q0, n_frames=T, groups=4)
     b = MO.KeyProblem(model, mm, W, kf, true * 0.9, np.arange(T), q, q0=Q0, n_frames=T, groups=1)
     x = a.x0()
+    X = x[:, None] + np.random.default_rng(3).uniform(-0.05, 0.05, (x.size, 5))
+    for (v1, C1, a1), col in zip(a._parts_many(X), X.T):  # the batched curves are the one-by-one ones
+        v2, C2, a2 = a._parts(col)
+        assert np.array_equal(v1, v2) and np.abs(C1 - C2).max() <= 1e-12 and np.abs(a1 - a2).max() <= 1e-12
     Ja, Jb = a.fd_jacobian(x), b.fd_jacobian(x)
     np.testing.assert_allclose(Ja, Jb, atol=1e-9)
     assert np.abs(Ja).max() > 0.5 and a.rollouts < b.rollouts
