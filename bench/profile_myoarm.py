@@ -145,7 +145,6 @@ def live_and_simulate(repeats):
 
 
 def optimise_real_clip():
-
     from synergist.analysis import angles
     from synergist.sim import keys as K
     from synergist.sim.arm import load_arm
