@@ -14,7 +14,8 @@ seed 0), targets and trunk from its markers (analysis.angles -> sim.myoarm.targe
    DoF) on planted targets (a MyoArm throw from known keys, start perturbed) and on the real
    clip (all 7 muscle-driven, and the thesis protocol: 4 DoF prescribed from the markers, 3
    muscle-driven), beside the thesis arm's ``sim.thesis.optimise.optimise_keys`` (3 DoF) on the same clip.
-Goal: optimisation <= 10 s on this 2-core machine (the thesis: 8 h).
+Goal: optimisation <= 10 s on this 2-core machine (the thesis: 8 h); issue 20's goal for the real
+clip is 2 s. The real clip also runs with the settings before issue 20 (old/new ratio).
 Run: ``.venv/bin/python bench/myoarm.py [--repeats 3]``.
 """
 
@@ -147,6 +148,18 @@ def main():
                                             q0=q0, base=base, max_iter=15, C_orig=Cc, march=True, lookahead=20), R)
     print(f"keyframes real clip (adapted MyoArm, march + global): {t_r:.2f} s  {orl.iterations} iterations  "
           f"{orl.rollouts:.0f} throw-equivalents\n  r2 before {fmt(orl.r2_before)}\n  r2 after  {fmt(orl.r2_after)}")
+    # the same before issue 20's changes: difference columns in 4 locality groups, mujoco.minimize's
+    # default regulariser step (the batched PCHIP and the warm-started columns stay: same values)
+    mu = MO.MU_FACTOR
+    MO.MU_FACTOR = 10.0 ** 0.1
+    try:
+        t_o, old = med(lambda: MO.optimise_keys(ad.model, mm, Wn, kf, Cc[:, kf], frames, q[frames], n_frames=T,
+                                                q0=q0, base=base, max_iter=15, C_orig=Cc, march=True, lookahead=20,
+                                                groups=4), R)
+    finally:
+        MO.MU_FACTOR = mu
+    print(f"  old settings (4 groups, regulariser step 10^0.1): {t_o:.2f} s  {old.rollouts:.0f} throw-equivalents  "
+          f"objective {old.objective_after:.4g} (new {orl.objective_after:.4g}); old/new {t_o / t_r:.2f}")
     # the same clip under the thesis protocol (METHOD.md 6: elv_angle, shoulder_rot, pro_sup, deviation follow
     # the markers; shoulder_elv, elbow_flexion, flexion muscle-driven), published muscles, keys up to 1 / max W
     karm = load_arm("myoarm", kinematic=KINEMATIC, **FAST)
