@@ -254,18 +254,23 @@ def _kinematics(model, qpos_t, rest, want_paths, muscle_names, chest_arm=None):
 
     from .....sim.myoarm import spec as Sp
 
-    data = mujoco.MjData(model)
     A0 = Sp.THORAX_AXES0
     clav = model.body("clavicle_r").id
     hum, ulna = model.body("humerus_r").id, model.body("ulna_r").id
     torso = model.body(Sp.BASE_BODY).id
     thorax = model.body("torso").id  # its axes are the ISB thorax's (as in sim/myoarm/targets.py)
-    data.qpos[:] = _rest_qpos(model, rest)
-    mujoco.mj_kinematics(model, data)
-    Rc0 = data.xmat[clav].reshape(3, 3).copy()
-    gh0 = data.xpos[hum].copy()
-    x0, X0 = data.xpos[torso].copy(), data.xmat[torso].reshape(3, 3).copy()
-    hum_len = float(np.linalg.norm(data.xpos[ulna] - data.xpos[hum]))
+    hit = _ARM.get("rest_pose")  # the model at the rig's rest pose: the same for every live update
+    if hit is not None and hit[0] is model and hit[1] is rest:
+        data, (Rc0, gh0, x0, X0, hum_len) = hit[2], hit[3]
+    else:
+        data = mujoco.MjData(model)
+        data.qpos[:] = _rest_qpos(model, rest)
+        mujoco.mj_kinematics(model, data)
+        Rc0 = data.xmat[clav].reshape(3, 3).copy()
+        gh0 = data.xpos[hum].copy()
+        x0, X0 = data.xpos[torso].copy(), data.xmat[torso].reshape(3, 3).copy()
+        hum_len = float(np.linalg.norm(data.xpos[ulna] - data.xpos[hum]))
+        _ARM["rest_pose"] = (model, rest, data, (Rc0, gh0, x0, X0, hum_len))
     T = qpos_t.shape[0]
     D = np.empty((T, 3, 3))
     R_th = np.empty((T, 3, 3))
@@ -377,7 +382,12 @@ def r2_per_dof(model, q, target_angles):
         return None
     from .....sim.myoarm import optimise as MO, targets as Tg
 
-    qt, _ = Tg.coordinates(model, target_angles)
+    hit = _ARM.get("target_q")  # live updates score against the same target again and again
+    if hit is not None and hit[0] is model and hit[1] is target_angles:
+        qt = hit[2]
+    else:
+        qt, _ = Tg.coordinates(model, target_angles)
+        _ARM["target_q"] = (model, target_angles, qt)
     ok = np.flatnonzero(np.all(np.isfinite(qt), axis=1))
     if ok.size < 2:
         return None
