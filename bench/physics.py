@@ -10,7 +10,9 @@ torque (N m: the inverse dynamics' peak in arm cocking, where the literature rep
 simulated muscles' own there, and the inverse dynamics' peak over the throwing phase) and the
 recorded maximum external rotation (deg). The recorded hand marker is also
 measured directly (``analysis.hand_marker.recorded_hand``: peak and release speed).
-Run: ``.venv/bin/python bench/physics.py [--pitch 000870] [--out DIR]``.
+Each pitch runs a second time with the key optimisation's settings before issue 20 (old/new
+wall time; ``--no-old`` skips it). Run: ``.venv/bin/python bench/physics.py [--pitch 000870]
+[--out DIR] [--no-old]``.
 """
 
 import argparse
@@ -28,7 +30,8 @@ DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "real-th
 PITCHES = ["000870_003252_74_195_002_FF_808.c3d", "001002_003132_72_216_001_FF_924.c3d"]
 # the dataset's "points of interest" (README): peak internal-rotation and elbow-extension velocity, deg/s
 DATASET = {"000870": {"ir": 4494.0, "ext": 2759.7}, "001002": {"ir": 4590.5, "ext": 2536.7}}
-GOAL_S = 60.0
+GOAL_S = 60.0       # s per pitch (issue 22)
+GOAL_FAST_S = 30.0  # s per pitch (issue 20)
 
 
 def _get(block, key, which):
@@ -46,6 +49,8 @@ def main():
     ap.add_argument("--pitch", action="append", default=None,
                     help="a file name or its first digits (repeatable; default: both pitches)")
     ap.add_argument("--out", default=None, help="keep the outputs under this folder (default: a temporary one)")
+    ap.add_argument("--no-old", action="store_true",
+                    help="skip the second run of each pitch with the settings before issue 20")
     args = ap.parse_args()
     names = [p for p in PITCHES if not args.pitch or any(p.startswith(s) for s in args.pitch)]
     if not names:
@@ -66,9 +71,14 @@ def main():
             t0 = time.perf_counter()
             report = motion_files(src, out, model="myoarm")
             wall = time.perf_counter() - t0
+        old = None if args.no_old else _old_wall(src)
         ph = report.get("physics")
         ref = DATASET[name[:6]]
         rows.append((name[:6], hand, ph, ref, wall))
+        if old is not None:
+            print(f"{name}: settings before issue 20 (4 locality groups, regulariser step 10^0.1): {old[0]:.1f} s "
+                  f"(old/new {old[0] / wall:.2f}); refinement score {old[1]:.4g} (new "
+                  f"{report['refinement']['score']:.4g})", flush=True)
         print(f"{name}: {wall:.1f} s, hand marker {'+'.join(hand.markers)} ({hand.side}) peak "
               f"{hand.peak_speed_m_s:.2f} m/s at {hand.peak_s:.3f} s, release {hand.release_speed_m_s:.2f} m/s "
               f"at {hand.release_s:.3f} s; physics block {'present' if ph else 'missing'}", flush=True)
@@ -98,7 +108,28 @@ def main():
           "external rotation, where the literature reports 67 +- 11 N m, Fleisig 1995; sim: the simulated muscles' "
           "own there; phase: the whole throwing phase); MER: max external rotation")
     worst = max(r[-1] for r in rows)
-    print(f"\ngoal {GOAL_S:g} s per pitch: {'met' if worst <= GOAL_S else 'missed'} (slowest {worst:.1f} s)")
+    print(f"\ngoal {GOAL_S:g} s per pitch (issue 22): {'met' if worst <= GOAL_S else 'missed'} (slowest {worst:.1f} s); "
+          f"goal {GOAL_FAST_S:g} s (issue 20): " + ", ".join(f"{r[0]} {'met' if r[-1] <= GOAL_FAST_S else 'missed'}"
+                                                           for r in rows))
+
+
+def _old_wall(src):
+    """(wall s, refinement score) of ``motion_files`` with the key optimisation's settings before
+    issue 20: difference columns in 4 locality groups, mujoco.minimize's default regulariser step."""
+    import functools
+
+    from synergist.sim.myoarm import optimise as MO
+    from synergist.workflows.motion_synergies import motion_files
+
+    keep = MO.optimise_keys, MO.MU_FACTOR
+    MO.optimise_keys, MO.MU_FACTOR = functools.partial(MO.optimise_keys, groups=4), 10.0 ** 0.1
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            rep = motion_files(src, tmp, model="myoarm")
+            return time.perf_counter() - t0, rep["refinement"]["score"]
+    finally:
+        MO.optimise_keys, MO.MU_FACTOR = keep
 
 
 if __name__ == "__main__":
