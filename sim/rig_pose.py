@@ -375,12 +375,10 @@ def hemisphere_continuous(q):
 
 def quaternions(R):
     """Unit quaternions (T x 4, w x y z, hemisphere continuous over T) of rotations R (T x 3 x 3).
-    Rotations orthonormal to 1e-6 (products of a rig's float32 rest matrices) skip scipy's
-    orthogonalisation (an SVD per matrix; the quaternions differ by < 1e-6)."""
-    R = np.asarray(R, dtype=float)
-    err = np.abs(np.einsum("tji,tjk->tik", R, R) - np.eye(3)).max() if R.size else 0.0
-    rot = Rotation.from_matrix(R, assume_valid=bool(err < 1e-6 and np.all(np.linalg.det(R) > 0)))
-    return hemisphere_continuous(rot.as_quat()[:, [3, 0, 1, 2]])
+    (scipy orthogonalises each matrix first: a rig's float32 rest matrices are not exactly
+    orthonormal. Skipping that, ``assume_valid``, moved the baked values by 1e-7, enough to
+    send From Motion's MyoArm refinement elsewhere on bpy 4.2-5.2.)"""
+    return hemisphere_continuous(Rotation.from_matrix(np.asarray(R, dtype=float)).as_quat()[:, [3, 0, 1, 2]])
 
 
 # ---------------------------------------------------------------- left arms

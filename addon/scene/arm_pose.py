@@ -102,12 +102,16 @@ def new_action(rig, name, names):
     return action
 
 
-def bake(rig, drv, local, frames, action, rest=None, fast=False):
+def bake(rig, drv, local, frames, action, rest=None, fast=False, keep=0, previous=None, cache=None):
     """Key ``local`` {segment: T x 3 x 3 local rotations} on the bones ``drv`` {segment: name}
     at scene ``frames`` into ``action`` (LINEAR, each bone's own rotation mode). ``rest``: the
     RestArm the rotations were computed on (a mirrored left arm's are turned back first).
     ``fast`` (live updates): curves that already hold one key per frame get only their key
-    coordinates rewritten (``fcurves.set_key_values``)."""
+    coordinates rewritten (``fcurves.set_key_values``). ``cache`` (a dict, filled): each bone's
+    quaternions and values of this bake. ``previous`` (the ``cache`` of an earlier bake whose
+    first ``keep`` frames' rotations equal these, e.g. the last live update's): those frames'
+    quaternions and values are taken from it and the rest continue from them, the same values
+    as converting every frame."""
     frames = np.asarray(frames, dtype=float)
     if rest is not None:
         local = RP.unmirror_local(rest, local)
@@ -115,7 +119,19 @@ def bake(rig, drv, local, frames, action, rest=None, fast=False):
         pb = rig.pose.bones[name]
         mode = pb.rotation_mode
         path, k = armature.rotation_channels(mode)
-        values = armature.quats_to_values(RP.quaternions(local[seg]), mode)
+        old = previous.get(name) if previous is not None and keep else None
+        if old is not None and old[2] == mode and old[0].shape[0] == frames.size and 0 < keep < frames.size:
+            q_new = RP.hemisphere_continuous(np.concatenate([old[0][keep - 1:keep],
+                                                             RP.quaternions(local[seg][keep:])]))[1:]
+            quats = np.concatenate([old[0][:keep], q_new])
+            values = np.concatenate([old[1][:keep], armature.quats_to_values(q_new, mode, after=old[1][keep - 1])])
+        elif old is not None and old[2] == mode and old[0].shape[0] == frames.size and keep >= frames.size:
+            quats, values = old[0], old[1]
+        else:
+            quats = RP.quaternions(local[seg])
+            values = armature.quats_to_values(quats, mode)
+        if cache is not None:
+            cache[name] = (quats, values, mode)
         for i in range(k):
             fc = fcurves.ensure(action, f'pose.bones["{name}"].{path}', index=i, group=name, id_data=rig)
             if fast:

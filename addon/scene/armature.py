@@ -637,10 +637,22 @@ def keyed_frames(bmap, action):
     return np.array(sorted(frames), dtype=float)
 
 
-def quats_to_values(quats, rotation_mode):
+def quats_to_values(quats, rotation_mode, after=None):
     """Rotation values (T x 3 or T x 4) in ``rotation_mode`` for unit quaternions (T x 4),
-    continuous over T (quaternion hemisphere and Euler branch follow the previous frame)."""
+    continuous over T (quaternion hemisphere and Euler branch follow the previous frame);
+    ``after``: the values of the frame before the first (the rest of a clip whose start is
+    kept), which the first frame follows."""
     q = np.atleast_2d(np.asarray(quats, dtype=float)).copy()
+    if after is not None and rotation_mode != "AXIS_ANGLE":
+        lead = np.asarray(after, dtype=float)[None]
+        if rotation_mode == "QUATERNION":
+            return RP.hemisphere_continuous(np.concatenate([lead, q]))[1:]
+        rotation_channels(rotation_mode)
+        out, prev = [], mathutils.Euler(tuple(lead[0]), rotation_mode)
+        for row in q:
+            prev = mathutils.Quaternion(row).to_euler(rotation_mode, prev)
+            out.append(tuple(prev))
+        return np.array(out).reshape(-1, 3)
     if rotation_mode == "QUATERNION":
         return RP.hemisphere_continuous(q)
     if rotation_mode == "AXIS_ANGLE":

@@ -50,12 +50,11 @@ REG_EFFORT = 1e-4
 # degrees rather than by an r^2 whose denominator is near zero and would outweigh the rest.
 MIN_SPREAD_RAD = float(np.radians(2.0))
 FD_STEP = 1e-3
-# The global solve's regulariser step after a rejected trial point (mujoco.minimize's default is
-# 10^0.1). Each rejection costs one whole single-threaded throw; with 10^0.3 the bench's real clip
-# (bench/myoarm.py) reached objective 11.68 in 11.3 s against 11.71 in 14.6 s, the shared pitches'
-# refinement scores 1.17 / 0.91 against 1.46 / 0.86 in 20-25 % less time. The march's window
-# solves keep the default (with 10^0.3 there the real clip stopped at 14.7).
-MU_FACTOR = 10.0 ** 0.3
+# The global solve's regulariser step after a rejected trial point: mujoco.minimize's default.
+# Each rejection costs a whole single-threaded throw. 10^0.3 was tried: 20-25 % less time on the
+# bench's real clip and the shared pitches' refinement, but From Motion's MyoArm clip fitted its
+# wrist with r^2 0.41 instead of 0.73 (bpy 4.2), and pitch 001002's score went 0.86 -> 0.91.
+MU_FACTOR = 10.0 ** 0.1
 
 
 def r2_at(q, idx, tq):

@@ -44,8 +44,19 @@ def _resumed_updates_equal_full(scene, obj, fields):
                 assert gap <= 1e-9, (f, k, gap)
             assert np.abs(out.run.states - full.run.states).max() <= 1e-9
             assert np.abs(out.run.states - first.run.states).max() > 1e-6  # the edit moved the arm
+        # the keys the resumed updates baked (spliced quaternions and values) are a full Simulate's
+        s = scene.synergist_sim
+        rig = scene.synergist.armature
+        live_keys = {(fc.data_path, fc.array_index): fcurves.read_keys(fc)[1].copy()
+                     for fc in fcurves.all_fcurves(s.sim_action, rig) if fc.data_path.startswith("pose.bones")}
     finally:
         live.disable()
+    action, _ = simulate_scene.simulate_scene(scene)
+    full_keys = {(fc.data_path, fc.array_index): fcurves.read_keys(fc)[1]
+                 for fc in fcurves.all_fcurves(action, rig) if fc.data_path.startswith("pose.bones")}
+    assert live_keys.keys() == full_keys.keys() and live_keys
+    for k in live_keys:
+        np.testing.assert_allclose(live_keys[k], full_keys[k], atol=1e-6, err_msg=str(k))
 
 
 def test_thesis_live_update_resumes_and_equals_a_full_simulation():

@@ -62,15 +62,18 @@ MyoInputs.__doc__ = ("Plain inputs of a MyoArm bake: the rig's bones (armature.A
                      "posed by it, as Optimise gathers its targets), or None without a target; kinematic: the DoF "
                      "prescribed from the target (the panel's protocol, :data:`PROTOCOLS`), prescribed_angles: the "
                      "target's ISB angles at the simulation frames they follow (None when nothing is prescribed).")
-MyoOutput = namedtuple("MyoOutput", "q local paths seconds r2 report sim_seconds angles run poses",
-                       defaults=(None, None))
+MyoOutput = namedtuple("MyoOutput", "q local paths seconds r2 report sim_seconds angles run poses keep baked",
+                       defaults=(None, None, 0, None))
 MyoOutput.__doc__ = ("q (T x 7 rad, MoBL coordinates at the scene frames), local {segment: T x 3 x 3}, "
                      "paths {muscle: T x K x 3 armature-space m} or None, seconds (s, all of compute), "
                      "r2 {MyoArm DoF: r^2} against the target Action's arm pose at every scene frame where it is "
                      "defined (MyoArm's 7 coordinates, sim.myoarm.targets.coordinates), or None; report (muscle map), sim_seconds (s, the rollout alone), angles {ISB dof: (T,) rad} "
                      "baked (shoulder from the model's humerus-thorax rotation, the rest by the relations of analysis/angles); "
                      "run (sim.resume.Run: the rollout with its checkpoints, for the next live update) and poses "
-                     "(clavicle and humerus-thorax rotations per frame, re-used where the rollout did not change).")
+                     "(clavicle and humerus-thorax rotations per frame, re-used where the rollout did not change), "
+                     "keep (the first frames whose rotations equal the previous output's: 0 for a full simulation), "
+                     "baked ({'now': filled by apply with each bone's quaternions and values, 'prev': the previous "
+                     "output's 'now'}).")
 
 _ARM = {}
 R2_KEY = "synergist_r2"  # JSON {MyoArm DoF: r^2} of the last Simulate, on the sim Action
@@ -371,7 +374,8 @@ def compute(inp, progress=None, model=None, previous=None):
         local = RP.local_rotations(inp.rest, angles, clavicle=D)
     progress(1.0, "done")
     return MyoOutput(q, local, paths, time.perf_counter() - t0, r2_per_dof(a.model, q, inp.target_angles),
-                     mm.report(), sim_s, angles, run, (D, R_th))
+                     mm.report(), sim_s, angles, run, (D, R_th), keep,
+                     {"now": {}, "prev": previous.baked["now"] if keep and previous.baked is not None else None})
 
 
 def r2_per_dof(model, q, target_angles):
@@ -462,7 +466,10 @@ def apply(scene, inp, out, rebuild=True):
     action = s.sim_action if not rebuild else None
     if action is None or action.name != common.sim_action_name(rig):
         action = _new_sim_action(rig, inp, list(drv.values()))
-    arm_pose.bake(rig, drv, out.local, inp.frames, action, inp.rest, fast=not rebuild)
+    baked = out.baked or {}
+    prev = None if rebuild else baked.get("prev")
+    arm_pose.bake(rig, drv, out.local, inp.frames, action, inp.rest, fast=not rebuild,
+                  keep=out.keep if prev is not None else 0, previous=prev, cache=baked.get("now"))
     action["synergist_model"] = "myoarm"
     action["synergist_rest_pose"] = inp.rest.describe()
     action["synergist_convention"] = RP.CONVENTION
