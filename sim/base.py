@@ -195,6 +195,16 @@ def from_joint_angles(ja, t_out_s, model_ij_m, axes0, cutoff_hz=10.0):
     return from_thorax(o, R, rate_hz, model_ij_m, axes0, cutoff_hz=cutoff_hz)
 
 
+def for_frames(base, n_frames, who):
+    """``base`` cut to its first ``n_frames`` (a rollout up to the release uses the first frames);
+    None stays None; a shorter trajectory is a one-line error naming ``who``."""
+    if base is None or base.n_frames == n_frames:
+        return base
+    if base.n_frames < n_frames:
+        raise SynergistError(f"{who}: the trunk trajectory has {base.n_frames} frames, the excitations {n_frames}")
+    return base.head(n_frames)
+
+
 def at_rest(n_frames, rate_hz):
     """A base that does not move (the fixed-trunk case), ``n_frames`` samples."""
     z = np.zeros((int(n_frames), len(BASE_DOFS)))

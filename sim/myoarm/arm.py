@@ -9,6 +9,7 @@ pipeline's (``motion-synergies --model myoarm``) is that with ``defaults.MYOARM_
 import numpy as np
 
 from ...errors import SynergistError
+from ..base import for_frames
 
 
 def motion_build(kinematic=None):
@@ -125,11 +126,7 @@ class MyoArm:
         U = np.asarray(U, dtype=float)
         one = U.ndim == 2
         U = U[None] if one else U
-        if base is not None and base.n_frames != U.shape[1]:  # e.g. the throw up to release only
-            if base.n_frames < U.shape[1]:
-                raise SynergistError(f"myoarm: the trunk trajectory has {base.n_frames} frames, the "
-                                     f"excitations {U.shape[1]}")
-            base = base.head(U.shape[1])
+        base = for_frames(base, U.shape[1], "myoarm")  # e.g. the throw up to release only
         states, _, _ = MS.run(self.model, U, rate_hz, q0, qd0, base, threads=int(threads), full_state=True)
         return states[0] if one else states
 
@@ -141,11 +138,7 @@ class MyoArm:
         from . import simulate as MS
 
         U = np.asarray(U, dtype=float)
-        if base is not None and base.n_frames != U.shape[1]:
-            if base.n_frames < U.shape[1]:
-                raise SynergistError(f"myoarm: the trunk trajectory has {base.n_frames} frames, the "
-                                     f"excitations {U.shape[1]}")
-            base = base.head(U.shape[1])
+        base = for_frames(base, U.shape[1], "myoarm")  # e.g. the throw up to release only
         _, _, n_sub, ctrl, state0 = MS._prepare(self.model, U, rate_hz, q0, qd0, base)
         return Steps(ctrl, state0, n_sub, self.model)
 

@@ -9,6 +9,7 @@ first use) rides on it, its three hinges relative to the thorax.
 import numpy as np
 
 from ...errors import SynergistError
+from ..base import for_frames
 
 
 class ThesisArm:
@@ -123,11 +124,7 @@ class ThesisArm:
         U = np.asarray(U, dtype=float)
         one = U.ndim == 2
         U = U[None] if one else U
-        if base is not None and base.n_frames != U.shape[1]:
-            if base.n_frames < U.shape[1]:
-                raise SynergistError(f"thesis arm: the trunk trajectory has {base.n_frames} frames, the "
-                                     f"excitations {U.shape[1]}")
-            base = base.head(U.shape[1])
+        base = for_frames(base, U.shape[1], "thesis arm")  # e.g. the throw up to release only
         states = self.linear_rollout(rate_hz, q0, qd0, base, threads).run(U)
         return states[0] if one else states
 
@@ -135,11 +132,7 @@ class ThesisArm:
         """What :meth:`rollout` rolls out for ``U`` (B x T x 6): ``sim.resume.Steps`` (per-physics-step
         controls (B x (T-1) n_sub x nu), initial full-physics states (B x nstate), n_sub, the model)."""
         U = np.asarray(U, dtype=float)
-        if base is not None and base.n_frames != U.shape[1]:
-            if base.n_frames < U.shape[1]:
-                raise SynergistError(f"thesis arm: the trunk trajectory has {base.n_frames} frames, the "
-                                     f"excitations {U.shape[1]}")
-            base = base.head(U.shape[1])
+        base = for_frames(base, U.shape[1], "thesis arm")  # e.g. the throw up to release only
         roll = self.linear_rollout(rate_hz, q0, qd0, base, 0)
         from ..resume import Steps
 
