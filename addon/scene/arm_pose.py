@@ -52,14 +52,14 @@ def rest_arm(rig, ab, side="R"):
             if anc.name in by_name:
                 parent_seg, parent_rest = by_name[anc.name], _m3(anc)
                 break
-        bones[seg] = RP.BoneRest(name, _m3(b), np.array(b.head_local), np.array(b.tail_local), parent_rest, parent_seg)
+        bones[seg] = RP.BoneRest(name, _m3(b), np.array(b.head_local, dtype=float), np.array(b.tail_local, dtype=float), parent_rest, parent_seg)
     chest = chest_rest = None
     if ab.chest:
         c = data[ab.chest]
-        chest, chest_rest = (np.array(c.head_local), np.array(c.tail_local)), _m3(c)
+        chest, chest_rest = (np.array(c.head_local, dtype=float), np.array(c.tail_local, dtype=float)), _m3(c)
     knuckles = None
     if ab.index and ab.pinky:
-        knuckles = (np.array(data[ab.index].head_local), np.array(data[ab.pinky].head_local))
+        knuckles = (np.array(data[ab.index].head_local, dtype=float), np.array(data[ab.pinky].head_local, dtype=float))
     if side == "L":
         return RP.mirrored(bones, chest=chest, knuckles=knuckles, chest_rest=chest_rest)
     return RP.rest_arm(bones, chest=chest, knuckles=knuckles, chest_rest=chest_rest)

@@ -336,7 +336,7 @@ def hinge_axes_world(bmap):
     rows = []
     for name, a in zip(bmap.bones, bmap.axes):
         m = bmap.rig.matrix_world.to_3x3() @ bmap.rig.data.bones[name].matrix_local.to_3x3()
-        v = np.array(m @ mathutils.Vector(a))
+        v = np.array(m @ mathutils.Vector(a), dtype=float)
         rows.append(v / np.linalg.norm(v))
     return np.array(rows)
 
@@ -370,12 +370,12 @@ def _unit(v):
 
 def _rest_frame(rig, name):
     """The bone's rest orientation in world space (3 x 3, orthonormal columns: local X, Y, Z)."""
-    m = np.array(rig.matrix_world.to_3x3() @ rig.data.bones[name].matrix_local.to_3x3())
+    m = np.array(rig.matrix_world.to_3x3() @ rig.data.bones[name].matrix_local.to_3x3(), dtype=float)
     return m / np.linalg.norm(m, axis=0, keepdims=True)
 
 
 def _head(rig, name):
-    return np.array(rig.matrix_world @ rig.data.bones[name].head_local)
+    return np.array(rig.matrix_world @ rig.data.bones[name].head_local, dtype=float)
 
 
 def body_axes(rig, arm, other=None, side="R"):
@@ -387,7 +387,7 @@ def body_axes(rig, arm, other=None, side="R"):
     up = np.array([0.0, 0.0, 1.0])
     if arm.chest:
         b = rig.data.bones[arm.chest]
-        up = _unit(np.array(mw @ b.tail_local) - np.array(mw @ b.head_local))
+        up = _unit(np.array(mw @ b.tail_local, dtype=float) - np.array(mw @ b.head_local, dtype=float))
     lat = None
     if other:
         lat = _head(rig, arm.upper_arm) - _head(rig, other)

@@ -192,7 +192,7 @@ def release_frame(scene, rig, source, hand_bone, given, inp, per_sample):
         raise SynergistError(f"{THROW_OP}: the clip {lo}-{hi} of {source.name} is too short for a release")
     frames = np.arange(lo, hi + 1)
     tails = np.array(sample_rig(scene, rig, source, frames,
-                                lambda ev: np.array(ev.matrix_world @ ev.pose.bones[hand_bone].tail)))
+                                lambda ev: np.array(ev.matrix_world @ ev.pose.bones[hand_bone].tail, dtype=float)))
     speed = np.linalg.norm(tails[2:] - tails[:-2], axis=1)
     return int(frames[1 + int(np.argmax(speed))])
 
@@ -481,13 +481,13 @@ def turn_rig(rig, action, frames, turn):
     from . import armature
     from ..bridge import fcurves
 
-    mw = np.array(rig.matrix_world)
+    mw = np.array(rig.matrix_world, dtype=float)
     X_arm = np.linalg.inv(mw) @ np.asarray(turn, dtype=float) @ mw
     frames = np.asarray(frames, dtype=float)
     for pb in rig.pose.bones:
         if pb.parent is not None:
             continue
-        L = np.array(pb.bone.matrix_local)
+        L = np.array(pb.bone.matrix_local, dtype=float)
         X = mathutils.Matrix((np.linalg.inv(L) @ X_arm @ L).tolist())
         rpath, k = armature.rotation_channels(pb.rotation_mode)
         quats = armature.values_to_quats(_channel(rig, action, pb.name, rpath, k, frames), pb.rotation_mode)

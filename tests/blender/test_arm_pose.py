@@ -146,6 +146,10 @@ def test_any_rig_takes_the_angles_as_blender_evaluates_them(empty_scene, kind):
     assert (ab.clavicle, ab.chest) == (want_clav[kind], want_chest[kind])
     rest = arm_pose.rest_arm(rig, ab)
     assert rest.pose_kind == {"rigify": "A-pose", "cmu": "T-pose", "mixamo": "T-pose", "demo": "arms down"}[kind]
+    # float64 on every Blender: bpy 5.x's mathutils hands numpy float32 (4.x float64), and the arithmetic done
+    # in float32 sent From Motion's MyoArm fit elsewhere on 5.0 than on 4.2 from the same clip
+    for b in rest.bones.values():
+        assert b.head.dtype == np.float64 and b.tail.dtype == np.float64 and b.rest.dtype == np.float64
     rng = np.random.default_rng(3)
     n = 12
     lo = np.radians([-40, 10, -60, 5, 0, -50, -15])

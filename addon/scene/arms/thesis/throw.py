@@ -126,9 +126,9 @@ def chain_sample(sim):
     (``throw.sample_rig`` calls it at each gathered frame, main thread)."""
 
     def fn(ev):
-        mw = np.array(ev.matrix_world)
-        return ([mw @ np.array(ev.pose.bones[b].matrix) for b in sim.bones],
-                [np.array(ev.pose.bones[b].matrix_basis) for b in sim.bones])
+        mw = np.array(ev.matrix_world, dtype=float)
+        return ([mw @ np.array(ev.pose.bones[b].matrix, dtype=float) for b in sim.bones],
+                [np.array(ev.pose.bones[b].matrix_basis, dtype=float) for b in sim.bones])
 
     return fn
 
@@ -160,4 +160,4 @@ def _matrix_quat(R):
     """Unit quaternion (w x y z) of the rotation matrix ``R`` (3 x 3)."""
     import mathutils
 
-    return np.array(mathutils.Matrix(np.asarray(R).tolist()).to_quaternion())
+    return np.array(mathutils.Matrix(np.asarray(R).tolist()).to_quaternion(), dtype=float)
