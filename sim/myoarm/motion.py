@@ -23,6 +23,7 @@ as measured in myo-sim 0.2.3): elv_angle's torque was 533 N m rms (shoulder_elv 
 A prescribed DoF (``Options.kinematic``) is set from the base trajectory's columns 6.. here too.
 """
 
+import copy
 import time
 
 import mujoco
@@ -122,6 +123,18 @@ def inverse_dynamics(model, q, rate_hz, base=None, cutoff_hz=None):
     return res
 
 
+def discrete_inverse_model(model):
+    """A copy of ``model`` whose ``mj_inverse`` is that of its discrete step (MuJoCo's
+    ``mjENBL_INVDISCRETE``): the generalised forces that make one step of ``model``'s integrator
+    (Euler, with the joint damping integrated implicitly) produce the given acceleration. The
+    continuous inverse overstates that acceleration by h D / M on light segments: with MyoArm's
+    joint damping (myo-sim: 0.25 N m s/rad on the wrist) and a 5 ms step, the computed muscle
+    control's wrist moved at 0.6 of the acceleration it asked for."""
+    out = copy.copy(model)
+    out.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_INVDISCRETE)
+    return out
+
+
 def _torque_map(model, data, act_ids, G):
     mujoco.mj_fwdPosition(model, data)
     mujoco.mj_fwdVelocity(model, data)
@@ -196,7 +209,8 @@ def track(model, q_target, rate_hz, W=None, base=None, omega_hz=4.0, weight=SO.T
             raise SynergistError(f"myoarm tracking: the trunk has {base.n_frames} frames, the targets {T}")
         base_ctrl = base.controls(n_sub, model.opt.timestep)
     sim = mujoco.MjData(model)
-    probe = mujoco.MjData(model)
+    discrete = discrete_inverse_model(model)
+    probe = mujoco.MjData(discrete)
     pred = mujoco.MjData(model)
     state = np.empty(mujoco.mj_stateSize(model, _FULL))
     u = np.zeros((T, nm))
@@ -218,7 +232,7 @@ def track(model, q_target, rate_hz, W=None, base=None, omega_hz=4.0, weight=SO.T
         spread(model, probe, qk, qdk, acc, base, k)
         if src is not None:
             probe.qpos[:], probe.qvel[:] = src.qpos, src.qvel
-        mujoco.mj_inverse(model, probe)
+        mujoco.mj_inverse(discrete, probe)
         G = coupling_jacobian(model, probe)
         tau = G.T @ probe.qfrc_inverse
         A, c0 = _torque_map(model, probe, inf.muscles, G)

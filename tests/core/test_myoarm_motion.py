@@ -82,6 +82,40 @@ def test_tracking_with_one_physics_step_per_sample_looks_ahead_and_replays_exact
     assert min(tr.r2[d] for d in ("shoulder_elv", "elbow_flexion")) > 0.9, tr.r2
 
 
+def test_the_tracking_asks_for_the_acceleration_one_euler_step_then_makes(fast):
+    """sim.myoarm.motion.discrete_inverse_model: forces from its mj_inverse, applied over one step
+    of the model, give the requested acceleration; the continuous inverse's fall short where the
+    joint damping (integrated implicitly by Euler) is large beside the segment's inertia (wrist)."""
+    m = fast[0]
+    disc = MM.discrete_inverse_model(m)
+    assert disc.opt.enableflags & mujoco.mjtEnableBit.mjENBL_INVDISCRETE and not (
+        m.opt.enableflags & mujoco.mjtEnableBit.mjENBL_INVDISCRETE)  # the model itself is left as it was
+    inf = MSim.info(m)
+    rng = np.random.default_rng(3)
+    q = np.array([0.3, 0.6, 0.0, 1.2, 0.0, 0.0, 0.2])
+    qd = rng.normal(0.0, 2.0, 7)
+    qdd = rng.normal(0.0, 50.0, 7)  # rad/s^2
+    import copy
+
+    bare = copy.copy(m)  # the muscles' (passive) and the base servos' forces off: qfrc_applied alone drives
+    bare.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+    errs = {}
+    for label, model in (("discrete", disc), ("continuous", m)):
+        d = mujoco.MjData(model)
+        MM.spread(m, d, q, qd, qdd)
+        mujoco.mj_inverse(model, d)
+        step = mujoco.MjData(bare)
+        step.qpos[:], step.qvel[:] = d.qpos, d.qvel
+        step.qfrc_applied[:] = d.qfrc_inverse
+        v0 = step.qvel.copy()
+        mujoco.mj_step(bare, step)
+        achieved = (step.qvel - v0)[inf.vadr] / m.opt.timestep
+        errs[label] = np.abs(achieved - qdd) / (np.abs(qdd) + 1.0)
+    assert errs["discrete"].max() < 1e-6, errs
+    wrist = Sp.DOFS.index("flexion")
+    assert errs["continuous"][wrist] > 0.1, errs  # measured 1.8 (0.16-1.2 elsewhere) with myo-sim's damping
+
+
 def test_tracking_with_several_steps_per_sample_replays_exactly():
     m, _, q, _, _ = _planted(250.0)  # published 2 ms, coupled girdle: two steps per sample
     tr = MM.track(m, q, 250.0, omega_hz=4.0)
