@@ -107,6 +107,20 @@ def main():
     print("IRt: shoulder internal-rotation torque, inverse dynamics of the recording (cock: arm cocking, to max "
           "external rotation, where the literature reports 67 +- 11 N m, Fleisig 1995; sim: the simulated muscles' "
           "own there; phase: the whole throwing phase); MER: max external rotation")
+    big4 = ("elv_angle", "shoulder_elv", "shoulder_rot", "elbow_flexion")
+    print("\nwhy the throw falls short (physics.capacity): muscles at full activation (fitted strength) against the "
+          "inverse dynamics, rms shortfall N m before release / within release +- 25 ms / after; the all-muscle "
+          "feedback pass's first frame > 15 deg off, ms before release")
+    for pid, hand, ph, ref, wall in rows:
+        cap = (ph or {}).get("capacity") or {}
+        sh, lost = cap.get("capacity_shortfall_n_m") or {}, cap.get("feedback_tracking_lost_s") or {}
+        cells = []
+        for d in big4:
+            v = sh.get(d) or {}
+            t = lost.get(d)
+            cells.append(f"{d} {_f(v.get('before_release'))}/{_f(v.get('release'))}/{_f(v.get('after_release'))} "
+                         f"lost {'never' if t is None else f'{-t * 1000:.0f}'}")
+        print(f"   {pid}  " + "; ".join(cells) if cap else f"   {pid}  missing")
     worst = max(r[-1] for r in rows)
     print(f"\ngoal {GOAL_S:g} s per pitch (issue 22): {'met' if worst <= GOAL_S else 'missed'} (slowest {worst:.1f} s); "
           f"goal {GOAL_FAST_S:g} s (issue 20): " + ", ".join(f"{r[0]} {'met' if r[-1] <= GOAL_FAST_S else 'missed'}"

@@ -75,6 +75,13 @@ def run(args):
     if phys.get("kinematic_ceiling_m_s") is not None:
         print(f"kinematic ceiling {phys['kinematic_ceiling_m_s']:.2f} m/s (hand speed at release with the recorded "
               "targets played back exactly, no muscles)")
+    cap = phys.get("capacity") or {}
+    if cap.get("capacity_note"):  # MyoArm: where full activation falls short of the demand
+        print(f"capacity: {cap['capacity_note']}")
+        lost = {d: t for d, t in (cap.get("feedback_tracking_lost_s") or {}).items() if t is not None}
+        if lost:
+            print(f"the all-muscle feedback pass loses the track ({cap['lost_deg']:g} deg off) before release on "
+                  + ", ".join(f"{d} at {-t * 1000:.0f} ms" for d, t in sorted(lost.items(), key=lambda x: x[1])))
     strength = rep.get("strength") or {}
     if strength.get("factors"):  # MyoArm's fitted athlete strength, beside the published F0
         print("strength (F0 x, bounded to 3): " + ", ".join(

@@ -71,6 +71,7 @@ class MotionSynergies:
     trial: str = "motion"
     condition: str = ""
     subject: str = ""
+    q_feedback: np.ndarray = None  # (T x DoF) rad the all-muscle feedback pass's simulated angles (MyoArm)
 
     def to_json(self):
         """synergies.json content, the format of ``extract`` (plus a ``motion`` block)."""
@@ -518,6 +519,10 @@ def _motion_build(kinematic=None):
 
 MYOARM_PRESCRIBED = tuple(_motion_build()["kinematic"])  # defaults.MYOARM_MOTION
 MYOARM_REFINE_WEIGHTS = {"shoulder_elv": 1.0, "elbow_flexion": 1.0, "flexion": 0.1}
+# the spread (in c) of the refinement's extra starts (``refine_starts``): the key refinement is a local optimiser
+# on a chaotic rollout; from one start Blender's From Motion MyoArm test clip ended at elbow r^2 0.43-1.0 over
+# six 1e-10 rad perturbations of its angles, from the best of three 0.998-1.0 over thirteen (two Pythons)
+REFINE_START_NOISE = 0.05
 # every arm DoF muscle-driven (`--protocol all`, the default): the refinement weighs the four DoF that make
 # the throw (plane, elevation, rotation, elbow) fully and the forearm and wrist at 0.1 (their few-degree
 # targets are the noisiest and a pitch's wrist is a passive whip); with the three weights above, plane and
@@ -550,7 +555,7 @@ def myoarm_forward(model, q0, rate_hz, base=None):
 def from_motion_myoarm(model, q, rate_hz, base=None, n="auto", rule="vaf", n_max=None, restarts=20, seed=0,
                        threshold=None, cutoff_hz=None, omega_hz=4.0, trial="motion", condition="", subject="",
                        refine=True, refine_weights=None, key_step=10, refine_iter=15, refine_rounds=3,
-                       threads=2, progress=None, q0=None):
+                       threads=2, progress=None, q0=None, refine_starts=1):
     """:func:`from_motion` on MyoArm: ``q`` (T x 7 rad, ``sim.myoarm.spec.DOFS``) at
     ``rate_hz`` (a whole fraction of the physics rate); ``q0`` (7,) rad the pose, at rest, the
     forward simulation and the refinement start from (default the low-passed recording's first;
@@ -575,7 +580,9 @@ def from_motion_myoarm(model, q, rate_hz, base=None, n="auto", rule="vaf", n_max
     5. ``refine``: keyframe refinement of those c_i (``sim.myoarm.optimise.optimise_keys``,
        keys every ``key_step`` frames, every frame a target, DoF ``refine_weights``, default
        :data:`MYOARM_REFINE_WEIGHTS`; up to ``refine_rounds`` rounds of ``refine_iter``
-       iterations, each kept only when the plain forward simulation confirms the gain).
+       iterations, each kept only when the plain forward simulation confirms the gain); the first
+       round runs from ``refine_starts`` starts (the tracking's C, and C + N(0,
+       :data:`REFINE_START_NOISE`) clipped to [0, 1], seeded by ``seed``) and the best goes on.
 
     r2_sim: the plain forward simulation of W C (:func:`myoarm_forward`) against the
     (low-passed) recording, every DoF; ``settings["prescribed"]`` lists the DoF that follow
@@ -648,12 +655,26 @@ def from_motion_myoarm(model, q, rate_hz, base=None, n="auto", rule="vaf", n_max
         kf = K.key_grid(T, key_step)
         best = (score(fwd(W, C)), C)
         rounds = []
-        for r in range(max(int(refine_rounds), 1)):
-            opt = MO.optimise_keys(model, mm, W, kf, best[1][:, kf], np.arange(T), inv.q, rate_hz=rate_hz,
+        rng = np.random.default_rng(seed)  # the extra starts' perturbations (seed recorded with the results)
+        first = [C] + [np.clip(C + rng.normal(0.0, REFINE_START_NOISE, C.shape), 0.0, 1.0)
+                       for _ in range(max(int(refine_starts), 1) - 1)]
+        n_rounds = max(int(refine_rounds), 1) + len(first) - 1
+
+        def one_round(C_start, r):
+            opt = MO.optimise_keys(model, mm, W, kf, C_start[:, kf], np.arange(T), inv.q, rate_hz=rate_hz,
                                    n_frames=T, weights=weights, C_orig=C_track, q0=start, base=base,
                                    max_iter=int(refine_iter), reg_orig=1e-4, reg_effort=1e-5, threads=threads,
-                                   progress=lambda f, m, r=r: note(0.3 + 0.65 * (r + f) / refine_rounds, m))
-            sc = score(fwd(W, opt.C))
+                                   progress=lambda f, m: note(0.3 + 0.65 * (r + f) / n_rounds, m))
+            return score(fwd(W, opt.C)), opt
+
+        starts = []
+        for r in range(max(int(refine_rounds), 1)):
+            if r == 0:  # the first round from every start; the best goes on
+                tried = [one_round(C_s, i) for i, C_s in enumerate(first)]
+                starts = [float(x[0]) for x in tried]
+                sc, opt = min(tried, key=lambda x: x[0])
+            else:
+                sc, opt = one_round(best[1], r + len(first) - 1)
             rounds.append({"iterations": int(opt.iterations), "message": opt.message, "score": sc,
                            "rollouts": float(opt.rollouts), "seconds": float(opt.seconds)})
             if sc >= best[0] - 1e-4:
@@ -663,7 +684,9 @@ def from_motion_myoarm(model, q, rate_hz, base=None, n="auto", rule="vaf", n_max
             best = (sc, opt.C)
         C = best[1]
         refined = {"key_step": int(key_step), "keys": int(kf.size), "weights": weights, "rounds": rounds,
-                   "score_tracking": score(fwd(W, C_track)), "score": best[0]}
+                   "score_tracking": score(fwd(W, C_track)), "score": best[0],
+                   "starts": {"n": len(first), "first_round_scores": starts, "noise": REFINE_START_NOISE,
+                              "seed": int(seed)}}
         secs["refinement"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     q_sim = fwd(W, C)
@@ -686,7 +709,7 @@ def from_motion_myoarm(model, q, rate_hz, base=None, n="auto", rule="vaf", n_max
                            r2_sim=_r2(q_sim, inv.q, joints), residual=residual, activations=full.act,
                            residual_torque=so.residual, q_target=inv.q, q_sim=q_sim, W_nmf=W0, seed=int(seed),
                            restarts=int(restarts), seconds=secs, settings=settings, trial=trial,
-                           condition=condition, subject=subject)
+                           condition=condition, subject=subject, q_feedback=full.q)
 
 
 # The motion pipeline's MyoArm build (written into myoarm.json): defaults.MYOARM_BUILD with
@@ -818,6 +841,12 @@ def myoarm_physics(arm, src, res, base, info, side="auto", cutoff_hz=None):
 
     block["frames_outside_published_range"] = TG.outside_published(res.q_target)
     block["second_lowpass_hz"] = cutoff_hz
+    # why the throw falls short: the muscles' full-activation capacity (fitted strength) against the demand
+    from ..sim.myoarm import strength as ST
+
+    pos, neg = ST.capacity(arm.model, inv)
+    block["capacity"] = P.capacity_block(inv.tau, pos, neg, list(inv.joints), rate, int(rel), q_feedback=res.q_feedback,
+                                         q_target=res.q_target, driven_dofs=driven)
     return block
 
 

@@ -228,3 +228,73 @@ def physics_block(joint_names, q_sim, q_target, rate_hz, release_frame, hand_spe
         block["kinematic_ceiling_m_s"] = _num(kinematic_ceiling_m_s)
         block["note"] = CEILING_NOTE
     return block
+
+
+RELEASE_WINDOW_S = 0.025  # s either side of release: the transient where the targets' torques spike
+LOST_DEG = 15.0           # deg off the target: the feedback pass has lost the track
+
+
+def capacity_block(tau, capacity_pos, capacity_neg, names, rate_hz, release_frame, q_feedback=None, q_target=None,
+                   driven_dofs=None, window_s=RELEASE_WINDOW_S, lost_deg=LOST_DEG):
+    """Why a muscle-driven throw falls short, for the ``physics`` block (JSON-ready dict).
+
+    ``tau`` (T x dofs) N m the inverse dynamics of the targets; ``capacity_pos`` / ``capacity_neg``
+    (T x dofs) N m what every muscle at full activation gives there in the + / - direction (the
+    passive part included; e.g. ``sim.myoarm.strength.capacity`` on the strength-scaled model);
+    ``names`` the DoF; ``release_frame`` at ``rate_hz``. Shortfall = max(|tau| - capacity in tau's
+    direction, 0), a capacity below 0 (the passive forces pull the other way) counting as 0.
+
+    - ``capacity_shortfall_n_m`` {dof: {part: rms of the shortfall}}, parts ``throwing_phase``,
+      ``before_release`` (phase start .. release - ``window_s``), ``release`` (release +- ``window_s``)
+      and ``after_release`` (.. the phase's end);
+    - ``capacity_shortfall_frame_share`` {dof: share of the phase's frames short by > 1 N m};
+    - with ``q_feedback`` (T x dofs rad, e.g. the all-muscle feedback pass) and ``q_target``:
+      ``feedback_tracking_lost_s`` {dof: time (s) from release of the first phase frame before
+      release where it is more than ``lost_deg`` off the target, None if never}."""
+    tau = np.asarray(tau, dtype=float)
+    pos, neg = np.asarray(capacity_pos, dtype=float), np.asarray(capacity_neg, dtype=float)
+    names = [str(n) for n in names]
+    if not (tau.ndim == 2 and tau.shape[1] == len(names) and pos.shape == tau.shape and neg.shape == tau.shape):
+        raise SynergistError(f"physics: torques {tau.shape} and capacities {pos.shape} / {neg.shape} must all be "
+                             f"T x {len(names)} ({', '.join(names)})")
+    T = tau.shape[0]
+    rel = int(release_frame)
+    if not 0 <= rel < T:
+        raise SynergistError(f"physics: release frame {rel} outside the clip (0..{T - 1})")
+    a, b = throwing_phase(rel, T, float(rate_hz))
+    cap = np.maximum(np.where(tau >= 0.0, pos, -neg), 0.0)
+    short = np.maximum(np.abs(tau) - cap, 0.0)[a:b + 1]
+    w = int(round(window_s * rate_hz))
+    k = np.arange(a, b + 1) - rel
+    parts = {"throwing_phase": np.ones(k.size, bool), "before_release": k < -w, "release": np.abs(k) <= w,
+             "after_release": k > w}
+    driven = names if driven_dofs is None else [str(d) for d in driven_dofs]
+    cols = [(names.index(d), d) for d in driven if d in names]
+    out = {"capacity_shortfall_n_m": {d: {p: _num(_rms(short[m, j])) if m.any() else None for p, m in parts.items()}
+                                      for j, d in cols},
+           "capacity_shortfall_frame_share": {d: _num(np.mean(short[:, j] > 1.0)) for j, d in cols},
+           "release_window_s": float(window_s)}
+    if q_feedback is not None and q_target is not None:
+        qf, qt = np.asarray(q_feedback, dtype=float), np.asarray(q_target, dtype=float)
+        if qf.shape != (T, len(names)) or qt.shape != qf.shape:
+            raise SynergistError(f"physics: feedback {qf.shape} and target {qt.shape} angles must be "
+                                 f"T x {len(names)} ({', '.join(names)})")
+        off = np.degrees(np.abs(qf - qt))[a:rel + 1] > lost_deg
+        lost = {}
+        for j, d in cols:
+            hit = np.flatnonzero(off[:, j])
+            lost[d] = None if hit.size == 0 else _num((a + int(hit[0]) - rel) / float(rate_hz))
+        out["feedback_tracking_lost_s"] = lost
+        out["lost_deg"] = float(lost_deg)
+    sh = out["capacity_shortfall_n_m"]
+    short_before = {d: sh[d]["before_release"] for _, d in cols if (sh[d]["before_release"] or 0.0) > 1.0}
+    worst = max(cols, key=lambda c: sh[c[1]]["release"] or 0.0, default=None)
+    ms = f"{window_s * 1000:.0f} ms"
+    if short_before:
+        text = "before release they fall short on " + ", ".join(f"{d} ({v:.1f} N m rms)" for d, v in short_before.items())
+    else:
+        text = "before release they carry it on every muscle-driven DoF"
+    if worst is not None and (sh[worst[1]]["release"] or 0.0) > 1.0:
+        text += f"; within release +- {ms} most on {worst[1]} ({sh[worst[1]]['release']:.1f} N m rms)"
+    out["capacity_note"] = "at full activation against the inverse dynamics: " + text
+    return out

@@ -79,6 +79,20 @@ def test_cli_motion_synergies_then_direct_on_myoarm(tmp_path, capsys):
         assert 20.0 < phys["release_hand_speed_m_s"]["recorded"] < 30.0  # the hand marker, filtered once
         assert set(phys["r2_throwing_phase"]) == set(Sp.DOFS) and set(phys["residual_share"]) == set(Sp.DOFS)
         assert phys["strength_factor"] and all(1.0 <= f <= 3.0 for f in phys["strength_factor"].values())
+        # why it falls short: full-activation capacity against the demand, by part of the throw (rms of the
+        # parts recombine into the phase's), and where the all-muscle feedback pass lost the track
+        cap = phys["capacity"]
+        assert set(cap["capacity_shortfall_n_m"]) == set(Sp.DOFS) and "capacity: at full activation" in out
+        a, b = phys["throwing_phase_s"]
+        n = {p: 0 for p in ("before_release", "release", "after_release")}
+        for k in range(int(round(a * 200.0)), int(round(b * 200.0)) + 1):
+            d = k - phys["release_frame"]
+            n["before_release" if d < -5 else "after_release" if d > 5 else "release"] += 1
+        for dof, parts in cap["capacity_shortfall_n_m"].items():
+            whole = sum(n[p] * parts[p] ** 2 for p in n) / sum(n.values())
+            assert parts["throwing_phase"] ** 2 == pytest.approx(whole, rel=1e-9, abs=1e-9), (dof, parts)
+        assert set(cap["feedback_tracking_lost_s"]) == set(Sp.DOFS)
+        assert all(t is None or -0.5 <= t <= 0.0 for t in cap["feedback_tracking_lost_s"].values())
         # the muscles' own torque in the simulated throw, beside the inverse dynamics' demand
         ir = phys["peak_internal_rotation_torque_n_m"]
         assert 0 < ir["simulated"] < ir["inverse_dynamics"], ir

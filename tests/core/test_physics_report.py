@@ -191,3 +191,41 @@ def test_arm_cocking_ends_at_maximum_external_rotation_and_holds_the_literature_
     thesis = P.physics_block(["shoulder", "elbow", "wrist"], np.zeros((T, 3)), np.zeros((T, 3)), RATE, REL)
     assert thesis["max_external_rotation_deg"] == {"simulated": None, "recorded": None}
     assert thesis["peak_internal_rotation_torque_arm_cocking_n_m"] == {"inverse_dynamics": None, "simulated": None}
+
+
+def test_capacity_shortfall_by_part_of_the_throw_and_where_the_feedback_pass_lost_the_track():
+    names = ["shoulder_rot", "elbow_flexion", "flexion"]
+    tau = np.zeros((T, 3))
+    pos, neg = np.full((T, 3), 20.0), np.full((T, 3), -20.0)
+    tau[250, 0] = 50.0        # 30 N m short, before release (phase frames 200..294 are "before")
+    tau[REL + 2, 1] = -80.0   # 60 N m short, within release +- 25 ms (5 frames at 200 Hz)
+    neg[320, 2] = 5.0         # the passive forces pull the other way: capacity 0, not -5
+    tau[320, 2] = -4.0        # 4 N m short after release
+    tau[100, 0] = 500.0       # outside the throwing phase: ignored
+    qt = np.zeros((T, 3))
+    qf = np.zeros((T, 3))
+    qf[REL - 40:, 0] = np.radians(20.0)  # 20 deg off from 0.2 s before release
+    qf[REL + 10:, 1] = np.radians(30.0)  # off only after release: not "lost" before it
+    b = P.capacity_block(tau, pos, neg, names, RATE, REL, q_feedback=qf, q_target=qt)
+    sh = b["capacity_shortfall_n_m"]
+    n_phase, n_before, n_rel, n_after = 141, 95, 11, 35
+    assert sh["shoulder_rot"]["throwing_phase"] == pytest.approx(30.0 / np.sqrt(n_phase))
+    assert sh["shoulder_rot"]["before_release"] == pytest.approx(30.0 / np.sqrt(n_before))
+    assert sh["shoulder_rot"]["release"] == 0.0 and sh["shoulder_rot"]["after_release"] == 0.0
+    assert sh["elbow_flexion"]["release"] == pytest.approx(60.0 / np.sqrt(n_rel))
+    assert sh["flexion"]["after_release"] == pytest.approx(4.0 / np.sqrt(n_after))
+    assert b["capacity_shortfall_frame_share"]["shoulder_rot"] == pytest.approx(1 / n_phase)
+    assert b["feedback_tracking_lost_s"] == {"shoulder_rot": pytest.approx(-0.2), "elbow_flexion": None,
+                                             "flexion": None}
+    assert "before release they fall short on shoulder_rot (3.1 N m rms)" in b["capacity_note"]
+    assert "within release +- 25 ms most on elbow_flexion (18.1 N m rms)" in b["capacity_note"]
+    # only the muscle-driven DoF are reported; the capacity carrying everything says so
+    ok = P.capacity_block(np.zeros((T, 3)), pos, neg, names, RATE, REL, driven_dofs=["elbow_flexion"])
+    assert list(ok["capacity_shortfall_n_m"]) == ["elbow_flexion"] and "feedback_tracking_lost_s" not in ok
+    assert "carry it on every muscle-driven DoF" in ok["capacity_note"]
+    with pytest.raises(SynergistError, match="capacities"):
+        P.capacity_block(tau, pos[:, :2], neg, names, RATE, REL)
+    with pytest.raises(SynergistError, match="release frame"):
+        P.capacity_block(tau, pos, neg, names, RATE, T)
+    with pytest.raises(SynergistError, match="feedback"):
+        P.capacity_block(tau, pos, neg, names, RATE, REL, q_feedback=qf[:, :2], q_target=qt)

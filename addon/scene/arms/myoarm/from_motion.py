@@ -71,6 +71,13 @@ def gather(context, src):
                      float(sim_frames[0]), None, data)
 
 
+# the key refinement's starts (workflows.motion_synergies.REFINE_START_NOISE): an animator's clip is short, so
+# two more first rounds cost seconds, and they turn a chaotic refinement's occasional miss (the test clip's elbow
+# at r^2 0.43-0.83 for one perturbation in three) into a fit (0.998-1.0); the CLI's pitches gained nothing from
+# them (same throw, 70 s instead of 38 s) and keep one start
+REFINE_STARTS = 3
+
+
 def refine_weights(q):
     """The refinement's DoF weights for the target ``q`` (T x 7 rad): the CLI's, zero on a DoF
     that moves less than :data:`MIN_RANGE_DEG`."""
@@ -97,7 +104,8 @@ def compute(motion, nmf, refine, threads, progress):
     weights = refine_weights(q)
     res = MS.from_motion_myoarm(a.model, q, motion.rate_hz, base=base, cutoff_hz=CUTOFF_HZ, trial=motion.trial,
                                 condition="motion", refine=refine, refine_weights=weights, threads=threads,
-                                q0=np.zeros(q.shape[1]), progress=lambda f, m: progress(0.02 + 0.93 * f, m), **nmf)
+                                q0=np.zeros(q.shape[1]), progress=lambda f, m: progress(0.02 + 0.93 * f, m),
+                                refine_starts=REFINE_STARTS, **nmf)
     extras = {"recording": {"notes": notes, "model": a.summary(), "refine_weights": weights}, "adapted": None}
     return res, extras, {}
 
