@@ -521,7 +521,7 @@ MYOARM_PRESCRIBED = tuple(_motion_build()["kinematic"])  # defaults.MYOARM_MOTIO
 MYOARM_REFINE_WEIGHTS = {"shoulder_elv": 1.0, "elbow_flexion": 1.0, "flexion": 0.1}
 # the spread (in c) of the refinement's extra starts (``refine_starts``): the key refinement is a local optimiser
 # on a chaotic rollout; from one start Blender's From Motion MyoArm test clip ended at elbow r^2 0.43-1.0 over
-# six 1e-10 rad perturbations of its angles, from the best of three 0.998-1.0 over thirteen (two Pythons)
+# six 1e-10 rad perturbations of its angles, from the best of three 0.93-1.0 over twelve (two Pythons; ten >= 0.98)
 REFINE_START_NOISE = 0.05
 # every arm DoF muscle-driven (`--protocol all`, the default): the refinement weighs the four DoF that make
 # the throw (plane, elevation, rotation, elbow) fully and the forearm and wrist at 0.1 (their few-degree

@@ -110,45 +110,7 @@ def shoulder_coordinates(model, plane, elevation, rotation):
             col[m] = np.unwrap(col[m])
             ref = plane if j == 0 else rotation + plane
             col[m] -= 2 * np.pi * np.round(np.nanmedian(col[m] - ref[m]) / (2 * np.pi))
-    shift = _other_solution_shift(out, lo, hi)
-    if shift is not None:  # the other solution, polished: the model's axes are a few degrees off the ideal ones
-        for k in np.flatnonzero(ok):
-            fun = lambda x: Rotation.from_matrix(R_isb[k].T @ rel(x)).as_rotvec()  # noqa: E731
-            guess = out[k] + np.array([shift, -2.0 * out[k, 1], 0.0])
-            sol = least_squares(fun, guess, method="lm", xtol=1e-10, ftol=1e-10)
-            # kept only near the guess (near a hanging arm the plane is free: never wander off, never jump)
-            near = np.max(np.abs(sol.x - guess)) < 0.2
-            out[k] = sol.x if near and np.linalg.norm(sol.fun) < np.linalg.norm(fun(guess)) else guess
     return out
-
-
-def _violation(x, lo, hi):
-    return np.maximum(lo - x, 0.0) + np.maximum(x - hi, 0.0)
-
-
-def _other_solution_shift(out, lo, hi):
-    """None, or the shift (rad) of elv_angle to the clip's other solution (elv_angle + shift,
-    -shoulder_elv, shoulder_rot), shift = pi + 2 pi k, when it lies less outside the joint ranges
-    (``lo``, ``hi``: the three shoulder coordinates' bounds, rad) over the clip's frames than
-    ``out`` (T x 3 rad) does: Ry(e) Rx(t) Ry(-e) = Ry(e + pi) Rx(-t) Ry(-e - pi), and shoulder1_r2
-    follows -elv_angle, so both are one pose. A hanging arm (elevation ~ 0) leaves the ISB plane
-    undefined: a Blender test clip, its arm held at elv_angle 0 by MyoArm, read 164..241 deg,
-    clipped to the range's 130, where the tracking then fought the limit; the other solution's
-    -16..61 deg is inside. One choice for the whole clip, so the targets never jump by pi."""
-    m = np.all(np.isfinite(out), axis=1)
-    if not m.any():
-        return None
-    e, t = out[m, 0], out[m, 1]
-
-    def cost(e_, t_):
-        return float(np.sum(_violation(e_, lo[0], hi[0]) + _violation(t_, lo[1], hi[1])))
-
-    best, best_cost = None, cost(e, t)
-    for shift in (np.pi, -np.pi, 3 * np.pi, -3 * np.pi):
-        c = cost(e + shift, -t)
-        if c < best_cost - 1e-9:
-            best, best_cost = shift, c
-    return best
 
 
 def from_angles(ja, model, rate_hz=100.0, trunk=True, cutoff_hz=10.0):

@@ -198,7 +198,7 @@ def test_synergies_panel_has_the_from_motion_button():
 def test_from_motion_on_myoarm_writes_its_synergies_and_simulate_replays_them(fast_myoarm):
     """MyoArm (issue 17): From Motion of the target Action's arm poses (ISB angles -> MyoArm's seven
     coordinates) on the model Simulate bakes; N by the rule (VAF, MyoArm's, at 91 %: the clip's VAF
-    is 0.900 / 0.897 at N = 2 and 0.926 / 0.922 at N = 3 on bpy 4.2-5.0 / 5.2; 4.2, 4.5 and 5.0 agree to
+    is 0.895 / 0.894 at N = 2 and 0.915 / 0.914 at N = 3 on bpy 4.2-5.0 / 5.2; 4.2, 4.5 and 5.0 agree to
     the last digit since the rig's vectors are read as float64), one weight curve per MyoArm muscle;
     Simulate then replays the clip (the elbow moves 130 deg in it, the wrist 50 deg)."""
     import time
@@ -242,7 +242,7 @@ def test_from_motion_on_myoarm_writes_its_synergies_and_simulate_replays_them(fa
     r2 = dict(zip(fast_myoarm.dofs, metrics.r2(out.q, q_clip, axis=0)))
     print("simulate after from motion (myoarm)", {k: round(float(v), 3) for k, v in r2.items()})
     # both from MyoArm's reference pose; Simulate reads the reduced c_i keys (tolerance 0.01), the report the
-    # dense C. Measured (elbow / wrist flexion): Simulate 0.970 / 0.909 (bpy 4.2, 4.5, 5.0), 1.000 / 0.994 (5.2);
+    # dense C. Measured (elbow / wrist flexion): Simulate 0.994 / 0.971 (bpy 4.2, 4.5, 5.0), 0.988 / 0.993 (5.2);
     # the refinement's three starts (addon.scene.arms.myoarm.from_motion.REFINE_STARTS) keep it there
     assert r2["elbow_flexion"] > 0.95 and r2["flexion"] > 0.6
     for dof in ("elbow_flexion", "flexion"):

@@ -133,51 +133,6 @@ def test_shoulder_coordinates_invert_the_model(setup):
     assert np.abs(approx - qs).max() < np.radians(8)
 
 
-def test_a_hanging_arm_reads_as_the_in_range_one_of_its_two_shoulder_solutions(setup):
-    """Elevation ~ 0 leaves the ISB plane undefined: the model's own arm held at elv_angle 0, 20 deg
-    or -40 deg, 1-3 deg behind the hanging line (shoulder_elv < 0, as a simulated arm resting on its
-    soft limit is; the Blender test clip's -0.2 deg), reads ISB planes of 180, 200 and 140 deg,
-    outside elv_angle's range [-95, 130] deg, clipped to 130 before;
-    now the clip's other solution (elv_angle + pi, -shoulder_elv) when it lies inside: the same
-    humerus, elv_angle inside the range, never clipped. A raised arm keeps its first solution."""
-    from scipy.spatial.transform import Rotation
-
-    from synergist.analysis.angles import joint_angles as JA
-
-    model, _, _ = setup
-    inf = MS.info(model)
-    data = mujoco.MjData(model)
-    torso, hum = model.body("torso").id, model.body("humerus_r").id
-
-    def humerus(q):
-        mujoco.mj_setState(model, data, MS.initial_state(model, np.r_[q, np.zeros(4)])[0],
-                           mujoco.mjtState.mjSTATE_FULLPHYSICS)
-        mujoco.mj_kinematics(model, data)
-        return data.xmat[torso].reshape(3, 3).T @ data.xmat[hum].reshape(3, 3)
-
-    def read(qs):
-        Rt, Rh = [], []
-        for q in qs:
-            humerus(q)
-            Rt.append(data.xmat[torso].reshape(3, 3).copy())
-            Rh.append(data.xmat[hum].reshape(3, 3).copy())
-        return JA._shoulder(np.array(Rt), np.array(Rh))
-
-    n = 30
-    t = np.linspace(0.0, 1.0, n)
-    for e0 in np.radians([0.0, 20.0, -40.0]):
-        qs = np.c_[np.full(n, e0), -np.radians(1.0 + 2.0 * t), np.radians(-20.0 + 40.0 * t)]
-        plane, elev, rot = read(qs)
-        back = Tg.shoulder_coordinates(model, plane, elev, rot)
-        lo, hi = inf.range[0]
-        assert np.all((back[:, 0] >= lo) & (back[:, 0] <= hi)), np.degrees(back[:, 0])
-        assert np.max(np.abs(np.diff(back[:, 0]))) < np.radians(5)  # one solution for the whole clip
-        err = [np.linalg.norm(Rotation.from_matrix(humerus(q).T @ humerus(b)).as_rotvec()) for q, b in zip(qs, back)]
-        assert np.degrees(max(err)) < 0.5, np.degrees(max(err))
-    raised = np.c_[np.full(n, np.radians(30.0)), np.radians(60.0 + 10 * t), np.radians(10.0 * t)]
-    np.testing.assert_allclose(Tg.shoulder_coordinates(model, *read(raised)), raised, atol=1e-6)
-
-
 def test_screened_march_leaves_a_joint_limit_the_local_solve_cannot():
     """Triceps full on, biceps off: the elbow sits on its extension limit, where a small change
     of the keys moves nothing (zero difference Jacobian). The unscreened march stays there;

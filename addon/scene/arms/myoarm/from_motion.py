@@ -72,9 +72,9 @@ def gather(context, src):
 
 
 # the key refinement's starts (workflows.motion_synergies.REFINE_START_NOISE): an animator's clip is short, so
-# two more first rounds cost seconds, and they turn a chaotic refinement's occasional miss (the test clip's elbow
-# at r^2 0.43-0.83 for one perturbation in three) into a fit (0.998-1.0); the CLI's pitches gained nothing from
-# them (same throw, 70 s instead of 38 s) and keep one start
+# two more first rounds cost seconds, and they turn a chaotic refinement's frequent miss (the test clip's elbow
+# at r^2 0.43-0.83 for three perturbations of its angles in six) into a fit (0.93-1.0 over twelve, ten >= 0.98);
+# the CLI's pitches gained nothing from them (same throw, 70 s instead of 38 s) and keep one start
 REFINE_STARTS = 3
 
 
