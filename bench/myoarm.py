@@ -148,18 +148,15 @@ def main():
                                             q0=q0, base=base, max_iter=15, C_orig=Cc, march=True, lookahead=20), R)
     print(f"keyframes real clip (adapted MyoArm, march + global): {t_r:.2f} s  {orl.iterations} iterations  "
           f"{orl.rollouts:.0f} throw-equivalents\n  r2 before {fmt(orl.r2_before)}\n  r2 after  {fmt(orl.r2_after)}")
-    # the same before issue 20's changes: difference columns in 4 locality groups, mujoco.minimize's
-    # default regulariser step (the batched PCHIP and the warm-started columns stay: same values)
-    mu = MO.MU_FACTOR
-    MO.MU_FACTOR = 10.0 ** 0.1
-    try:
-        t_o, old = med(lambda: MO.optimise_keys(ad.model, mm, Wn, kf, Cc[:, kf], frames, q[frames], n_frames=T,
-                                                q0=q0, base=base, max_iter=15, C_orig=Cc, march=True, lookahead=20,
-                                                groups=4), R)
-    finally:
-        MO.MU_FACTOR = mu
-    print(f"  old settings (4 groups, regulariser step 10^0.1): {t_o:.2f} s  {old.rollouts:.0f} throw-equivalents  "
-          f"objective {old.objective_after:.4g} (new {orl.objective_after:.4g}); old/new {t_o / t_r:.2f}")
+    # the same before issue 20's changes: mujoco.minimize's Levenberg-Marquardt (regulariser step 10^0.1, the march's
+    # windows on its own difference Jacobians), difference columns in 4 locality groups (the batched PCHIP and the
+    # warm-started columns stay: same values)
+    t_o, old = med(lambda: MO.optimise_keys(ad.model, mm, Wn, kf, Cc[:, kf], frames, q[frames], n_frames=T,
+                                            q0=q0, base=base, max_iter=15, C_orig=Cc, march=True, lookahead=20,
+                                            groups=4, march_method="lm"), R)
+    print(f"  old method (4 groups, the march by mujoco.minimize LM on its difference Jacobians): {t_o:.2f} s  "
+          f"{old.rollouts:.0f} throw-equivalents  objective {old.objective_after:.4g} (new {orl.objective_after:.4g}); "
+          f"old/new {t_o / t_r:.2f}; issue 20's goal 2 s: {'met' if t_r <= 2 else 'missed'} ({t_r:.2f} s)")
     # the same clip under the thesis protocol (METHOD.md 6: elv_angle, shoulder_rot, pro_sup, deviation follow
     # the markers; shoulder_elv, elbow_flexion, flexion muscle-driven), published muscles, keys up to 1 / max W
     karm = load_arm("myoarm", kinematic=KINEMATIC, **FAST)

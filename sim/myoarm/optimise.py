@@ -10,7 +10,9 @@ bounded to [0, 1]); W is fixed; a = W_model c + baseline through the muscle map.
 
 over the 7 DoF of ``spec.DOFS`` with per-DoF weights w_b (a DoF with a constant target gets
 weight 0). Solver: ``mujoco.minimize.least_squares`` with a Jacobian by forward differences
-of whole rollouts, all perturbed keys in batched multithreaded ``mujoco.rollout`` calls. Two
+of whole rollouts, all perturbed keys in batched multithreaded ``mujoco.rollout`` calls; the
+marching start's windows by ``sim.solver.trust_region`` (scipy's trust-region reflective: about
+two trial rollouts per iteration where mujoco.minimize's Levenberg-Marquardt spent ten). Two
 savings make it cheap:
 
 - locality: a PCHIP key k moves the curve only from key k-2 on, so the perturbed throw is
@@ -19,7 +21,8 @@ savings make it cheap:
   start at its earliest start (``sim.resume`` checkpoints; 62 % of the full cost with 4
   groups, 53 % with 16, optimise_keys' default);
 - Broyden: between fresh difference Jacobians (every ``refresh`` iterations), the Jacobian
-  is updated by Broyden's rank-one rule from the step just taken (one rollout per iteration).
+  is updated by Broyden's rank-one rule from the step just taken (``solver.Broyden``, no
+  rollouts); the march's windows likewise (``march_refresh``).
 
 Why not the tangent-linear propagation of ``sim/thesis/sensitivity.py`` (mjd_transitionFD-style
 linearisation of the sample map)? Its cost is about nx + nu' + 1 one-interval rollouts per
@@ -50,11 +53,25 @@ REG_EFFORT = 1e-4
 # degrees rather than by an r^2 whose denominator is near zero and would outweigh the rest.
 MIN_SPREAD_RAD = float(np.radians(2.0))
 FD_STEP = 1e-3
-# The global solve's regulariser step after a rejected trial point: mujoco.minimize's default.
-# Each rejection costs a whole single-threaded throw. 10^0.3 was tried: 20-25 % less time on the
-# bench's real clip and the shared pitches' refinement, but From Motion's MyoArm clip fitted its
-# wrist with r^2 0.41 instead of 0.73 (bpy 4.2), and pitch 001002's score went 0.86 -> 0.91.
-MU_FACTOR = 10.0 ** 0.1
+# The solvers (optimise_keys' ``method`` for the global solve, ``march_method`` for the march's
+# windows): "lm", mujoco.minimize's Levenberg-Marquardt with its default regulariser step 10^0.1
+# (without a Jacobian: its own forward differences); "trust-region", ``solver.trust_region``.
+# Measured on bench/myoarm.py's real clip: the trust region's march takes 144 rollout calls where
+# the LM's took 582 (528 of them rejected trial points), to a lower objective (12.35 vs 12.94). For
+# the global solve the LM stays: on the shared pitches' refinement (no march) the trust region
+# stopped at score 5.2 where the LM's finer regulariser ladder reached 1.4 (000870).
+METHODS = ("trust-region", "lm")
+LM_MU_FACTOR = 10.0 ** 0.1
+
+
+def _solve(method, x0, residual, bounds, jacobian, max_iter, iter_callback=None):
+    """One bounded least-squares solve by ``method`` (METHODS); ``jacobian`` None: mujoco.minimize's
+    own forward differences (step FD_STEP; "lm" only). Returns x."""
+    if method == "trust-region":
+        return solver.trust_region(x0, residual, bounds, jacobian, max_iter, iter_callback)[0]
+    return mjmin.least_squares(x0, residual, bounds=bounds, jacobian=jacobian, mu_factor=LM_MU_FACTOR, eps=FD_STEP,
+                               max_iter=max_iter, verbose=mjmin.Verbosity.SILENT, iter_callback=iter_callback,
+                               xtol=1e-6, gtol=1e-10)[0]
 
 
 def r2_at(q, idx, tq):
@@ -228,7 +245,8 @@ class KeyProblem:
         return q
 
 
-    def march(self, x, window=4, step=2, lookahead=10, max_iter=6, progress=None, screen=0, seed=0):
+    def march(self, x, window=4, step=2, lookahead=10, max_iter=6, progress=None, screen=0, seed=0,
+              refresh=3, method="trust-region"):
         """Time-marching start: optimise ``window`` consecutive keys of every curve at a time
         against the targets up to ``lookahead`` frames past them, each window rolled out only
         over its own span from the current state (so the long open-loop throw never has to
@@ -290,8 +308,11 @@ class KeyProblem:
                 cands = np.concatenate([xs[:, None], np.repeat(levels, keys.size, axis=1).T], axis=1)
                 r = residual(cands)
                 xs = cands[:, int(np.argmin(np.sum(r * r, axis=0)))]
-            xs, _ = mjmin.least_squares(xs, residual, bounds=[self.lower[sel], self.upper[sel]],
-                                        max_iter=max_iter, verbose=mjmin.Verbosity.SILENT, eps=FD_STEP)
+            bounds = [self.lower[sel], self.upper[sel]]
+            jac = None if method == "lm" else solver.Broyden(
+                lambda x_, r_: mjmin.jacobian_fd(residual, x_[:, None], r_[:, None], FD_STEP, 0,
+                                                 [b[:, None] for b in bounds])[0], refresh)
+            xs = _solve(method, xs, residual, bounds, jac, max_iter)
             x[sel] = xs
             _, st = sim(xs[:, None])
             states[s0:end + 1] = st[0]
@@ -332,7 +353,8 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
                   weights=None, reg_orig=REG_ORIG, reg_effort=REG_EFFORT, C_orig=None, q0=None, base=None,
                   max_iter=15, ftol=1e-3, atol=1e-5, refresh=3, threads=2, groups=16, seed=0,
                   march=False, window=4, step=2, lookahead=10, progress=None, cancel=None, c_max=None,
-                  march_iter=6, screen=0, march_passes=1):
+                  march_iter=6, screen=0, march_passes=1, march_refresh=3,
+                  method="lm", march_method="trust-region"):
     """Optimise the c_i key values so that MyoArm's seven DoF hit the targets.
 
     ``model`` a compiled MyoArm (``spec.build``, possibly adapted); ``mmap`` its
@@ -347,7 +369,11 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
     past the window, ``march_iter`` solver iterations per window) before the global solve: for long open-loop trials whose start is far
     from the targets; ``screen`` candidate starting levels per window (seeded with ``seed``, see
     :meth:`KeyProblem.march`); ``march_passes`` marches, each from the last one's keys, kept
-    while the whole-trial objective falls. ``progress(fraction, msg)``; ``cancel() -> bool`` (raises
+    while the whole-trial objective falls; ``march_refresh``: a window's fresh difference Jacobian
+    every ``march_refresh`` iterations, Broyden updates between ("trust-region" only); ``method``
+    the solver (METHODS:
+    "lm" or "trust-region") of the global solve, ``march_method`` of the march's windows ("lm" with
+    no Broyden updates: the march before issue 20). ``progress(fraction, msg)``; ``cancel() -> bool`` (raises
     errors.Cancelled). Returns :class:`OptResult`.
     """
     t0 = time.perf_counter()
@@ -357,6 +383,11 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
         raise SynergistError(f"myoarm optimise: max_iter = {max_iter!r} must be an integer >= 0")
     if not isinstance(refresh, int) or refresh < 1:
         raise SynergistError(f"myoarm optimise: refresh = {refresh!r} must be an integer >= 1")
+    if not isinstance(march_refresh, int) or march_refresh < 1:
+        raise SynergistError(f"myoarm optimise: march_refresh = {march_refresh!r} must be an integer >= 1")
+    for name, m in (("method", method), ("march_method", march_method)):
+        if m not in METHODS:
+            raise SynergistError(f"myoarm optimise: {name} {m!r} is not one of {', '.join(METHODS)}")
     x0 = prob.x0()
     ev0 = prob.evaluate(x0)
     r0, q_before = ev0["r"].copy(), ev0["q"].copy()
@@ -365,6 +396,7 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
         best = float(r0 @ r0)
         for p in range(int(march_passes)):
             xm = prob.march(x_start, window, step, lookahead, max_iter=march_iter, screen=screen, seed=seed + p,
+                            refresh=march_refresh, method=march_method,
                             progress=None if progress is None else
                             (lambda f, m, p=p: progress(f, f"pass {p + 1}/{march_passes}: {m}")))
             obj = prob.objective(xm)
@@ -373,21 +405,7 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
                 break
             x_start, best = xm, obj
     iters = [0]
-    jac = {"J": None, "x": None, "r": None, "age": 0}
-
-    def jacobian(x, r):
-        x = np.asarray(x, dtype=float).ravel()
-        r = prob.evaluate(x)["r"]
-        if jac["J"] is None or jac["age"] + 1 >= refresh:
-            jac.update(J=prob.fd_jacobian(x), age=0)
-        else:  # Broyden's rank-one update from the last step
-            dx, dr = x - jac["x"], r - jac["r"]
-            nn = float(dx @ dx)
-            if nn > 0:
-                jac["J"] = jac["J"] + np.outer(dr - jac["J"] @ dx, dx) / nn
-            jac["age"] += 1
-        jac.update(x=x.copy(), r=r.copy())
-        return jac["J"]
+    jacobian = solver.Broyden(lambda x, r: prob.fd_jacobian(x), refresh)
 
     def on_iter(trace):
         iters[0] = len(trace) - 1
@@ -399,10 +417,7 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
             solver.stop(trace)
 
     try:
-        x, _ = mjmin.least_squares(x_start, prob.residual, bounds=[prob.lower, prob.upper], jacobian=jacobian,
-                                   mu_factor=MU_FACTOR,
-                                   max_iter=max_iter, verbose=mjmin.Verbosity.SILENT, iter_callback=on_iter,
-                                   xtol=1e-6, gtol=1e-10)
+        x = _solve(method, x_start, prob.residual, [prob.lower, prob.upper], jacobian, max_iter, on_iter)
         message = f"{iters[0]} iterations (max_iter {max_iter})"
     except solver.Converged as done:
         x, message = done.x, f"converged after {iters[0]} iterations"

@@ -102,9 +102,15 @@ def test_grouped_jacobian_equals_full_differences(setup):
     Ja, Jb = a.fd_jacobian(x), b.fd_jacobian(x)
     np.testing.assert_allclose(Ja, Jb, atol=1e-9)
     assert np.abs(Ja).max() > 0.5 and a.rollouts < b.rollouts
-    # the march only ever lowers the objective
-    xm = a.march(x, window=3, step=2, lookahead=5, max_iter=3)
-    assert a.objective(xm) <= a.objective(x)
+    # the march only ever lowers the objective; its trust-region windows (the default) on Broyden
+    # Jacobians spend fewer rollouts than mujoco.minimize's LM on its own differences
+    spent = {}
+    for method in ("trust-region", "lm"):
+        r0 = a.rollouts
+        xm = a.march(x, window=3, step=2, lookahead=5, max_iter=3, method=method)
+        spent[method] = a.rollouts - r0
+        assert a.objective(xm) <= a.objective(x), method
+    assert spent["trust-region"] < spent["lm"], spent
     with pytest.raises(SynergistError, match="unknown DoF 'wrist'"):
         MO.KeyProblem(model, mm, W, kf, true, np.arange(T), q, q0=Q0, weights={"wrist": 1.0})
 
