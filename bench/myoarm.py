@@ -15,7 +15,9 @@ seed 0), targets and trunk from its markers (analysis.angles -> sim.myoarm.targe
    clip (all 7 muscle-driven, and the thesis protocol: 4 DoF prescribed from the markers, 3
    muscle-driven), beside the thesis arm's ``sim.thesis.optimise.optimise_keys`` (3 DoF) on the same clip.
 Goal: optimisation <= 10 s on this 2-core machine (the thesis: 8 h); issue 20's goal for the real
-clip is 2 s. The real clip also runs with the settings before issue 20 (old/new ratio).
+clip is 2 s. The real clip also runs with the settings before issue 20 (old/new ratio), and is
+re-optimised after a small edit (one key +0.05) warm (``optimise_keys(warm=...)``, as Blender's
+Optimise does after a nudge) beside cold (march + global) from the same keys.
 Run: ``.venv/bin/python bench/myoarm.py [--repeats 3]``.
 """
 
@@ -148,6 +150,17 @@ def main():
                                             q0=q0, base=base, max_iter=15, C_orig=Cc, march=True, lookahead=20), R)
     print(f"keyframes real clip (adapted MyoArm, march + global): {t_r:.2f} s  {orl.iterations} iterations  "
           f"{orl.rollouts:.0f} throw-equivalents\n  r2 before {fmt(orl.r2_before)}\n  r2 after  {fmt(orl.r2_after)}")
+    # the animator's re-optimisation after a small edit (c_1's middle key +0.05): warm from the last
+    # solve (sim.myoarm.optimise.WarmStart: its Jacobian and regulariser, no march) vs cold (march + global)
+    v = orl.key_values.copy()
+    v[0, v.shape[1] // 2] = min(1.0, v[0, v.shape[1] // 2] + 0.05)
+    again = dict(n_frames=T, q0=q0, base=base, max_iter=15, C_orig=Cc, march=True, lookahead=20)
+    t_w, ow = med(lambda: MO.optimise_keys(ad.model, mm, Wn, kf, v, frames, q[frames], warm=orl.warm, **again), R)
+    t_c, oc = med(lambda: MO.optimise_keys(ad.model, mm, Wn, kf, v, frames, q[frames], **again), R)
+    print(f"  re-optimise after a small edit (c_1's middle key +0.05): warm {t_w:.2f} s  {ow.rollouts:.0f} "
+          f"throw-equivalents  objective {ow.objective_before:.4g} -> {ow.objective_after:.4g}; cold (march + global) "
+          f"{t_c:.2f} s  {oc.rollouts:.0f}  -> {oc.objective_after:.4g}; cold/warm {t_c / t_w:.2f}; issue 20's goal 2 s: "
+          f"{'met' if t_w <= 2 else 'missed'} ({t_w:.2f} s)")
     # the same before issue 20's changes: mujoco.minimize's Levenberg-Marquardt (regulariser step 10^0.1, the march's
     # windows on its own difference Jacobians), difference columns in 4 locality groups (the batched PCHIP and the
     # warm-started columns stay: same values)

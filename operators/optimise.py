@@ -22,14 +22,15 @@ class SYNERGIST_OT_optimise(jobs.JobOperator, bpy.types.Operator):
         return common.has_rig(cls, context) and common.has_controls(cls, context)
 
     def gather(self, context):
-        return optimise.gather(context.scene)
+        return optimise.gather(context.scene, warm=True)  # after a small edit, from the last solve
 
     compute = staticmethod(optimise.compute)
 
     def apply(self, context, inputs, result):
         backup = optimise.apply(context.scene, inputs, result, undo=False)  # the UNDO flag pushes
-        self.report({"INFO"}, "Optimised in {:.1f} s (previous curves in {}); r² {}".format(
-            result.seconds, backup.name,
+        self.report({"INFO"}, "Optimised in {:.1f} s{} (previous curves in {}); r² {}".format(
+            result.seconds, " (warm start from the last optimisation)" if getattr(result, "start", "") == "warm" else "",
+            backup.name,
             ", ".join(f"{d} {result.r2_before[d]:.3f} -> {result.r2_after[d]:.3f}"
                       for d in (DOFS if DOFS[0] in result.r2_after else result.r2_after))) +
             (f"; re-keyed: {inputs.note}" if getattr(inputs, "note", "") else "") +

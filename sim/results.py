@@ -41,6 +41,8 @@ class OptResult:
     qd0: np.ndarray = None      # (dofs,) rad/s, the initial rates
     c_max: np.ndarray = None    # (N,) upper bounds of the c_i: 1 / max_j W_ji, at least 1 and the given keys' max
     notes: list = field(default_factory=list)  # one line each: what the solve left out and why
+    warm: object = None         # what a re-optimisation of the same problem can start from (MyoArm's
+                                # sim.myoarm.optimise.WarmStart; in memory only)
 
     def table(self, dofs=None):
         """Table 4.2-style rows: one per DoF (``dofs``, default those of ``r2_before``), r^2 before

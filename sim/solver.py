@@ -51,10 +51,23 @@ class Broyden:
         self.J = self.x = self.r = None
         self.age = 0
         self.fresh_calls = 0
+        self._primed = False
+
+    def prime(self, J, age=0):
+        """Start from ``J`` (e.g. a previous solve's last Jacobian, ``age`` iterations old): the
+        next call returns it as it is, and the refresh schedule counts from ``age``."""
+        self.J, self.age, self.x, self.r = np.asarray(J, dtype=float), int(age), None, None
+        self._primed = True
 
     def __call__(self, x, r):
         x = np.asarray(x, dtype=float).ravel()
         r = np.asarray(r, dtype=float).ravel()
+        if self._primed:
+            self._primed = False
+            self.x, self.r = x.copy(), r.copy()
+            return self.J
+        if self.J is not None and self.x is not None and np.array_equal(x, self.x):  # the same point
+            return self.J
         if self.J is None or self.age + 1 >= self.refresh:
             self.J, self.age = np.asarray(self.fresh(x, r), dtype=float), 0
             self.fresh_calls += 1

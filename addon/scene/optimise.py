@@ -52,19 +52,22 @@ OptInputs, opt_settings = thesis.OptInputs, thesis.opt_settings  # the thesis ar
 
 
 def gather(scene, method=None, *, key_step=None, max_iter=None, reg_orig=None, reg_effort=None,
-           threads=None, seed=None):
+           threads=None, seed=None, warm=False):
     """Read the optimisation inputs from the scene (main thread): the simulation inputs, then the
     arm room's. Each keyword left None takes the scene's Optimisation setting (``threads``: the
     worker-threads preference; ``seed``: ``defaults.OPTIMISE``); the command line passes the
-    options it was given."""
+    options it was given. ``warm``: the room may start from its last solve after a small edit
+    (MyoArm: ``arms/myoarm/optimise.warm_start``; the Optimise operator asks for it, the command
+    line does not, so ``optimise --blend`` is the same cold solve every time)."""
     s = settings(scene).sim
     key_step = int(s.opt_key_step) if key_step is None else key_step
     if not isinstance(key_step, int) or isinstance(key_step, bool) or key_step < 0:
         raise SynergistError(f"optimise: key step {key_step!r} must be a whole number of frames >= 0 "
                              f"(0: the curves' own keys)")
-    return arm_room(scene).optimise.gather(scene, simulate_scene.gather(scene), method, key_step=key_step,
-                                           max_iter=max_iter, reg_orig=reg_orig, reg_effort=reg_effort,
-                                           threads=threads, seed=seed)
+    inp = arm_room(scene).optimise.gather(scene, simulate_scene.gather(scene), method, key_step=key_step,
+                                          max_iter=max_iter, reg_orig=reg_orig, reg_effort=reg_effort,
+                                          threads=threads, seed=seed)
+    return inp._replace(warm=bool(warm)) if "warm" in inp._fields else inp
 
 
 def compute(inp, progress=None, max_iter=None):

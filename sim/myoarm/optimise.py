@@ -34,6 +34,7 @@ Deterministic: no random numbers; the seed is only recorded.
 """
 
 import time
+from dataclasses import dataclass
 
 import mujoco.minimize as mjmin
 import numpy as np
@@ -64,12 +65,14 @@ METHODS = ("trust-region", "lm")
 LM_MU_FACTOR = 10.0 ** 0.1
 
 
-def _solve(method, x0, residual, bounds, jacobian, max_iter, iter_callback=None):
+def _solve(method, x0, residual, bounds, jacobian, max_iter, iter_callback=None, mu_min=None, mu_factor=LM_MU_FACTOR):
     """One bounded least-squares solve by ``method`` (METHODS); ``jacobian`` None: mujoco.minimize's
-    own forward differences (step FD_STEP; "lm" only). Returns x."""
+    own forward differences (step FD_STEP; "lm" only); ``mu_min`` the LM's smallest nonzero
+    regulariser (None: mujoco.minimize's 1e-6) and ``mu_factor`` its step per rejected point. Returns x."""
     if method == "trust-region":
         return solver.trust_region(x0, residual, bounds, jacobian, max_iter, iter_callback)[0]
-    return mjmin.least_squares(x0, residual, bounds=bounds, jacobian=jacobian, mu_factor=LM_MU_FACTOR, eps=FD_STEP,
+    return mjmin.least_squares(x0, residual, bounds=bounds, jacobian=jacobian, mu_factor=mu_factor, eps=FD_STEP,
+                               mu_min=1e-6 if mu_min is None else mu_min,
                                max_iter=max_iter, verbose=mjmin.Verbosity.SILENT, iter_callback=iter_callback,
                                xtol=1e-6, gtol=1e-10)[0]
 
@@ -349,12 +352,65 @@ class KeyProblem:
         return np.concatenate([state[:, None], out[:, np.arange(1, Ts) * self.n_sub - 1]], axis=1)
 
 
+# A warm start's fresh difference Jacobian every WARM_REFRESH iterations (Broyden between). On
+# bench/myoarm.py's real clip, re-optimising after one key moved by 0.05-0.1: every 3 (the cold
+# solve's) 2.0-2.3 s, 112-122 throw-equivalents; every 5 1.3-1.9 s, 55-80, objective 11.44-11.53;
+# every 8 0.8-1.2 s, 29-42, 11.53-11.54 (the cold solve from the same keys: 6.2-7.5 s, 11.49-11.67).
+WARM_REFRESH = 5
+# ... and the LM's regulariser steps x10^0.5 per rejected point: a warm start begins near the
+# optimum, where the default 10^0.1 ladder spent 40-60 single throws climbing to mujoco.minimize's
+# mu_max before it stopped (Blender's MyoArm Optimise test: 112 of the warm solve's 115).
+WARM_MU_FACTOR = 10.0 ** 0.5
+
+
+def _model_key(model):
+    """A fingerprint (hex) of the arrays that set a MyoArm's muscle dynamics and its step."""
+    import hashlib
+
+    h = hashlib.sha1()
+    for a in (model.actuator_gainprm, model.actuator_biasprm, model.actuator_dynprm, model.actuator_lengthrange,
+              model.body_mass, model.dof_damping, model.jnt_range, np.array([model.opt.timestep])):
+        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    return h.hexdigest()
+
+
+@dataclass(frozen=True)
+class WarmStart:
+    """What a later :func:`optimise_keys` of the same problem starts from (in memory only):
+    the last Jacobian of the global solve (residuals x keys), its last nonzero regulariser, and what
+    the Jacobian belongs to (the model, key frames, target frames, residual rows and scaling)."""
+    jacobian: np.ndarray
+    regulariser: float
+    model_key: str
+    frames: np.ndarray
+    idx: np.ndarray
+    row: np.ndarray
+    n_residuals: int
+
+    @classmethod
+    def of(cls, prob, J, mu, m):
+        return cls(np.array(J, dtype=float), float(mu), _model_key(prob.model), prob.frames.copy(), prob.idx.copy(),
+                   prob.row.copy(), int(m))
+
+    def unusable(self, prob, m):
+        """Why this warm start does not fit ``prob`` (one line), or None."""
+        if self.model_key != _model_key(prob.model):
+            return "the model changed"
+        if self.frames.shape != prob.frames.shape or not np.array_equal(self.frames, prob.frames):
+            return "the key frames changed"
+        if self.idx.shape != prob.idx.shape or not np.array_equal(self.idx, prob.idx) or self.n_residuals != m:
+            return "the target frames changed"
+        if not np.allclose(self.row, prob.row, rtol=0.2, atol=0.0):
+            return "the DoF weights or the targets' spread changed"
+        return None
+
+
 def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, rate_hz=100.0, n_frames=None,
                   weights=None, reg_orig=REG_ORIG, reg_effort=REG_EFFORT, C_orig=None, q0=None, base=None,
                   max_iter=15, ftol=1e-3, atol=1e-5, refresh=3, threads=2, groups=16, seed=0,
                   march=False, window=4, step=2, lookahead=10, progress=None, cancel=None, c_max=None,
                   march_iter=6, screen=0, march_passes=1, march_refresh=3,
-                  method="lm", march_method="trust-region"):
+                  method="lm", march_method="trust-region", warm=None):
     """Optimise the c_i key values so that MyoArm's seven DoF hit the targets.
 
     ``model`` a compiled MyoArm (``spec.build``, possibly adapted); ``mmap`` its
@@ -373,7 +429,11 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
     every ``march_refresh`` iterations, Broyden updates between ("trust-region" only); ``method``
     the solver (METHODS:
     "lm" or "trust-region") of the global solve, ``march_method`` of the march's windows ("lm" with
-    no Broyden updates: the march before issue 20). ``progress(fraction, msg)``; ``cancel() -> bool`` (raises
+    no Broyden updates: the march before issue 20). ``warm``: a previous result's ``warm``
+    (:class:`WarmStart`) of the same problem (an animator re-optimising after a small edit): the
+    march is skipped and the global solve starts from its Jacobian and regulariser, a fresh
+    Jacobian every ``max(refresh, WARM_REFRESH)`` iterations (where it does
+    not fit this problem, the message says why and the solve starts cold). ``progress(fraction, msg)``; ``cancel() -> bool`` (raises
     errors.Cancelled). Returns :class:`OptResult`.
     """
     t0 = time.perf_counter()
@@ -392,7 +452,9 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
     ev0 = prob.evaluate(x0)
     r0, q_before = ev0["r"].copy(), ev0["q"].copy()
     x_start, marched = x0, []
-    if march:
+    why_cold = None if warm is None else warm.unusable(prob, r0.size)
+    use_warm = warm is not None and why_cold is None
+    if march and not use_warm:
         best = float(r0 @ r0)
         for p in range(int(march_passes)):
             xm = prob.march(x_start, window, step, lookahead, max_iter=march_iter, screen=screen, seed=seed + p,
@@ -404,11 +466,18 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
             if obj >= best:
                 break
             x_start, best = xm, obj
-    iters = [0]
+    iters, mu_last = [0], [0.0]
     jacobian = solver.Broyden(lambda x, r: prob.fd_jacobian(x), refresh)
+    mu_min, mu_factor = None, LM_MU_FACTOR
+    if use_warm:  # the last solve's Jacobian (one iteration old) and, as the floor, a tenth of its regulariser
+        jacobian.refresh = max(refresh, WARM_REFRESH)
+        jacobian.prime(warm.jacobian, age=1)
+        mu_min, mu_factor = max(1e-6, 0.1 * warm.regulariser), WARM_MU_FACTOR
 
     def on_iter(trace):
         iters[0] = len(trace) - 1
+        mu = float(getattr(trace[-1], "regularizer", 0.0))
+        mu_last[0] = mu if mu > 0 else mu_last[0]  # the last nonzero one (the LM drops it to 0 after good steps)
         if progress is not None:
             progress(min(1.0, iters[0] / max(max_iter, 1)), f"iteration {iters[0]}: objective {float(trace[-1].objective):.4g}")
         if cancel is not None and cancel():
@@ -417,12 +486,17 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
             solver.stop(trace)
 
     try:
-        x = _solve(method, x_start, prob.residual, [prob.lower, prob.upper], jacobian, max_iter, on_iter)
+        x = _solve(method, x_start, prob.residual, [prob.lower, prob.upper], jacobian, max_iter, on_iter, mu_min,
+                   mu_factor)
         message = f"{iters[0]} iterations (max_iter {max_iter})"
     except solver.Converged as done:
         x, message = done.x, f"converged after {iters[0]} iterations"
     if prob.objective(x) > prob.objective(x_start):
         x = x_start
+    if use_warm:
+        message += "; warm start: the last solve's Jacobian and regulariser, no march"
+    elif warm is not None:
+        message += f"; no warm start ({why_cold})"
     if marched:
         message += (f"; marching start ({len(marched)} pass(es), {screen} screened levels per window): objective "
                     + " -> ".join(f"{v:.4g}" for v in [float(r0 @ r0)] + marched))
@@ -434,4 +508,5 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
                      r2_after=r2_at(ev["q"], prob.idx, prob.tq), objective_before=float(r0 @ r0),
                      objective_after=float(ev["r"] @ ev["r"]), seconds=time.perf_counter() - t0,
                      iterations=iters[0], rollouts=prob.rollouts, seed=int(seed), message=message,
-                     weights=prob.weights)
+                     weights=prob.weights,
+                     warm=None if jacobian.J is None else WarmStart.of(prob, jacobian.J, mu_last[0], r0.size))

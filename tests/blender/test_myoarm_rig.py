@@ -251,6 +251,27 @@ def test_optimise_with_myoarm_recovers_the_keyed_arm(empty_scene):
     assert found and fcurves.keys_fingerprint(fcurves.all_fcurves(found[0], controls)) == start
     assert fcurves.active_action(rig) in (sim.sim_action, target)  # re-simulated and baked
     assert scene.synergist_sim.sim_action.name == f"{rig.name} Synergist sim"
+    # the animator nudges one key and optimises again: a warm start (no march, the last solve's
+    # Jacobian), fewer throws, the fit kept
+    assert rep["start"] == "march"
+    f1, v1 = fcurves.read_keys(c1)
+    v1[len(v1) // 2] = min(1.0, v1[len(v1) // 2] + 0.05)
+    c1 = ctl.set_coefficient_keys(controls, act, 1, f1, v1)
+    assert bpy.ops.synergist.optimise() == {"FINISHED"}
+    rep2 = json.loads(act[optimise.REPORT_KEY])
+    rows2 = {r["dof"]: r for r in rep2["table"]}
+    print("warm", rep2["seconds"], rep2["rollouts"], "cold", rep["seconds"], rep["rollouts"], rep2["message"])
+    assert rep2["start"] == "warm" and "warm start" in rep2["message"], rep2["message"]
+    assert rep2["rollouts"] < 0.5 * rep["rollouts"]
+    assert rows2["elbow_flexion"]["r2_after"] > 0.98
+    # a large edit (a key moved by more than WARM_EDIT) starts cold again, with the march
+    from synergist.addon.scene.arms.myoarm import optimise as opt_myoarm
+
+    f1, v1 = fcurves.read_keys(c1)
+    v1[1] = v1[1] + opt_myoarm.WARM_EDIT + 0.1 if v1[1] < 0.5 else v1[1] - opt_myoarm.WARM_EDIT - 0.1
+    ctl.set_coefficient_keys(controls, act, 1, f1, v1)
+    assert opt_myoarm.warm_start(act.name, optimise.gather(scene).key_values) is None
+    assert opt_myoarm.warm_start(act.name, np.asarray(optimise.gather(scene).key_values) * 0 + 5) is None
 
 
 def test_adapt_with_myoarm_fits_the_muscle_groups_and_simulate_uses_them(empty_scene):

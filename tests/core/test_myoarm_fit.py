@@ -88,6 +88,43 @@ def test_keyframe_optimisation_all_seven_dof(setup):
     assert [r["dof"] for r in rows] == list(Sp.DOFS) and all(r["r2_after"] >= r["r2_before"] - 1e-9 for r in rows)
 
 
+def test_a_warm_restart_after_a_small_edit_takes_fewer_throws_and_checks_what_it_fits(setup):
+    """Re-optimising after one key moved (the animator's nudge), from the last solve's Jacobian and
+    regulariser (``warm``): no march, fewer throws than the cold solve from the same keys, the fit
+    kept; a warm start from another problem (model, key frames, targets) is refused with the reason."""
+    model, mm, W = setup
+    kf, true, C, q = planted(model, mm, W)
+    T = q.shape[0]
+    start = np.clip(true + np.random.default_rng(4).normal(0, 0.06, true.shape), 0, 1)
+    kw = dict(q0=Q0, n_frames=T, max_iter=12, march=True, window=4, step=2, lookahead=10)
+    first = MO.optimise_keys(model, mm, W, kf, start, np.arange(T), q, **kw)
+    w = first.warm
+    assert w is not None and w.jacobian.shape == (w.n_residuals, true.size) and w.regulariser > 0
+    v = first.key_values.copy()
+    v[0, 5] = min(1.0, v[0, 5] + 0.05)
+    warm = MO.optimise_keys(model, mm, W, kf, v, np.arange(T), q, warm=w, **kw)
+    cold = MO.optimise_keys(model, mm, W, kf, v, np.arange(T), q, **kw)
+    assert "warm start:" in warm.message and "marching start" not in warm.message, warm.message
+    assert "marching start" in cold.message
+    print("warm", warm.rollouts, warm.objective_after, "cold", cold.rollouts, cold.objective_after)
+    assert warm.rollouts < 0.5 * cold.rollouts
+    assert warm.objective_after < 0.2 * warm.objective_before and min(warm.r2_after.values()) > 0.99
+    # refused, with the reason, where the Jacobian belongs to another problem
+    other = copy.copy(model)
+    other.actuator_gainprm = model.actuator_gainprm.copy()
+    other.actuator_gainprm[0, 2] *= 1.5
+    r = MO.optimise_keys(other, mm, W, kf, v, np.arange(T), q, warm=w, **{**kw, "max_iter": 1, "march": False})
+    assert "no warm start (the model changed)" in r.message
+    kf2 = K.key_grid(T, 20)
+    r = MO.optimise_keys(model, mm, W, kf2, v[:, ::2][:, :kf2.size], np.arange(T), q, warm=w,
+                         **{**kw, "max_iter": 1, "march": False})
+    assert "no warm start (the key frames changed)" in r.message
+    r = MO.optimise_keys(model, mm, W, kf, v, np.arange(0, T, 2), q[::2], warm=w, **{**kw, "max_iter": 1, "march": False})
+    assert "no warm start (the target frames changed)" in r.message
+    with pytest.raises(SynergistError, match="march_method 'newton' is not one of trust-region, lm"):
+        MO.optimise_keys(model, mm, W, kf, v, np.arange(T), q, march_method="newton", **kw)
+
+
 def test_grouped_jacobian_equals_full_differences(setup):
     model, mm, W = setup
     kf, true, C, q = planted(model, mm, W, T=61)

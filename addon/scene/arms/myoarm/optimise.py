@@ -16,7 +16,9 @@ Like addon/scene/optimise.py (which looks this room up), in three job steps:
   (elbow_flexion, pro_sup) and the wrist (flexion, deviation); an unticked row weighs 0.
 - :func:`compute` (bpy-free): ``sim.myoarm.optimise.optimise_keys`` on the model Simulate
   bakes (``simulate_myoarm.arm``), from the same start (MyoArm's reference pose) on the same
-  trunk, with the marching start and its screening; a DoF that no synergy-driven muscle
+  trunk, with the marching start and its screening, or, re-optimising after a small edit of the
+  last result's keys (:func:`warm_start`), warm from that solve's Jacobian and regulariser (no
+  march; kept in memory for this session); a DoF that no synergy-driven muscle
   crosses (``sim.myoarm.moment_arms``, e.g. the wrist without forearm channels) weighs
   ``pipeline.PASSIVE_WEIGHT`` times its row's weight; under the panel's Thesis protocol the four
   DoF Simulate prescribes from the target (``simulate_myoarm.protocol_dofs``) follow it here too
@@ -38,17 +40,23 @@ from ....props import preferences, settings
 from .....errors import SynergistError
 
 SCREEN = 24      # candidate starting levels per marching window (sim.myoarm.optimise.KeyProblem.march)
+# Re-optimising after a small edit starts warm (sim.myoarm.optimise.WarmStart: no march, the last
+# solve's Jacobian and regulariser) when no key is further than WARM_EDIT from the last result's.
+WARM_EDIT = 0.25
+WARM_KEEP = 4             # controls' Actions whose last solve is kept (in memory, this session)
+WARM_MAX_BYTES = 64 << 20  # a Jacobian larger than this is not kept
+_WARM = {}  # controls' Action name -> (the last result's key values (N x K), its WarmStart); newest last
 LOOKAHEAD = 40   # samples of targets past each window
 GROUPS = (("elv_angle", "shoulder_elv", "shoulder_rot"), ("elbow_flexion", "pro_sup"), ("flexion", "deviation"))
 SHOWN = simulate_myoarm.SHOWN  # the panel's shoulder / elbow / wrist rows
 
 MyoOptInputs = namedtuple("MyoOptInputs", "kind sim key_frames key_values target_idx target_angles weights "
                                           "action_name frame_start frames_per_sample max_iter threads reg_orig "
-                                          "reg_effort key_step seed target_name method key_tol note",
-                          defaults=("",))
+                                          "reg_effort key_step seed target_name method key_tol note warm",
+                          defaults=("", False))
 MyoOptInputs.__doc__ = ("sim: simulate_myoarm.MyoInputs; key_frames (N x K samples) / key_values (N x K); "
                         "target_idx (M,) samples, target_angles {ISB dof: (M,) rad} (the model's coordinates in "
-                        "compute); weights {dof: w}; "
+                        "compute); weights {dof: w}; warm: may start from the last solve (warm_start); "
                         "the rest as optimise.OptInputs.")
 
 
@@ -152,21 +160,47 @@ def compute(inp, progress=None, max_iter=None):
     c_max = np.maximum(1.0, 1.0 / np.maximum(Wm.max(axis=0), 1e-6))  # synergy i can saturate its strongest muscle
     T = inp.sim.C.shape[1]
     q, _ = Tg.coordinates(a.model, inp.target_angles)  # the model's own shoulder coordinates
+    warm = warm_start(inp.action_name, inp.key_values) if inp.warm else None
     res = MO.optimise_keys(a.model, mm, inp.sim.W, inp.key_frames, inp.key_values, inp.target_idx, q,
                            inp.sim.rate_hz, T, weights, inp.reg_orig, inp.reg_effort,
                            C_orig=np.clip(inp.sim.C, 0.0, c_max[:, None]), q0=np.zeros(7), base=base,
                            max_iter=inp.max_iter if max_iter is None else int(max_iter), threads=inp.threads,
                            seed=inp.seed, march=True, lookahead=LOOKAHEAD, screen=SCREEN, c_max=c_max,
-                           progress=progress, cancel=progress.cancelled)
+                           progress=progress, cancel=progress.cancelled, warm=warm)
+    res.start = "warm" if warm is not None and "warm start:" in res.message else "march"
+    if inp.warm:
+        keep_warm(inp.action_name, res)
     res.passive = passive
     res.c_max = c_max  # the keys' bounds: the controls' ranges (optimise.apply)
     return res
+
+
+def warm_start(action_name, key_values):
+    """The kept WarmStart of the last optimisation of the controls' Action ``action_name`` when
+    the keys ``key_values`` (N x K) are within WARM_EDIT of its result (a small edit), else None."""
+    prev = _WARM.get(action_name)
+    v = np.asarray(key_values, dtype=float)
+    if prev is None or prev[0].shape != v.shape or np.max(np.abs(prev[0] - v), initial=0.0) > WARM_EDIT:
+        return None
+    return prev[1]
+
+
+def keep_warm(action_name, res):
+    """Keep ``res``'s WarmStart for the next optimisation of ``action_name`` (at most WARM_KEEP)."""
+    _WARM.pop(action_name, None)
+    w = getattr(res, "warm", None)
+    if w is None or w.jacobian.nbytes > WARM_MAX_BYTES:
+        return
+    _WARM[action_name] = (np.array(res.key_values, dtype=float), w)
+    while len(_WARM) > WARM_KEEP:
+        _WARM.pop(next(iter(_WARM)))
 
 
 def report(res):
     """JSON text of a MyoArm optimisation: every DoF's weight and r^2 before/after, the seed."""
     return json.dumps({"model": "myoarm", "table": res.table(), "passive_dofs": list(getattr(res, "passive", ())),
                        "iterations": res.iterations, "seconds": res.seconds, "seed": res.seed,
+                       "rollouts": float(res.rollouts), "start": getattr(res, "start", "march"),
                        "message": res.message}, indent=1)
 
 
