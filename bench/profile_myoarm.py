@@ -11,7 +11,8 @@ Four runs, each split into parts by timing wrappers put round the functions that
    drawing the paths, bake;
 3. the key optimisation of bench/myoarm.py's real clip (2 s of the shared upper-limb EMG trial,
    adapted MyoArm, march + global): rollouts, difference Jacobians, the march's own work, the
-   solver (``mujoco.minimize``), curves and residuals;
+   solvers (``mujoco.minimize``, the march's trust region), curves and residuals; then its
+   re-optimisation after one key moved, warm from that solve (``optimise_keys(warm=...)``);
 4. ``motion-synergies --model myoarm`` (``workflows.motion_synergies.motion_files``, defaults) on
    one shared pitch (``--pitch``, default 000870; ``--no-pitch`` skips it): targets, inverse
    dynamics, strength fit, static optimisation, tracking (computed muscle control), NMF,
@@ -146,7 +147,7 @@ def live_and_simulate(repeats):
 
 def optimise_real_clip():
     from synergist.analysis import angles
-    from synergist.sim import keys as K
+    from synergist.sim import keys as K, solver
     from synergist.sim.arm import load_arm
     from synergist.sim.myoarm import adapt as MA, optimise as MO
     from synergist.workflows import myoarm_trial as P
@@ -171,12 +172,28 @@ def optimise_real_clip():
     p.wrap(MO.KeyProblem, "curves", "curves from keys")
     p.wrap(MO.KeyProblem, "_residual", "residuals")
     p.wrap(mujoco.minimize, "least_squares", "solver (mujoco.minimize)")
+    p.wrap(solver, "trust_region", "solver (trust region: the march's windows)")
     t0 = time.perf_counter()
     res = MO.optimise_keys(ad.model, mm, Wn, kf, Cc[:, kf], frames, q[frames], n_frames=T, q0=q0, base=base,
                            max_iter=15, C_orig=Cc, march=True, lookahead=20)
     p.undo()
     p.report(f"Optimise (keys), MyoArm, bench/myoarm.py's real clip ({res.iterations} iterations, "
              f"{res.rollouts:.0f} throw-equivalents)", time.perf_counter() - t0)
+    # the animator's re-optimisation after one key moved (+0.05): warm from that solve
+    v = res.key_values.copy()
+    v[0, v.shape[1] // 2] = min(1.0, v[0, v.shape[1] // 2] + 0.05)
+    p = Parts()
+    rollout_parts(p)
+    p.wrap(MO.KeyProblem, "fd_jacobian", "difference Jacobians (own work)")
+    p.wrap(MO.KeyProblem, "curves", "curves from keys")
+    p.wrap(MO.KeyProblem, "_residual", "residuals")
+    p.wrap(mujoco.minimize, "least_squares", "solver (mujoco.minimize)")
+    t0 = time.perf_counter()
+    w = MO.optimise_keys(ad.model, mm, Wn, kf, v, frames, q[frames], n_frames=T, q0=q0, base=base, max_iter=15,
+                         C_orig=Cc, march=True, lookahead=20, warm=res.warm)
+    p.undo()
+    p.report(f"Re-optimise after one key +0.05, warm ({w.iterations} iterations, {w.rollouts:.0f} "
+             f"throw-equivalents)", time.perf_counter() - t0)
 
 
 def motion_synergies(pitch):
