@@ -165,14 +165,18 @@ def optimise_real_clip():
     ad = MA.adapt(arm.model, u, q, 100.0, q0=q0, base=base, max_iter=6, frames=frames)
     T = u.shape[0]
     kf = K.key_grid(T, 10)
-    p = Parts()
-    rollout_parts(p)
-    p.wrap(MO.KeyProblem, "fd_jacobian", "difference Jacobians (own work)")
-    p.wrap(MO.KeyProblem, "march", "march (own work)")
-    p.wrap(MO.KeyProblem, "curves", "curves from keys")
-    p.wrap(MO.KeyProblem, "_residual", "residuals")
-    p.wrap(mujoco.minimize, "least_squares", "solver (mujoco.minimize)")
-    p.wrap(solver, "trust_region", "solver (trust region: the march's windows)")
+    def key_parts():  # the key optimisation's parts (the same wrappers for both runs)
+        p = Parts()
+        rollout_parts(p)
+        p.wrap(MO.KeyProblem, "fd_jacobian", "difference Jacobians (own work)")
+        p.wrap(MO.KeyProblem, "march", "march (own work)")
+        p.wrap(MO.KeyProblem, "curves", "curves from keys")
+        p.wrap(MO.KeyProblem, "_residual", "residuals")
+        p.wrap(mujoco.minimize, "least_squares", "solver (mujoco.minimize)")
+        p.wrap(solver, "trust_region", "solver (trust region: the march's windows)")
+        return p
+
+    p = key_parts()
     t0 = time.perf_counter()
     res = MO.optimise_keys(ad.model, mm, Wn, kf, Cc[:, kf], frames, q[frames], n_frames=T, q0=q0, base=base,
                            max_iter=15, C_orig=Cc, march=True, lookahead=20)
@@ -182,12 +186,7 @@ def optimise_real_clip():
     # the animator's re-optimisation after one key moved (+0.05): warm from that solve
     v = res.key_values.copy()
     v[0, v.shape[1] // 2] = min(1.0, v[0, v.shape[1] // 2] + 0.05)
-    p = Parts()
-    rollout_parts(p)
-    p.wrap(MO.KeyProblem, "fd_jacobian", "difference Jacobians (own work)")
-    p.wrap(MO.KeyProblem, "curves", "curves from keys")
-    p.wrap(MO.KeyProblem, "_residual", "residuals")
-    p.wrap(mujoco.minimize, "least_squares", "solver (mujoco.minimize)")
+    p = key_parts()
     t0 = time.perf_counter()
     w = MO.optimise_keys(ad.model, mm, Wn, kf, v, frames, q[frames], n_frames=T, q0=q0, base=base, max_iter=15,
                          C_orig=Cc, march=True, lookahead=20, warm=res.warm)

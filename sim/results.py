@@ -43,6 +43,7 @@ class OptResult:
     notes: list = field(default_factory=list)  # one line each: what the solve left out and why
     warm: object = None         # what a re-optimisation of the same problem can start from (MyoArm's
                                 # sim.myoarm.optimise.WarmStart; in memory only)
+    started_warm: bool = False  # this solve started from a given WarmStart (no march)
 
     def table(self, dofs=None):
         """Table 4.2-style rows: one per DoF (``dofs``, default those of ``r2_before``), r^2 before

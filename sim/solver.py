@@ -66,8 +66,6 @@ class Broyden:
             self._primed = False
             self.x, self.r = x.copy(), r.copy()
             return self.J
-        if self.J is not None and self.x is not None and np.array_equal(x, self.x):  # the same point
-            return self.J
         if self.J is None or self.age + 1 >= self.refresh:
             self.J, self.age = np.asarray(self.fresh(x, r), dtype=float), 0
             self.fresh_calls += 1

@@ -509,4 +509,5 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
                      objective_after=float(ev["r"] @ ev["r"]), seconds=time.perf_counter() - t0,
                      iterations=iters[0], rollouts=prob.rollouts, seed=int(seed), message=message,
                      weights=prob.weights,
-                     warm=None if jacobian.J is None else WarmStart.of(prob, jacobian.J, mu_last[0], r0.size))
+                     warm=None if jacobian.J is None else WarmStart.of(prob, jacobian.J, mu_last[0], r0.size),
+                     started_warm=use_warm)

@@ -106,6 +106,7 @@ def test_a_warm_restart_after_a_small_edit_takes_fewer_throws_and_checks_what_it
     cold = MO.optimise_keys(model, mm, W, kf, v, np.arange(T), q, **kw)
     assert "warm start:" in warm.message and "marching start" not in warm.message, warm.message
     assert "marching start" in cold.message
+    assert warm.started_warm and not cold.started_warm
     print("warm", warm.rollouts, warm.objective_after, "cold", cold.rollouts, cold.objective_after)
     assert warm.rollouts < 0.5 * cold.rollouts
     assert warm.objective_after < 0.2 * warm.objective_before and min(warm.r2_after.values()) > 0.99

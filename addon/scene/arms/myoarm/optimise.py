@@ -167,7 +167,7 @@ def compute(inp, progress=None, max_iter=None):
                            max_iter=inp.max_iter if max_iter is None else int(max_iter), threads=inp.threads,
                            seed=inp.seed, march=True, lookahead=LOOKAHEAD, screen=SCREEN, c_max=c_max,
                            progress=progress, cancel=progress.cancelled, warm=warm)
-    res.start = "warm" if warm is not None and "warm start:" in res.message else "march"
+    res.start = "warm" if res.started_warm else "march"
     if inp.warm:
         keep_warm(inp.action_name, res)
     res.passive = passive
