@@ -256,7 +256,8 @@ class MyoArm:
     def summary(self):
         """JSON-ready: model, dofs, muscles, options, removed, nq, nu, timestep_s (s)."""
         return {"model": self.kind, "dofs": list(self.dofs), "muscles": list(self.muscles),
-                "options": dict(self.options), "removed": {k: list(v) for k, v in self.removed.items()},
+                "options": dict(self.options), "removed": {k: dict(v) if isinstance(v, dict) else list(v)
+                                                        for k, v in self.removed.items()},
                 "nq": int(self.model.nq), "nu": int(self.model.nu), "timestep_s": float(self.model.opt.timestep)}
 
 

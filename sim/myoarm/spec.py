@@ -53,6 +53,7 @@ import mujoco
 import numpy as np
 
 from ...errors import SynergistError
+from .prune import pruned
 
 SOURCE = "myo-sim myo_sim.build.compose.build_spec('myoarm_r') (Apache-2.0)"
 
@@ -333,18 +334,19 @@ def _set_muscles(model, options):
 _CACHE = {}
 
 
-def build(options=None, cache=True):
+def build(options=None, cache=True, prune=True):
     """Compiled MyoArm (mujoco.MjModel) for ``options`` (:class:`Options`, default locked
     fingers, no contacts, coupled girdle, moving base, 2 ms). Compiling takes about 1.5 s;
     results are cached per options (``cache=False``: a fresh model). Strength factors only scale
     F0 on the compiled model, so a build with them is a copy of the one without (compiled once,
-    cached), rescaled. Returns (model, removed)."""
+    cached), rescaled. ``prune``: what no simulation of the build reads is left out
+    (``prune.pruned``; False: kept, for the tests that show it changes nothing). Returns (model, removed)."""
     options = (options or Options()).check()
-    key = tuple(sorted(asdict(options).items()))
+    key = tuple(sorted(asdict(options).items())) + (("prune", bool(prune)),)
     if cache and key in _CACHE:
         return _CACHE[key]
     if options.strength:  # F0 factors change gainprm / biasprm only: a copy of the published-F0 build
-        plain, removed = build(replace(options, strength=()), cache=cache)
+        plain, removed = build(replace(options, strength=()), cache=cache, prune=prune)
         model = copy.deepcopy(plain)
         _set_muscles(model, options)
         if cache:
@@ -355,7 +357,10 @@ def build(options=None, cache=True):
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            model = _place_base(spec.compile())
+            model = spec.compile()
+        if prune:
+            model, removed["unused"] = pruned(spec, model, options.contacts)
+        model = _place_base(model)
     except ValueError as exc:
         raise SynergistError(f"myoarm: the edited model does not compile ({exc})") from None
     _set_muscles(model, options)

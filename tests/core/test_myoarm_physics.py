@@ -11,6 +11,7 @@ import pytest
 from synergist.errors import SynergistError
 from synergist.sim.myoarm import simulate as MSim
 from synergist.sim.myoarm import spec as Sp
+from synergist.sim.myoarm.prune import pruned
 from synergist.sim.myoarm import strength as ST
 from synergist.workflows import motion_synergies as MS
 
@@ -73,7 +74,8 @@ def test_a_strength_build_is_the_published_build_rescaled_without_compiling_agai
     scratch_removed = Sp.edit(spec, opts)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        scratch = Sp._place_base(spec.compile())
+        scratch, scratch_removed["unused"] = pruned(spec, spec.compile(), opts.contacts)
+        scratch = Sp._place_base(scratch)
     Sp._set_muscles(scratch, opts)
     assert removed == scratch_removed
     arrays = [n for n in dir(scratch) if not n.startswith("_") and isinstance(getattr(scratch, n), np.ndarray)]
