@@ -100,9 +100,10 @@ def test_cli_motion_synergies_then_direct_on_myoarm(tmp_path, capsys):
         assert "INFSP" not in paths["at_extreme"]["shoulder_rot"]["muscles_pulling_outward"]
         assert paths["at_extreme"]["shoulder_rot"]["angle_deg"] < -90.0
         assert paths["never_active"] == ["LAT1"] and "muscle paths: beyond the published ranges: shoulder_rot" in out
-        # the muscles' own torque in the simulated throw, beside the inverse dynamics' demand
+        # the muscles' own torque in the simulated throw, beside the inverse dynamics' demand: of its order
+        # (the simulated throw is chaotic: 0.7-1.03x the demand on two CPUs, AVX-512 and AVX2)
         ir = phys["peak_internal_rotation_torque_n_m"]
-        assert 0 < ir["simulated"] < ir["inverse_dynamics"], ir
+        assert 0.3 * ir["inverse_dynamics"] < ir["simulated"] < 1.5 * ir["inverse_dynamics"], ir
         assert phys["second_lowpass_hz"] is None and phys["frames_outside_published_range"]["shoulder_rot"] > 0
         # issue 22's goal (r^2 >= 0.9 on the four DoF that make the throw, release speed >= 0.9x the hand
         # marker's) is not reached; measured 0.92 / 0.65 / 0.79 / 0.79 and 15.7 of 26.3 m/s (kinematic
