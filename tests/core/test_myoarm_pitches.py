@@ -101,7 +101,7 @@ def test_cli_motion_synergies_then_direct_on_myoarm(tmp_path, capsys):
         assert paths["at_extreme"]["shoulder_rot"]["angle_deg"] < -90.0
         assert paths["never_active"] == ["LAT1"] and "muscle paths: beyond the published ranges: shoulder_rot" in out
         # the muscles' own torque in the simulated throw, beside the inverse dynamics' demand: of its order
-        # (the simulated throw is chaotic: 0.7-1.03x the demand on two CPUs, AVX-512 and AVX2)
+        # (the simulated throw is chaotic: below 1x where this was written, 1.03x on an AMD EPYC with AVX2)
         ir = phys["peak_internal_rotation_torque_n_m"]
         assert 0.3 * ir["inverse_dynamics"] < ir["simulated"] < 1.5 * ir["inverse_dynamics"], ir
         assert phys["second_lowpass_hz"] is None and phys["frames_outside_published_range"]["shoulder_rot"] > 0
