@@ -2,6 +2,7 @@
 and the physics steps per sample of a control rate."""
 
 import os
+import threading
 
 import mujoco
 import mujoco.rollout
@@ -9,7 +10,7 @@ import numpy as np
 
 from ..errors import SynergistError
 
-_ROLLOUTS = {}  # nthread -> persistent mujoco.rollout.Rollout
+_ROLLOUTS = {}  # nthread (0: per calling thread) -> persistent mujoco.rollout.Rollout
 
 
 # A batch worker (``cli/batch_run.py``) sets this to 1 so that its rollouts run in the calling
@@ -24,10 +25,16 @@ def rollout_pool(nthread):
     (the results are the same: each rollout is deterministic whatever the thread count)."""
     if nthread > 1 and os.environ.get(THREADS_ENV, "").strip() in ("0", "1"):
         return _SingleThread(rollout_pool(0))
-    pool = _ROLLOUTS.get(nthread)
+    key = (nthread, threading.get_ident()) if nthread == 0 else nthread  # a Rollout is not thread-safe
+    pool = _ROLLOUTS.get(key)
     if pool is None:
-        pool = _ROLLOUTS[nthread] = mujoco.rollout.Rollout(nthread=nthread)
+        pool = _ROLLOUTS[key] = mujoco.rollout.Rollout(nthread=nthread)
     return pool
+
+
+def threads_allowed(n):
+    """``n`` threads, or 1 in a batch worker (``SYNERGIST_ROLLOUT_THREADS=1``)."""
+    return 1 if os.environ.get(THREADS_ENV, "").strip() in ("0", "1") else int(n)
 
 
 class _SingleThread:

@@ -42,7 +42,7 @@ import numpy as np
 from ...analysis import metrics
 from ...errors import Cancelled, SynergistError
 from .. import keys as K
-from .. import rollout, solver
+from .. import lm, rollout, solver
 from ..results import OptResult
 from . import simulate as MS
 from .spec import DOFS
@@ -65,16 +65,35 @@ METHODS = ("trust-region", "lm")
 LM_MU_FACTOR = 10.0 ** 0.1
 
 
-def _solve(method, x0, residual, bounds, jacobian, max_iter, iter_callback=None, mu_min=None, mu_factor=LM_MU_FACTOR):
+def _solve(method, x0, residual, bounds, jacobian, max_iter, iter_callback=None, mu_min=None, mu_factor=LM_MU_FACTOR,
+           ahead=1):
     """One bounded least-squares solve by ``method`` (METHODS); ``jacobian`` None: mujoco.minimize's
     own forward differences (step FD_STEP; "lm" only); ``mu_min`` the LM's smallest nonzero
-    regulariser (None: mujoco.minimize's 1e-6) and ``mu_factor`` its step per rejected point. Returns x."""
+    regulariser (None: mujoco.minimize's 1e-6) and ``mu_factor`` its step per rejected point;
+    ``ahead`` > 1 with a Jacobian: ``sim.lm`` (mujoco.minimize's iterates, that many trial
+    points per residual call, rolled out side by side). Returns x."""
     if method == "trust-region":
         return solver.trust_region(x0, residual, bounds, jacobian, max_iter, iter_callback)[0]
+    if jacobian is not None and ahead > 1:
+        return lm.least_squares(x0, residual, bounds, jacobian, mu_min=1e-6 if mu_min is None else mu_min,
+                                mu_factor=mu_factor, xtol=1e-6, gtol=1e-10, max_iter=max_iter,
+                                iter_callback=iter_callback, ahead=ahead)[0]
     return mjmin.least_squares(x0, residual, bounds=bounds, jacobian=jacobian, mu_factor=mu_factor, eps=FD_STEP,
                                mu_min=1e-6 if mu_min is None else mu_min,
                                max_iter=max_iter, verbose=mjmin.Verbosity.SILENT, iter_callback=iter_callback,
                                xtol=1e-6, gtol=1e-10)[0]
+
+
+_POOLS = {}
+
+
+def _lanes(n):
+    """The thread pool of ``n`` workers that rolls the LM's trial points out side by side (created once)."""
+    if n not in _POOLS:
+        from concurrent.futures import ThreadPoolExecutor
+
+        _POOLS[n] = ThreadPoolExecutor(max_workers=n, thread_name_prefix="synergist-lane")
+    return _POOLS[n]
 
 
 def r2_at(q, idx, tq):
@@ -175,17 +194,44 @@ class KeyProblem:
         if key not in self._cache:
             if self.cancel is not None and self.cancel():
                 raise Cancelled()
-            v, C, a = self._parts(x)
-            run = MS.run_resumable(self.model, a, self.rate_hz, self.q0, None, self.base)
             self.rollouts += 1
-            q = run.states[:, 1 + MS.info(self.model).qadr]
-            self._cache = {key: {"v": v, "C": C, "a": a, "states": run.states, "run": run, "q": q,
-                                 "r": self._residual(q, C, a)}}
+            self._cache = {key: self._throw(x)}
         return self._cache[key]
 
     def residual(self, X):
         X = np.asarray(X, dtype=float).reshape(self.N * self.K, -1)
-        return np.stack([self.evaluate(X[:, b])["r"] for b in range(X.shape[1])], axis=1)
+        cols = [np.ascontiguousarray(X[:, b]) for b in range(X.shape[1])]
+        if len(cols) > 1 and self.threads > 1:
+            self._evaluate_side_by_side(cols)
+        return np.stack([self.evaluate(c)["r"] for c in cols], axis=1)
+
+    def _evaluate_side_by_side(self, cols):
+        """:meth:`evaluate` of several points at once (the LM's trial points, ``sim.lm``), their
+        throws in ``threads`` lanes of Python threads, each with its own MjData (the rollouts
+        release the GIL; the same states as one by one). All of them stay cached."""
+        todo = {c.tobytes(): c for c in cols if c.tobytes() not in self._cache}
+        if self.cancel is not None and self.cancel():
+            raise Cancelled()
+        lanes = min(rollout.threads_allowed(self.threads), len(todo))
+        if lanes < 2:
+            return
+        datas = MS.info(self.model).data(lanes)
+        items = list(todo.items())
+
+        def lane(w):
+            return [(k, self._throw(x, datas[w])) for k, x in items[w::lanes]]
+
+        entries = dict(self._cache)
+        for part in _lanes(lanes).map(lane, range(lanes)):
+            entries.update(part)
+        self.rollouts += len(items)
+        self._cache = entries
+
+    def _throw(self, x, data=None):
+        v, C, a = self._parts(x)
+        run = MS.run_resumable(self.model, a, self.rate_hz, self.q0, None, self.base, data=data)
+        q = run.states[:, 1 + MS.info(self.model).qadr]
+        return {"v": v, "C": C, "a": a, "states": run.states, "run": run, "q": q, "r": self._residual(q, C, a)}
 
     def objective(self, x):
         r = self.evaluate(x)["r"]
@@ -410,7 +456,7 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
                   max_iter=15, ftol=1e-3, atol=1e-5, refresh=3, threads=2, groups=16, seed=0,
                   march=False, window=4, step=2, lookahead=10, progress=None, cancel=None, c_max=None,
                   march_iter=6, screen=0, march_passes=1, march_refresh=3,
-                  method="lm", march_method="trust-region", warm=None):
+                  method="lm", march_method="trust-region", warm=None, ahead=None):
     """Optimise the c_i key values so that MyoArm's seven DoF hit the targets.
 
     ``model`` a compiled MyoArm (``spec.build``, possibly adapted); ``mmap`` its
@@ -433,7 +479,9 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
     (:class:`WarmStart`) of the same problem (an animator re-optimising after a small edit): the
     march is skipped and the global solve starts from its Jacobian and regulariser, a fresh
     Jacobian every ``max(refresh, WARM_REFRESH)`` iterations (where it does
-    not fit this problem, the message says why and the solve starts cold). ``progress(fraction, msg)``; ``cancel() -> bool`` (raises
+    not fit this problem, the message says why and the solve starts cold). ``ahead``: the global LM's
+    trial points per residual call, rolled out side by side (``sim.lm``: the same iterates; default
+    ``threads``; 1: mujoco.minimize's one by one). ``progress(fraction, msg)``; ``cancel() -> bool`` (raises
     errors.Cancelled). Returns :class:`OptResult`.
     """
     t0 = time.perf_counter()
@@ -487,7 +535,7 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
 
     try:
         x = _solve(method, x_start, prob.residual, [prob.lower, prob.upper], jacobian, max_iter, on_iter, mu_min,
-                   mu_factor)
+                   mu_factor, ahead=prob.threads if ahead is None else int(ahead))
         message = f"{iters[0]} iterations (max_iter {max_iter})"
     except solver.Converged as done:
         x, message = done.x, f"converged after {iters[0]} iterations"

@@ -109,13 +109,14 @@ def _check_excitations(inf, u):
     return np.clip(u, 0.0, 1.0)
 
 
-def initial_state(model, q0=None, qd0=None, act0=None, base=None, nbatch=1):
+def initial_state(model, q0=None, qd0=None, act0=None, base=None, nbatch=1, data=None):
     """Full-physics states (B x nstate): the reset state with the arm DoF at ``q0`` (7,) rad
     (clipped into the joint ranges; default the model's rest pose, 0) and rates ``qd0``
     (7,) rad/s, the coupled joints on their constraints, activations ``act0`` (B x muscles)
-    and the base at the start of ``base`` (a :class:`base.BaseTrajectory`) or at rest."""
+    and the base at the start of ``base`` (a :class:`base.BaseTrajectory`) or at rest. ``data``:
+    the MjData to pose (default the model's first; another thread's own where throws run side by side)."""
     inf = info(model)
-    data = inf.data(1)[0]
+    data = inf.data(1)[0] if data is None else data
     mujoco.mj_resetData(model, data)
     q0 = np.zeros(len(Sp.DOFS)) if q0 is None else np.asarray(q0, dtype=float)
     qd0 = np.zeros(len(Sp.DOFS)) if qd0 is None else np.asarray(qd0, dtype=float)
@@ -164,7 +165,7 @@ def controls(model, u, base=None, rate_hz=100.0):
     return full
 
 
-def _prepare(model, u, rate_hz, q0, qd0, base):
+def _prepare(model, u, rate_hz, q0, qd0, base, data=None):
     """(info, excitations checked, steps per sample, per-step controls, initial states) of :func:`run`."""
     inf = info(model)
     if base is None and inf.kinematic:
@@ -176,22 +177,24 @@ def _prepare(model, u, rate_hz, q0, qd0, base):
     u = _check_excitations(inf, u)
     n_sub = steps_per_sample(model, rate_hz)
     ctrl = controls(model, u, base, rate_hz)
-    state0 = initial_state(model, q0, qd0, u[:, 0], base, u.shape[0])
+    state0 = initial_state(model, q0, qd0, u[:, 0], base, u.shape[0], data)
     return inf, u, n_sub, ctrl, state0
 
 
-def run_resumable(model, u, rate_hz=100.0, q0=None, qd0=None, base=None, previous=None):
+def run_resumable(model, u, rate_hz=100.0, q0=None, qd0=None, base=None, previous=None, data=None):
     """One throw of excitations ``u`` (T x muscles) as :func:`run` with ``full_state``, kept as a
     ``sim.resume.Run`` (states T x nstate at the samples, checkpoints): with ``previous`` (the
     last call's Run) only the samples from the last checkpoint before the first changed
-    excitation are re-simulated; the states equal a full :func:`run` exactly."""
+    excitation are re-simulated; the states equal a full :func:`run` exactly. ``data``: the
+    MjData to step (default the model's first; one per thread when throws run side by side)."""
     from .. import resume
 
     u = np.asarray(u, dtype=float)
     if u.ndim != 2:
         raise SynergistError(f"myoarm simulation: excitations of shape {u.shape} are not T x muscles")
-    inf, u, n_sub, ctrl, state0 = _prepare(model, u[None], rate_hz, q0, qd0, base)
-    return resume.resume(model, inf.data(1)[0], previous, state0[0], ctrl[0], n_sub)
+    data = info(model).data(1)[0] if data is None else data
+    inf, u, n_sub, ctrl, state0 = _prepare(model, u[None], rate_hz, q0, qd0, base, data)
+    return resume.resume(model, data, previous, state0[0], ctrl[0], n_sub)
 
 
 def run(model, u, rate_hz=100.0, q0=None, qd0=None, base=None, threads=2, models=None, full_state=False):

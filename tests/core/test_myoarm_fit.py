@@ -126,6 +126,37 @@ def test_a_warm_restart_after_a_small_edit_takes_fewer_throws_and_checks_what_it
         MO.optimise_keys(model, mm, W, kf, v, np.arange(T), q, march_method="newton", **kw)
 
 
+def test_trial_points_side_by_side_give_mujoco_minimizes_solve_bit_for_bit(setup):
+    """Two threads: the global solve's trial points two regulariser rungs at a time in two lanes
+    (``sim.lm``); one thread: mujoco.minimize one by one. Same keys, same throw, fewer residual calls."""
+    model, mm, W = setup
+    kf, true, C, q = planted(model, mm, W)
+    T = q.shape[0]
+    start = np.clip(true + np.random.default_rng(1).normal(0, 0.06, true.shape), 0, 1)
+    calls = {}
+    res = {}
+    for threads in (1, 2):
+        orig = MO.KeyProblem.residual
+        n = []
+
+        def counted(self, X, orig=orig, n=n):
+            n.append(np.asarray(X).reshape(self.N * self.K, -1).shape[1])
+            return orig(self, X)
+
+        MO.KeyProblem.residual = counted
+        try:
+            res[threads] = MO.optimise_keys(model, mm, W, kf, start, np.arange(T), q, q0=Q0, n_frames=T, max_iter=8,
+                                            threads=threads)
+        finally:
+            MO.KeyProblem.residual = orig
+        calls[threads] = n
+    a, b = res[1], res[2]
+    assert np.array_equal(a.key_values, b.key_values) and np.array_equal(a.q, b.q)
+    assert a.objective_after == b.objective_after and a.iterations == b.iterations
+    assert max(calls[1]) == 1 and max(calls[2]) == 2
+    assert len(calls[2]) < len(calls[1]) and b.rollouts >= a.rollouts
+
+
 def test_grouped_jacobian_equals_full_differences(setup):
     model, mm, W = setup
     kf, true, C, q = planted(model, mm, W, T=61)
