@@ -7,7 +7,8 @@ seed 0), targets and trunk from its markers (analysis.angles -> sim.myoarm.targe
 1. one 2 s throw through ``sim.myoarm.simulate.simulate`` vs one bare ``mujoco.rollout``
    call of the same compiled model with prebuilt controls (ratio), for the fast MyoArm
    (locked fingers and girdle, no hand muscles, no contacts, 5 ms) and the fuller one
-   (coupled girdle, wrist-crossing finger muscles, 2 ms);
+   (coupled girdle, wrist-crossing finger muscles, 2 ms), and the fast one unpruned (every site and
+   geom of myo-sim's model, as before issue 20; ``sim/myoarm/prune.py``);
 2. batched rollouts: 32 throws through ``simulate_batch`` on 2 threads vs the same 32 one by one;
 3. adaptation (bounded group scalings, 6 iterations) on the clip;
 4. keyframe optimisation of the c_i (2 synergies, keys every 10 frames = 20 per curve, all 7
@@ -15,7 +16,8 @@ seed 0), targets and trunk from its markers (analysis.angles -> sim.myoarm.targe
    clip (all 7 muscle-driven, and the thesis protocol: 4 DoF prescribed from the markers, 3
    muscle-driven), beside the thesis arm's ``sim.thesis.optimise.optimise_keys`` (3 DoF) on the same clip.
 Goal: optimisation <= 10 s on this 2-core machine (the thesis: 8 h); issue 20's goal for the real
-clip is 2 s. The real clip also runs with the settings before issue 20 (old/new ratio), and is
+clip is 2 s. The real clip also runs with the settings before issue 20 (unpruned build, trial points
+one by one: old/new ratio), and is
 re-optimised after a small edit (one key +0.05) warm (``optimise_keys(warm=...)``, as Blender's
 Optimise does after a nudge) beside cold (march + global) from the same keys.
 Run: ``.venv/bin/python bench/myoarm.py [--repeats 3]``.
@@ -34,6 +36,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))  # the folder holding the package
 warnings.simplefilter("ignore")
 
+import copy  # noqa: E402
+
 import mujoco  # noqa: E402
 import mujoco.rollout  # noqa: E402
 
@@ -45,6 +49,7 @@ from synergist.sim.myoarm import base as Ba  # noqa: E402
 from synergist.sim.myoarm import optimise as MO  # noqa: E402
 from synergist.workflows import myoarm_trial as P  # noqa: E402
 from synergist.sim.myoarm import simulate as MS  # noqa: E402
+from synergist.sim.myoarm import spec as Sp  # noqa: E402
 from synergist.sim.myoarm import targets as Tg  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "real" / "markers_analogs.c3d"
@@ -91,9 +96,11 @@ def main():
 
     # 1. one throw: simulate() vs a bare rollout of the same compiled model
     arms = {}
-    for label, opts in (("fast", FAST), ("full", FULL)):
+    for label, opts in (("fast", FAST), ("full", FULL), ("fast unpruned", FAST)):
         t0 = time.perf_counter()
         arm = load_arm("myoarm", **opts)
+        if label.endswith("unpruned"):  # before issue 20: every site and geom of myo-sim's model posed each step
+            arm = type(arm)(Sp.build(Sp.Options(**opts), cache=False, prune=False)[0], arm.options, arm.removed)
         build_s = time.perf_counter() - t0
         arms[label] = arm
         Wn, Cc, base, q, frames = clip_inputs(arm, ch, W, C, ja)
@@ -110,7 +117,7 @@ def main():
         t_sim, _ = med(lambda: MS.simulate(m, u, 100.0, q0, base=base), 5 * R)
         nstep = ctrl.shape[1]
         t_bare, _ = med(lambda: pool.rollout([m], [data], state0, ctrl, nstep=nstep, state=out, skip_checks=True), 5 * R)
-        print(f"throw {label:4s} ({m.nq} qpos, {len(inf.muscles)} muscles, {m.opt.timestep * 1e3:g} ms, {nstep} steps; "
+        print(f"throw {label} ({m.nq} qpos, {m.nsite} sites, {m.ngeom} geoms, {len(inf.muscles)} muscles, {m.opt.timestep * 1e3:g} ms, {nstep} steps; "
               f"build {build_s:.2f} s): simulate {t_sim * 1e3:.1f} ms  bare rollout {t_bare * 1e3:.1f} ms  "
               f"ratio {t_sim / t_bare:.2f}  ({t_bare / nstep * 1e6:.1f} us/step, {2.0 / t_sim:.0f}x real time)")
 
@@ -162,12 +169,14 @@ def main():
           f"{t_c:.2f} s  {oc.rollouts:.0f}  -> {oc.objective_after:.4g}; cold/warm {t_c / t_w:.2f}; issue 20's goal 2 s: "
           f"{'met' if t_w <= 2 else 'missed'} ({t_w:.2f} s)")
     # the same before issue 20's changes: mujoco.minimize's Levenberg-Marquardt (regulariser step 10^0.1, the march's
-    # windows on its own difference Jacobians), difference columns in 4 locality groups (the batched PCHIP and the
-    # warm-started columns stay: same values)
-    t_o, old = med(lambda: MO.optimise_keys(ad.model, mm, Wn, kf, Cc[:, kf], frames, q[frames], n_frames=T,
+    # windows on its own difference Jacobians, the global solve's trial points one by one), difference columns in 4
+    # locality groups, on the unpruned build (the batched PCHIP and the warm-started columns stay: same values)
+    full = MA.apply(copy.deepcopy(arms["fast unpruned"].model), ad.scalings, MA.published(arms["fast unpruned"].model))
+    t_o, old = med(lambda: MO.optimise_keys(full, mm, Wn, kf, Cc[:, kf], frames, q[frames], n_frames=T,
                                             q0=q0, base=base, max_iter=15, C_orig=Cc, march=True, lookahead=20,
-                                            groups=4, march_method="lm"), R)
-    print(f"  old method (4 groups, the march by mujoco.minimize LM on its difference Jacobians): {t_o:.2f} s  "
+                                            groups=4, march_method="lm", ahead=1), R)
+    print(f"  old method (unpruned build, 4 groups, the march by mujoco.minimize LM on its difference Jacobians, "
+          f"trial points one by one): {t_o:.2f} s  "
           f"{old.rollouts:.0f} throw-equivalents  objective {old.objective_after:.4g} (new {orl.objective_after:.4g}); "
           f"old/new {t_o / t_r:.2f}; issue 20's goal 2 s: {'met' if t_r <= 2 else 'missed'} ({t_r:.2f} s)")
     # the same clip under the thesis protocol (METHOD.md 6: elv_angle, shoulder_rot, pro_sup, deviation follow

@@ -76,7 +76,8 @@ def main():
         ref = DATASET[name[:6]]
         rows.append((name[:6], hand, ph, ref, wall))
         if old is not None:
-            print(f"{name}: settings before issue 20 (mujoco.minimize LM, 4 locality groups): {old[0]:.1f} s "
+            print(f"{name}: settings before issue 20 (mujoco.minimize LM one trial point at a time, 4 locality "
+                  f"groups, unpruned build): {old[0]:.1f} s "
                   f"(old/new {old[0] / wall:.2f}); refinement score {old[1]:.4g} (new "
                   f"{report['refinement']['score']:.4g})", flush=True)
         print(f"{name}: {wall:.1f} s, hand marker {'+'.join(hand.markers)} ({hand.side}) peak "
@@ -135,21 +136,24 @@ def main():
 def _old_wall(src):
     """(wall s, refinement score) of ``motion_files`` with the key optimisation's settings before
     issue 20: difference columns in 4 locality groups, mujoco.minimize's Levenberg-Marquardt with its
-    default regulariser step (``optimise_keys(method="lm")``)."""
+    default regulariser step and its trial points one by one (``optimise_keys(march_method="lm",
+    ahead=1)``), on the unpruned MyoArm build (``spec.build(prune=False)``: the same physics bit for bit)."""
     import functools
 
     from synergist.sim.myoarm import optimise as MO
+    from synergist.sim.myoarm import spec as Sp
     from synergist.workflows.motion_synergies import motion_files
 
-    keep = MO.optimise_keys
-    MO.optimise_keys = functools.partial(MO.optimise_keys, groups=4, march_method="lm")
+    keep, keep_build = MO.optimise_keys, Sp.build
+    MO.optimise_keys = functools.partial(MO.optimise_keys, groups=4, march_method="lm", ahead=1)
+    Sp.build = functools.partial(Sp.build, prune=False)
     try:
         with tempfile.TemporaryDirectory() as tmp:
             t0 = time.perf_counter()
             rep = motion_files(src, tmp, model="myoarm")
             return time.perf_counter() - t0, rep["refinement"]["score"]
     finally:
-        MO.optimise_keys = keep
+        MO.optimise_keys, Sp.build = keep, keep_build
 
 
 if __name__ == "__main__":
