@@ -481,7 +481,7 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
     Jacobian every ``max(refresh, WARM_REFRESH)`` iterations (where it does
     not fit this problem, the message says why and the solve starts cold). ``ahead``: the global LM's
     trial points per residual call, rolled out side by side (``sim.lm``: the same iterates; default
-    ``threads``; 1: mujoco.minimize's one by one). ``progress(fraction, msg)``; ``cancel() -> bool`` (raises
+    ``threads``, 1 in a batch worker; 1: mujoco.minimize's one by one). ``progress(fraction, msg)``; ``cancel() -> bool`` (raises
     errors.Cancelled). Returns :class:`OptResult`.
     """
     t0 = time.perf_counter()
@@ -535,7 +535,7 @@ def optimise_keys(model, mmap, W, key_frames, key_values, target_idx, target_q, 
 
     try:
         x = _solve(method, x_start, prob.residual, [prob.lower, prob.upper], jacobian, max_iter, on_iter, mu_min,
-                   mu_factor, ahead=prob.threads if ahead is None else int(ahead))
+                   mu_factor, ahead=rollout.threads_allowed(prob.threads) if ahead is None else int(ahead))
         message = f"{iters[0]} iterations (max_iter {max_iter})"
     except solver.Converged as done:
         x, message = done.x, f"converged after {iters[0]} iterations"
