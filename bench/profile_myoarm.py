@@ -25,6 +25,7 @@ import argparse
 import os
 import sys
 import tempfile
+import threading
 import time
 import warnings
 from collections import defaultdict
@@ -53,6 +54,8 @@ class Parts:
         fn = getattr(owner, name)
 
         def timed(*a, **k):
+            if threading.current_thread() is not threading.main_thread():
+                return fn(*a, **k)  # a worker lane's share: timed as a whole by the main thread's caller
             t0 = time.perf_counter()
             label = part
             if within:
@@ -172,6 +175,7 @@ def optimise_real_clip():
         p.wrap(MO.KeyProblem, "march", "march (own work)")
         p.wrap(MO.KeyProblem, "curves", "curves from keys")
         p.wrap(MO.KeyProblem, "_residual", "residuals")
+        p.wrap(MO.KeyProblem, "_evaluate_side_by_side", "LM trial points (two lanes, rollouts in threads)")
         p.wrap(mujoco.minimize, "least_squares", "solver (mujoco.minimize)")
         p.wrap(solver, "trust_region", "solver (trust region: the march's windows)")
         return p
