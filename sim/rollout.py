@@ -23,7 +23,7 @@ def rollout_pool(nthread):
 
     With ``SYNERGIST_ROLLOUT_THREADS=1`` (a batch worker) every pool runs in the calling thread
     (the results are the same: each rollout is deterministic whatever the thread count)."""
-    if nthread > 1 and os.environ.get(THREADS_ENV, "").strip() in ("0", "1"):
+    if nthread > 1 and threads_allowed(nthread) == 1:
         return _SingleThread(rollout_pool(0))
     key = (nthread, threading.get_ident()) if nthread == 0 else nthread  # a Rollout is not thread-safe
     pool = _ROLLOUTS.get(key)

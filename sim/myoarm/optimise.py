@@ -208,8 +208,10 @@ class KeyProblem:
     def _evaluate_side_by_side(self, cols):
         """:meth:`evaluate` of several points at once (the LM's trial points, ``sim.lm``), their
         throws in ``threads`` lanes of Python threads, each with its own MjData (the rollouts
-        release the GIL; the same states as one by one). All of them stay cached."""
-        todo = {c.tobytes(): c for c in cols if c.tobytes() not in self._cache}
+        release the GIL; the same states as one by one). The cache then holds this batch's points
+        (the accepted one among them), no earlier ones."""
+        keys = [c.tobytes() for c in cols]
+        todo = {k: c for k, c in zip(keys, cols) if k not in self._cache}
         if self.cancel is not None and self.cancel():
             raise Cancelled()
         lanes = min(rollout.threads_allowed(self.threads), len(todo))
@@ -221,7 +223,7 @@ class KeyProblem:
         def lane(w):
             return [(k, self._throw(x, datas[w])) for k, x in items[w::lanes]]
 
-        entries = dict(self._cache)
+        entries = {k: self._cache[k] for k in keys if k in self._cache}
         for part in _lanes(lanes).map(lane, range(lanes)):
             entries.update(part)
         self.rollouts += len(items)
