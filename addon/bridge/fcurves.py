@@ -52,12 +52,12 @@ EXTRAPOLATIONS = tuple(_enum_values(bpy.types.FCurve, "extrapolation"))
 
 def _codes(table, names, n, what):
     """int32 codes of ``names`` (one identifier for all ``n`` keys, or one per key)."""
-    if isinstance(names, str):
-        names = (names,) * n
-    names = tuple(names)
-    if len(names) != n:
-        raise SynergistError(f"{what}: {len(names)} values for {n} keys")
     try:
+        if isinstance(names, str):  # one code for every key (a bake's usual case: no per-key lookups)
+            return np.full(n, table[names], dtype=np.int32)
+        names = tuple(names)
+        if len(names) != n:
+            raise SynergistError(f"{what}: {len(names)} values for {n} keys")
         return np.fromiter((table[x] for x in names), dtype=np.int32, count=n)
     except KeyError as exc:
         raise SynergistError(f"{what}: {exc.args[0]!r} is not one of {', '.join(table)}") from None

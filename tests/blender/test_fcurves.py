@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from synergist.addon.bridge import fcurves as fcb  # the package's module (it imports synergist.errors)
+from synergist.errors import SynergistError
 
 
 # the `ctl` fixture (an Empty with synergy_1, synergy_2) is conftest.py's
@@ -64,3 +65,25 @@ def test_survives_save_and_reload(ctl, tmp_path):
     fc = fcb.find(action, '["synergy_2"]', id_data=ob)
     assert fc is not None and fc.group is not None and fc.group.name == "Synergies"
     np.testing.assert_allclose(fcb.read_keys(fc)[1], [0.0, 1.0, 0.0])
+
+
+def test_key_settings_one_for_all_or_one_per_key_and_bad_names_named(ctl):
+    """interpolation / handles / easing: one identifier for every key (one code, no per-key
+    lookups) or one per key; an unknown identifier is a one-line error naming the F-curve and
+    the value, and the keys written before stay."""
+    action = fcb.new_action("settings")
+    fcb.assign(ctl, action)
+    fc = fcb.ensure(action, '["synergy_1"]', id_data=ctl)
+    fcb.write_keys(fc, [1, 5, 9], [0.0, 1.0, 0.0], interpolation="LINEAR", handles="VECTOR")
+    kp = fc.keyframe_points
+    assert [k.interpolation for k in kp] == ["LINEAR"] * 3
+    assert [k.handle_left_type for k in kp] == ["VECTOR"] * 3 and [k.handle_right_type for k in kp] == ["VECTOR"] * 3
+    fcb.write_keys(fc, [1, 5, 9], [0.0, 1.0, 0.0], interpolation=("CONSTANT", "LINEAR", "BEZIER"))
+    assert [k.interpolation for k in fc.keyframe_points] == ["CONSTANT", "LINEAR", "BEZIER"]
+    for bad in ("LINEARR", ("LINEAR", "NOPE", "LINEAR")):
+        with pytest.raises(SynergistError, match=r'synergy_1.*interpolation.*(LINEARR|NOPE).*not one of') as e:
+            fcb.write_keys(fc, [1, 5, 9], [0.0, 1.0, 0.0], interpolation=bad)
+        assert "\n" not in str(e.value)
+    with pytest.raises(SynergistError, match="2 values for 3 keys"):
+        fcb.write_keys(fc, [1, 5, 9], [0.0, 1.0, 0.0], easing=("AUTO", "EASE_IN"))
+    assert [k.interpolation for k in fc.keyframe_points] == ["CONSTANT", "LINEAR", "BEZIER"]  # untouched

@@ -325,3 +325,86 @@ def test_adapt_with_myoarm_fits_the_muscle_groups_and_simulate_uses_them(empty_s
 
     with pytest.raises(SynergistError, match="outside F0 x"):
         simulate_scene.simulate_scene(scene)
+
+
+def _paths_frame_by_frame(model, qpos_t, rest, muscles, chest_arm):
+    """The muscle paths by their definition, one frame and one muscle at a time (what
+    ``simulate_myoarm._kinematics`` computes for all frames at once): the tendon's wrap points
+    at the frame's pose, the base's motion undone, onto the rig's humerus scale and thorax
+    (and its posed chest), pulley points left out, shorter paths padded with their last point."""
+    import mujoco
+
+    from synergist.sim.myoarm import spec as Sp
+
+    A0 = Sp.THORAX_AXES0
+    torso, hum, ulna = (model.body(n).id for n in (Sp.BASE_BODY, "humerus_r", "ulna_r"))
+    data = mujoco.MjData(model)
+    data.qpos[:] = simulate_myoarm._rest_qpos(model, rest)
+    mujoco.mj_kinematics(model, data)
+    gh0, x0, X0 = data.xpos[hum].copy(), data.xpos[torso].copy(), data.xmat[torso].reshape(3, 3).copy()
+    b = rest.bones["humerus"]
+    M = rest.frames["thorax"] @ A0.T * (np.linalg.norm(b.tail - b.head) / np.linalg.norm(data.xpos[ulna] - gh0))
+    raw = {m: [] for m in muscles}
+    for t in range(qpos_t.shape[0]):
+        data.qpos[:] = qpos_t[t]
+        mujoco.mj_fwdPosition(model, data)
+        Xb = data.xmat[torso].reshape(3, 3) @ X0.T
+        pts = (data.wrap_xpos.reshape(-1, 3) - data.xpos[torso]) @ Xb + x0
+        obj = data.wrap_obj.reshape(-1)
+        for m in muscles:
+            tid = model.actuator_trnid[model.actuator(m).id, 0]
+            adr, n = data.ten_wrapadr[tid], data.ten_wrapnum[tid]
+            p = (pts[adr:adr + n][obj[adr:adr + n] != -2] - gh0) @ M.T + b.head
+            if chest_arm is not None:
+                Ct = simulate_myoarm._orth(chest_arm[t][None, :3, :3])[0] @ rest.frames["thorax_bone"].T
+                p = (p - rest.chest[0]) @ Ct.T + chest_arm[t][:3, 3]
+            raw[m].append(p)
+    K = {m: max(len(p) for p in seq) for m, seq in raw.items()}
+    return {m: np.stack([np.vstack([p, np.repeat(p[-1:], K[m] - len(p), axis=0)]) for p in seq])
+            for m, seq in raw.items()}
+
+
+def test_muscle_paths_of_all_frames_at_once_equal_the_frame_by_frame_definition(empty_scene, monkeypatch):
+    """Simulate's muscle paths (all frames and muscles at once, issue 20's profile: 54 % of a
+    2 s MyoArm Simulate frame by frame) equal the per-frame definition to 1e-12, on and off
+    the rig's posed chest, and the rig's poses are those without paths."""
+    scene = empty_scene
+    _myoarm_scene(scene)
+    scene.synergist_sim.muscle_paths = True
+    seen = {}
+    kin = simulate_myoarm._kinematics
+
+    def spy(*args, **kw):
+        seen["args"], seen["kw"] = args, kw
+        return kin(*args, **kw)
+
+    monkeypatch.setattr(simulate_myoarm, "_kinematics", spy)
+    simulate_scene.simulate_scene(scene)
+    model, qpos_t, rest, want, muscles, chest = seen["args"]
+    assert want and chest is not None and qpos_t.shape[0] == T and len(muscles) > 20
+    rng = np.random.default_rng(0)  # poses away from the simulated ones too: paths whose wraps switch on and off
+    lo, hi = model.jnt_range[:, 0], model.jnt_range[:, 1]
+    q_rand = qpos_t.copy()
+    for j in range(model.njnt):
+        if model.jnt_limited[j] and model.jnt_type[j] in (2, 3):
+            q_rand[:, model.jnt_qposadr[j]] = rng.uniform(lo[j], hi[j], T)
+    for q in (qpos_t, q_rand):
+        for ch in (chest, None):
+            D, paths, R = kin(model, q, rest, True, muscles, chest_arm=ch)
+            ref = _paths_frame_by_frame(model, q, rest, muscles, ch)
+            assert set(paths) == set(ref)
+            for m in ref:
+                assert paths[m].shape == ref[m].shape, m
+                assert np.abs(paths[m] - ref[m]).max() < 1e-12, m
+            D0, none, R0 = kin(model, q, rest, False, muscles)
+            assert none is None and np.array_equal(D, D0) and np.array_equal(R, R0)
+    # the random poses do switch wraps on and off: some muscle's point count changes between frames
+    import mujoco
+    d = mujoco.MjData(model)
+    tids = [model.actuator_trnid[model.actuator(m).id, 0] for m in muscles]
+    counts = []
+    for t in range(T):
+        d.qpos[:] = q_rand[t]
+        mujoco.mj_fwdPosition(model, d)
+        counts.append(d.ten_wrapnum[tids].copy())
+    assert (np.ptp(np.array(counts), axis=0) > 0).any()

@@ -275,56 +275,53 @@ def _kinematics(model, qpos_t, rest, want_paths, muscle_names, chest_arm=None):
         hum_len = float(np.linalg.norm(data.xpos[ulna] - data.xpos[hum]))
         _ARM["rest_pose"] = (model, rest, data, (Rc0, gh0, x0, X0, hum_len))
     T = qpos_t.shape[0]
-    D = np.empty((T, 3, 3))
-    R_th = np.empty((T, 3, 3))
-    paths = None
+    bodies = [torso, clav, thorax, hum]
+    X = np.empty((T, 4, 9))
     if want_paths:
         b = rest.bones["humerus"]
         scale = float(np.linalg.norm(b.tail - b.head)) / hum_len
         M = rest.frames["thorax"] @ A0.T * scale
         tendons = {m: model.actuator_trnid[model.actuator(m).id, 0] for m in muscle_names}
-        raw = {m: [] for m in muscle_names}
-        if chest_arm is not None:
-            Mc = rest.frames["thorax_bone"]
-            h0 = rest.chest[0]
-    if not want_paths:  # the rig's pose only: four bodies' rotations per frame, the products at once
-        X = np.empty((T, 4, 9))
-        rows = [torso, clav, thorax, hum]
-        for t in range(T):
-            data.qpos[:] = qpos_t[t]
-            mujoco.mj_kinematics(model, data)
-            X[t] = data.xmat[rows]
-        X = X.reshape(T, 4, 3, 3)
-        Xb = X[:, 0] @ X0.T  # the base's rotation from rest (world)
-        D[:] = A0.T @ np.swapaxes(Xb, 1, 2) @ X[:, 1] @ Rc0.T @ A0
-        R_th[:] = np.swapaxes(X[:, 2], 1, 2) @ X[:, 3]
-        return D, None, R_th
-    for t in range(T):
+        tids = np.array(list(tendons.values()), dtype=int)
+        P = data.wrap_xpos.reshape(-1, 3).shape[0]
+        pts, obj = np.empty((T, P, 3)), np.empty((T, P), dtype=int)
+        adr, num = np.empty((T, tids.size), dtype=int), np.empty((T, tids.size), dtype=int)
+        xb = np.empty((T, 3))
+    for t in range(T):  # the model per frame (with its tendons' paths if wanted); the products at once below
         data.qpos[:] = qpos_t[t]
-        mujoco.mj_fwdPosition(model, data)
-        Xb = data.xmat[torso].reshape(3, 3) @ X0.T  # the base's rotation from rest (world)
-        Rc = data.xmat[clav].reshape(3, 3)
-        D[t] = A0.T @ Xb.T @ Rc @ Rc0.T @ A0
-        R_th[t] = data.xmat[thorax].reshape(3, 3).T @ data.xmat[hum].reshape(3, 3)
-        if want_paths:
-            pts = data.wrap_xpos.reshape(-1, 3)
-            pts = (pts - data.xpos[torso]) @ Xb + x0  # undo the base motion (row vectors: Xb^T p)
-            obj = data.wrap_obj.reshape(-1)
-            if chest_arm is not None:
-                Ct = _orth(chest_arm[t][None, :3, :3])[0] @ Mc.T
-                ht = chest_arm[t][:3, 3]
-            for m, tid in tendons.items():
-                adr, n = data.ten_wrapadr[tid], data.ten_wrapnum[tid]
-                keep = obj[adr:adr + n] != -2  # pulleys split a path: drawn as one polyline
-                p = (pts[adr:adr + n][keep] - gh0) @ M.T + b.head
-                if chest_arm is not None:  # follow the rig's posed chest
-                    p = (p - h0) @ Ct.T + ht
-                raw[m].append(p)
-    if want_paths:
-        paths = {}
-        for m, seq in raw.items():
-            K = max(len(p) for p in seq)
-            paths[m] = np.stack([np.vstack([p, np.repeat(p[-1:], K - len(p), axis=0)]) for p in seq])
+        if not want_paths:
+            mujoco.mj_kinematics(model, data)
+        else:
+            mujoco.mj_fwdPosition(model, data)
+            xb[t] = data.xpos[torso]
+            pts[t] = data.wrap_xpos.reshape(-1, 3)
+            obj[t] = data.wrap_obj.reshape(-1)
+            adr[t], num[t] = data.ten_wrapadr[tids], data.ten_wrapnum[tids]
+        X[t] = data.xmat[bodies]
+    X = X.reshape(T, 4, 3, 3)
+    Xb = X[:, 0] @ X0.T  # the base's rotation from rest (world)
+    D = A0.T @ np.swapaxes(Xb, 1, 2) @ X[:, 1] @ Rc0.T @ A0
+    R_th = np.swapaxes(X[:, 2], 1, 2) @ X[:, 3]
+    if not want_paths:
+        return D, None, R_th
+    pts = (pts - xb[:, None]) @ Xb + x0  # undo the base motion (row vectors: Xb^T p)
+    pts = (pts - gh0) @ M.T + b.head
+    if chest_arm is not None:  # follow the rig's posed chest
+        Ct = _orth(chest_arm[:, :3, :3]) @ rest.frames["thorax_bone"].T
+        pts = (pts - rest.chest[0]) @ np.swapaxes(Ct, 1, 2) + chest_arm[:, None, :3, 3]
+    # pulleys (obj -2) split a path: drawn as one polyline. A muscle's k-th kept point in frame t is
+    # where the row's running count of kept points first reaches the count before its range + k + 1
+    # (rows offset by P + 1 so that one sorted search serves every frame); shorter paths repeat their last.
+    csum = np.concatenate([np.zeros((T, 1), dtype=int), np.cumsum(obj != -2, axis=1)], axis=1)
+    rows = np.arange(T)[:, None]
+    flat = (csum[:, 1:] + rows * (P + 1)).ravel()
+    paths = {}
+    for i, m in enumerate(tendons):
+        a0 = csum[rows[:, 0], adr[:, i]]
+        cnt = csum[rows[:, 0], adr[:, i] + num[:, i]] - a0
+        k = np.minimum(np.arange(int(cnt.max()))[None], cnt[:, None] - 1)
+        j = np.searchsorted(flat, (a0[:, None] + k + 1) + rows * (P + 1)) - rows * P
+        paths[m] = pts[rows, j]
     return D, paths, R_th
 
 
