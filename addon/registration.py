@@ -62,6 +62,7 @@ def register(cli_handler=None):
     ``register`` passes ``cli.blender_handler``: the Blender layer never imports ``cli``) as the
     ``synergist`` CLI command."""
     global _cli_handle, _registered
+    _keep_builds_in_user_folder()
     for module in _modules():
         for cls in getattr(module, "CLASSES", ()):
             bpy.utils.register_class(cls)
@@ -70,6 +71,19 @@ def register(cli_handler=None):
     if cli_handler is not None and hasattr(bpy.utils, "register_cli_command"):  # Blender >= 4.2
         _cli_handle = bpy.utils.register_cli_command("synergist", cli_handler)
     _registered = True
+
+
+def _keep_builds_in_user_folder():
+    """Compiled MyoArm builds (``sim.myoarm.build_cache``) go to the extension's user folder
+    (``cache``), Blender's place for what an extension writes; where the package is not
+    installed as an extension (tests, a development checkout) the build cache keeps its default."""
+    from ..sim.myoarm import build_cache
+
+    root = __package__.rsplit(".", 1)[0]
+    try:
+        build_cache.set_folder(bpy.utils.extension_path_user(root, path="cache", create=True))
+    except (AttributeError, ValueError, OSError, RuntimeError):  # before 4.2, or not an extension
+        build_cache.set_folder(None)
 
 
 def unregister():

@@ -53,6 +53,7 @@ import mujoco
 import numpy as np
 
 from ...errors import SynergistError
+from . import build_cache
 from .prune import pruned
 
 SOURCE = "myo-sim myo_sim.build.compose.build_spec('myoarm_r') (Apache-2.0)"
@@ -336,9 +337,10 @@ _CACHE = {}
 
 def build(options=None, cache=True, prune=True):
     """Compiled MyoArm (mujoco.MjModel) for ``options`` (:class:`Options`, default locked
-    fingers, no contacts, coupled girdle, moving base, 2 ms). Compiling takes about 1.5 s;
-    results are cached per options (``cache=False``: a fresh model). Strength factors only scale
-    F0 on the compiled model, so a build with them is a copy of the one without (compiled once,
+    fingers, no contacts, coupled girdle, moving base, 2 ms). Compiling takes about 2.5-3.5 s;
+    results are cached per options, in memory and on disk between sessions (``build_cache``:
+    about 10 ms to load; ``cache=False``: a fresh compile). Strength factors only scale F0 on
+    the compiled model, so a build with them is a copy of the one without (compiled once,
     cached), rescaled. ``prune``: what no simulation of the build reads is left out
     (``prune.pruned``; False: kept, for the tests that show it changes nothing). Returns (model, removed)."""
     options = (options or Options()).check()
@@ -352,6 +354,11 @@ def build(options=None, cache=True, prune=True):
         if cache:
             _CACHE[key] = (model, removed)
         return model, removed
+    if cache:
+        hit = build_cache.load(key)  # a build compiled in an earlier session (the same model bit for bit)
+        if hit is not None:
+            _CACHE[key] = hit
+            return hit
     spec = published_spec()
     removed = edit(spec, options)
     try:
@@ -366,4 +373,5 @@ def build(options=None, cache=True, prune=True):
     _set_muscles(model, options)
     if cache:
         _CACHE[key] = (model, removed)
+        build_cache.save(key, model, removed)
     return model, removed
