@@ -378,7 +378,19 @@ def quaternions(R):
     (scipy orthogonalises each matrix first: a rig's float32 rest matrices are not exactly
     orthonormal. Skipping that, ``assume_valid``, moved the baked values by 1e-7, enough to
     send From Motion's MyoArm refinement elsewhere on bpy 4.2-5.2.)"""
-    return hemisphere_continuous(Rotation.from_matrix(np.asarray(R, dtype=float)).as_quat()[:, [3, 0, 1, 2]])
+    return quaternions_of_many([R])[0]
+
+
+def quaternions_of_many(Rs):
+    """:func:`quaternions` of each of the rotation sequences ``Rs`` (a list of T_i x 3 x 3), converted
+    in one scipy call (each matrix on its own: the same quaternions bit for bit) and made hemisphere
+    continuous sequence by sequence."""
+    Rs = [np.asarray(R, dtype=float).reshape(-1, 3, 3) for R in Rs]
+    n = np.cumsum([0] + [len(R) for R in Rs])
+    if n[-1] == 0:
+        return [np.empty((0, 4)) for _ in Rs]
+    q = Rotation.from_matrix(np.concatenate(Rs)).as_quat()[:, [3, 0, 1, 2]]
+    return [hemisphere_continuous(q[a:b]) for a, b in zip(n[:-1], n[1:])]
 
 
 # ---------------------------------------------------------------- left arms

@@ -115,20 +115,27 @@ def bake(rig, drv, local, frames, action, rest=None, fast=False, keep=0, previou
     frames = np.asarray(frames, dtype=float)
     if rest is not None:
         local = RP.unmirror_local(rest, local)
+    plan = {}  # bone: (mode, the previous bake's entry to continue or None, the rotations to convert)
     for seg, name in drv.items():
-        pb = rig.pose.bones[name]
-        mode = pb.rotation_mode
-        path, k = armature.rotation_channels(mode)
+        mode = rig.pose.bones[name].rotation_mode
         old = previous.get(name) if previous is not None and keep else None
-        if old is not None and old[2] == mode and old[0].shape[0] == frames.size and 0 < keep < frames.size:
-            q_new = RP.hemisphere_continuous(np.concatenate([old[0][keep - 1:keep],
-                                                             RP.quaternions(local[seg][keep:])]))[1:]
+        if old is not None and old[2] == mode and old[0].shape[0] == frames.size and 0 < keep:
+            plan[name] = (mode, old, local[seg][keep:] if keep < frames.size else None)
+        else:
+            plan[name] = (mode, None, local[seg])
+    todo = [name for name, p in plan.items() if p[2] is not None]
+    converted = dict(zip(todo, RP.quaternions_of_many([plan[name][2] for name in todo])))  # one scipy call
+    for seg, name in drv.items():
+        mode, old, _ = plan[name]
+        path, k = armature.rotation_channels(mode)
+        if old is not None and name in converted:
+            q_new = RP.hemisphere_continuous(np.concatenate([old[0][keep - 1:keep], converted[name]]))[1:]
             quats = np.concatenate([old[0][:keep], q_new])
             values = np.concatenate([old[1][:keep], armature.quats_to_values(q_new, mode, after=old[1][keep - 1])])
-        elif old is not None and old[2] == mode and old[0].shape[0] == frames.size and keep >= frames.size:
+        elif old is not None:  # every frame unchanged
             quats, values = old[0], old[1]
         else:
-            quats = RP.quaternions(local[seg])
+            quats = converted[name]
             values = armature.quats_to_values(quats, mode)
         if cache is not None:
             cache[name] = (quats, values, mode)

@@ -85,9 +85,18 @@ def shoulder_coordinates(model, plane, elevation, rotation):
     R_isb[ok] = Rotation.from_euler("YXY", np.c_[plane[ok] + np.pi, elevation[ok], rotation[ok] + np.pi]).as_matrix()
     lo, hi = inf.range[:3, 0], inf.range[:3, 1]
 
+    qpos0, rlo, rhi = model.qpos0.copy(), inf.range[:, 0], inf.range[:, 1]
+
     def rel(x):
-        st = MS.initial_state(model, np.r_[x, np.zeros(4)])[0]
-        mujoco.mj_setState(model, data, st, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        # MS.initial_state's pose (the reset qpos, the arm DoF clipped into their ranges, the couplings'
+        # passes), set directly: the same qpos bit for bit without a full-physics state per residual
+        q = qpos0.copy()
+        q[inf.qadr] = np.clip(np.r_[x, np.zeros(4)], rlo, rhi)
+        for _ in range(3):
+            for qa1, _, qa2, _, c in inf.couplings:
+                v = q[qa2]
+                q[qa1] = c[0] + v * (c[1] + v * (c[2] + v * (c[3] + v * c[4])))
+        data.qpos[:] = q
         mujoco.mj_kinematics(model, data)
         return data.xmat[torso].reshape(3, 3).T @ data.xmat[hum].reshape(3, 3)
 

@@ -256,3 +256,48 @@ def test_moment_arms_and_passive_dofs(setup):
     assert moment_arms.passive_dofs(model, wrist, np.vstack([W, [[0.0, 0.5]]])) == ()
     # a channel whose weights are all zero steers nothing
     assert moment_arms.passive_dofs(model, wrist, np.vstack([W, [[0.0, 0.0]]])) == ("flexion", "deviation")
+
+
+def _shoulder_coordinates_by_states(model, plane, elevation, rotation):
+    """:func:`targets.shoulder_coordinates` as it was defined, each residual's pose a full-physics
+    state from ``MS.initial_state`` (the reference for the direct qpos it sets now)."""
+    from scipy.optimize import least_squares
+    from scipy.spatial.transform import Rotation
+
+    inf, data = MS.info(model), mujoco.MjData(model)
+    torso, hum = model.body("torso").id, model.body("humerus_r").id
+    R_isb = Rotation.from_euler("YXY", np.c_[plane + np.pi, elevation, rotation + np.pi]).as_matrix()
+    lo, hi = inf.range[:3, 0], inf.range[:3, 1]
+
+    def rel(x):
+        mujoco.mj_setState(model, data, MS.initial_state(model, np.r_[x, np.zeros(4)])[0],
+                           mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        mujoco.mj_kinematics(model, data)
+        return data.xmat[torso].reshape(3, 3).T @ data.xmat[hum].reshape(3, 3)
+
+    out, guess = np.empty((len(plane), 3)), None
+    for k in range(len(plane)):
+        approx = np.array([plane[k], elevation[k], rotation[k] + plane[k]])
+        fun = lambda x: Rotation.from_matrix(R_isb[k].T @ rel(x)).as_rotvec()  # noqa: E731
+        sol = least_squares(fun, np.clip(approx if guess is None else guess, lo - 1.0, hi + 1.0), method="lm",
+                            xtol=1e-10, ftol=1e-10)
+        if np.linalg.norm(sol.fun) > 1e-3 and guess is not None:
+            sol = least_squares(fun, approx, method="lm", xtol=1e-10, ftol=1e-10)
+        out[k] = guess = sol.x
+    return out
+
+
+@pytest.mark.parametrize("girdle", ["coupled", "locked"])
+def test_shoulder_coordinates_pose_the_model_as_its_initial_state_does(girdle):
+    """The shoulder targets' residuals set qpos directly (the reset pose, the arm DoF clipped, the
+    girdle's couplings): the same solutions bit for bit as posing each residual through a
+    full-physics initial state, on the coupled girdle (ten coupled joints) and the locked one."""
+    model = Sp.build(Sp.Options(girdle=girdle, hand_muscles="none", timestep_s=0.005))[0]
+    t = np.linspace(0.0, 1.0, 25)
+    plane, elev, rot = 0.4 + 0.8 * np.sin(3 * t), 0.5 + 1.2 * t, -0.6 + 1.5 * np.cos(2 * t)
+    ref = _shoulder_coordinates_by_states(model, plane, elev, rot)
+    got = Tg.shoulder_coordinates(model, plane, elev, rot)
+    for j in (0, 2):  # shoulder_coordinates also unwraps plane and rotation near the approximations
+        ref[:, j] = np.unwrap(ref[:, j])
+        ref[:, j] -= 2 * np.pi * np.round(np.nanmedian(ref[:, j] - (plane if j == 0 else rot + plane)) / (2 * np.pi))
+    assert np.ptp(got, axis=0).min() > 0.3 and np.array_equal(got, ref)
