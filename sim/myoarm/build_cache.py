@@ -38,11 +38,11 @@ def set_folder(path):
 
 def folder():
     """The folder the builds are kept in, or None when the disk cache is off."""
+    env = os.environ.get("SYNERGIST_CACHE_DIR", "")
+    if env.strip().lower() in ("off", "0", "none", "false"):  # off wins, also over set_folder (Blender)
+        return None
     if _FOLDER[0] is not None:
         return _FOLDER[0]
-    env = os.environ.get("SYNERGIST_CACHE_DIR", "")
-    if env.strip().lower() in ("off", "0", "none", "false"):
-        return None
     if env:
         return Path(env).expanduser() / "myoarm"
     if sys.platform.startswith("win"):

@@ -86,9 +86,10 @@ def test_the_folder_keeps_the_most_recent_builds_and_can_be_off(folder, monkeypa
     assert BC.load((("n", 0),)) is None  # the oldest went
     m, rem = BC.load((("n", 3),))
     assert rem == {"i": 3} and m.nq == 1
-    BC.set_folder(None)
     monkeypatch.setenv("SYNERGIST_CACHE_DIR", "off")
-    assert BC.folder() is None and BC.load((("n", 3),)) is None
+    assert BC.folder() is None and BC.load((("n", 3),)) is None  # off also over a chosen folder (Blender's)
+    BC.set_folder(None)
+    assert BC.folder() is None
     BC.save((("n", 9),), tiny, {})  # nothing written anywhere
     monkeypatch.setenv("SYNERGIST_CACHE_DIR", str(folder / "elsewhere"))
     assert BC.folder() == folder / "elsewhere" / "myoarm"
