@@ -319,6 +319,7 @@ def write_bezier_keys(fcurve, frames, values, left, right, handle_type="FREE"):
 
 _KEY_FLOATS = (("co", 2), ("handle_left", 2), ("handle_right", 2), ("back", 1), ("amplitude", 1),
                ("period", 1))
+_KEY_FLOAT_WIDTH = sum(w for _, w in _KEY_FLOATS)  # floats per key
 _KEY_ENUMS = (("interpolation", INTERPOLATIONS), ("easing", EASINGS), ("handle_left_type", HANDLE_TYPES),
               ("handle_right_type", HANDLE_TYPES), ("type", KEY_TYPES))
 # Modifier properties that are UI state or read-only, not part of the curve's shape
@@ -467,14 +468,18 @@ def _curve_bytes(fc, h):
     kp = fc.keyframe_points
     n = len(kp)
     h.update(f"{fc.data_path}[{fc.array_index}]:{n}:{fc.extrapolation}:{fc.auto_smoothing}:{fc.mute}".encode())
+    # every float attribute into one buffer, rounded at once (hashed as one run of bytes: the
+    # same digest as attribute by attribute, which saved files' hashes were made with)
+    floats = np.empty(_KEY_FLOAT_WIDTH * n, dtype=np.float32)
+    at = 0
     for attr, width in _KEY_FLOATS:
-        buf = np.empty(width * n, dtype=np.float32)
-        kp.foreach_get(attr, buf)
-        h.update(np.round(buf.astype(np.float64), 6).tobytes())
-    for attr, _ in _KEY_ENUMS:  # the RNA codes themselves: same meaning in every Blender
-        buf = np.empty(n, dtype=np.int32)
-        kp.foreach_get(attr, buf)
-        h.update(buf.tobytes())
+        kp.foreach_get(attr, floats[at:at + width * n])
+        at += width * n
+    h.update(np.round(floats.astype(np.float64), 6).tobytes())
+    codes = np.empty((len(_KEY_ENUMS), n), dtype=np.int32)
+    for i, (attr, _) in enumerate(_KEY_ENUMS):  # the RNA codes themselves: same meaning in every Blender
+        kp.foreach_get(attr, codes[i])
+    h.update(codes.tobytes())
     if len(fc.modifiers):
         h.update(repr([sorted((k, np.round(v, 6).tolist() if isinstance(v, (float, tuple)) else v)
                               for k, v in m.items()) for m in read_modifiers(fc)]).encode())

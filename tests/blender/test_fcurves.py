@@ -87,3 +87,47 @@ def test_key_settings_one_for_all_or_one_per_key_and_bad_names_named(ctl):
     with pytest.raises(SynergistError, match="2 values for 3 keys"):
         fcb.write_keys(fc, [1, 5, 9], [0.0, 1.0, 0.0], easing=("AUTO", "EASE_IN"))
     assert [k.interpolation for k in fc.keyframe_points] == ["CONSTANT", "LINEAR", "BEZIER"]  # untouched
+
+
+def _digest_attribute_by_attribute(curves):
+    """The fingerprint as saved files' hashes (controls.HASH_KEY) were made: each key attribute
+    read and hashed on its own."""
+    import hashlib
+
+    h = hashlib.sha1()
+    for fc in sorted(curves, key=lambda f: (f.data_path, f.array_index)):
+        kp = fc.keyframe_points
+        n = len(kp)
+        h.update(f"{fc.data_path}[{fc.array_index}]:{n}:{fc.extrapolation}:{fc.auto_smoothing}:{fc.mute}".encode())
+        for attr, width in fcb._KEY_FLOATS:
+            buf = np.empty(width * n, dtype=np.float32)
+            kp.foreach_get(attr, buf)
+            h.update(np.round(buf.astype(np.float64), 6).tobytes())
+        for attr, _ in fcb._KEY_ENUMS:
+            buf = np.empty(n, dtype=np.int32)
+            kp.foreach_get(attr, buf)
+            h.update(buf.tobytes())
+    return h.hexdigest()
+
+
+def test_keys_fingerprint_is_the_saved_files_digest_and_sees_every_key_setting(ctl):
+    action = fcb.new_action("fp")
+    fcb.assign(ctl, action)
+    curves = []
+    for i, name in enumerate(("synergy_1", "synergy_2")):
+        fc = fcb.ensure(action, f'["{name}"]', id_data=ctl)
+        fcb.write_keys(fc, [1, 5, 9, 14], [0.1 * i, 1.0, 0.3, 0.7], interpolation=("BEZIER", "LINEAR", "ELASTIC", "BACK"))
+        curves.append(fc)
+    first = fcb.keys_fingerprint(curves)
+    assert first == _digest_attribute_by_attribute(curves)
+    seen = {first}
+    key = curves[1].keyframe_points[2]
+    for edit in (lambda: setattr(key, "co", (9.0, 0.35)), lambda: setattr(key, "handle_right", (10.0, 0.9)),
+                 lambda: setattr(key, "period", 2.5), lambda: setattr(key, "easing", "EASE_IN"),
+                 lambda: setattr(key, "handle_left_type", "VECTOR"), lambda: setattr(key, "type", "BREAKDOWN"),
+                 lambda: setattr(curves[0], "extrapolation", "LINEAR")):
+        edit()
+        fp = fcb.keys_fingerprint(curves)
+        assert fp not in seen and fp == _digest_attribute_by_attribute(curves)
+        seen.add(fp)
+    assert fcb.keys_fingerprint([]) == _digest_attribute_by_attribute([])
