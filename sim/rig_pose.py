@@ -270,11 +270,22 @@ def shoulder_angles(R_th):
     """ISB shoulder angles {plane, elevation, rotation: (T,) rad} of humerus-thorax rotations
     ``R_th`` (T x 3 x 3, humerus axes in thorax-anatomical coordinates; e.g. MyoArm's
     torso^T humerus body rotation, whose body frames follow the ISB axes)."""
+    return shoulder_angles_of_euler(shoulder_euler(R_th))
+
+
+def shoulder_euler(R_th):
+    """The raw YXY Euler angles (T x 3 rad, scipy's branch) of humerus-thorax rotations, frame
+    by frame (a live update converts only the frames its rollout changed)."""
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # gimbal lock at elevation 0: angles stay valid
-        yxy = Rotation.from_matrix(np.asarray(R_th, dtype=float)).as_euler("YXY")  # as angles_from_frames
+        return Rotation.from_matrix(np.asarray(R_th, dtype=float)).as_euler("YXY")  # as angles_from_frames
+
+
+def shoulder_angles_of_euler(yxy):
+    """:func:`shoulder_angles` from :func:`shoulder_euler`'s raw angles (T x 3): plane and
+    rotation continuous over the clip."""
     return {"shoulder_plane": _continuous(yxy[:, 0] - np.pi), "shoulder_elevation": yxy[:, 1],
             "shoulder_rotation": _continuous(yxy[:, 2] - np.pi)}
 

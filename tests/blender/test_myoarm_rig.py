@@ -339,7 +339,7 @@ def _paths_frame_by_frame(model, qpos_t, rest, muscles, chest_arm):
     A0 = Sp.THORAX_AXES0
     torso, hum, ulna = (model.body(n).id for n in (Sp.BASE_BODY, "humerus_r", "ulna_r"))
     data = mujoco.MjData(model)
-    data.qpos[:] = simulate_myoarm._rest_qpos(model, rest)
+    data.qpos[:] = simulate_myoarm._rest_qpos(model, rest, data)
     mujoco.mj_kinematics(model, data)
     gh0, x0, X0 = data.xpos[hum].copy(), data.xpos[torso].copy(), data.xmat[torso].reshape(3, 3).copy()
     b = rest.bones["humerus"]
@@ -408,3 +408,25 @@ def test_muscle_paths_of_all_frames_at_once_equal_the_frame_by_frame_definition(
         mujoco.mj_fwdPosition(model, d)
         counts.append(d.ten_wrapnum[tids].copy())
     assert (np.ptp(np.array(counts), axis=0) > 0).any()
+
+
+def test_posing_the_rig_leaves_the_models_rollout_data_alone(empty_scene):
+    """The rig's rest pose is computed on an MjData of its own: posing a rig (a rest-pose cache
+    miss, e.g. after Simulate gathered a new rest) must not reset the model's first MjData,
+    which rollouts step (a live update's resumed throw starts from its state)."""
+    import mujoco
+
+    from synergist.sim.myoarm import simulate as MS
+
+    scene = empty_scene
+    _myoarm_scene(scene)
+    out = simulate_scene.simulate_scene(scene)[1]
+    inp = simulate_scene.gather(scene)  # a new RestArm: the rest-pose cache misses
+    model = simulate_myoarm.arm_of(inp).model
+    data0 = MS.info(model).data(1)[0]
+    mujoco.mj_setState(model, data0, out.run.states[T // 2], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    before = (data0.qpos.copy(), data0.qvel.copy(), data0.act.copy(), data0.time)
+    D, _, R = simulate_myoarm._kinematics(model, out.run.states[:, 1:1 + model.nq], inp.rest, False, [])
+    after = (data0.qpos, data0.qvel, data0.act, data0.time)
+    assert all(np.array_equal(a, b) for a, b in zip(before[:3], after[:3])) and before[3] == after[3]
+    assert np.allclose(D, out.poses[0], atol=1e-12) and np.allclose(R, out.poses[1], atol=1e-12)

@@ -70,7 +70,8 @@ MyoOutput.__doc__ = ("q (T x 7 rad, MoBL coordinates at the scene frames), local
                      "defined (MyoArm's 7 coordinates, sim.myoarm.targets.coordinates), or None; report (muscle map), sim_seconds (s, the rollout alone), angles {ISB dof: (T,) rad} "
                      "baked (shoulder from the model's humerus-thorax rotation, the rest by the relations of analysis/angles); "
                      "run (sim.resume.Run: the rollout with its checkpoints, for the next live update) and poses "
-                     "(clavicle and humerus-thorax rotations per frame, re-used where the rollout did not change), "
+                     "(clavicle and humerus-thorax rotations and the latter's raw YXY Euler angles per frame, re-used where the "
+                     "rollout did not change), "
                      "keep (the first frames whose rotations equal the previous output's: 0 for a full simulation), "
                      "baked ({'now': filled by apply with each bone's quaternions and values, 'prev': the previous "
                      "output's 'now'}).")
@@ -218,13 +219,14 @@ def with_synergies(scene, inp, muscles, W, C):
     return inp._replace(W=W, C=C, muscles=list(muscles))
 
 
-def _rest_qpos(model, rest):
+def _rest_qpos(model, rest, data):
     """qpos of MyoArm at the rig's rest pose (its ISB angles as MoBL coordinates, the coupled
-    girdle joints on their constraints, the base at rest)."""
+    girdle joints on their constraints, the base at rest), posed on ``data`` (an MjData of its
+    own, not the model's first, which rollouts step and may hold a throw's state)."""
     from .....sim.myoarm import simulate as MS
 
     q7 = RP.mobl_from_isb({k: np.array([v]) for k, v in rest.rest_angles.items()})[0]
-    return MS.initial_state(model, q0=q7)[0, 1:1 + model.nq]
+    return MS.initial_state(model, q0=q7, data=data)[0, 1:1 + model.nq]
 
 
 def _orth(R):
@@ -267,7 +269,7 @@ def _kinematics(model, qpos_t, rest, want_paths, muscle_names, chest_arm=None):
         data, (Rc0, gh0, x0, X0, hum_len) = hit[2], hit[3]
     else:
         data = mujoco.MjData(model)
-        data.qpos[:] = _rest_qpos(model, rest)
+        data.qpos[:] = _rest_qpos(model, rest, data)
         mujoco.mj_kinematics(model, data)
         Rc0 = data.xmat[clav].reshape(3, 3).copy()
         gh0 = data.xpos[hum].copy()
@@ -359,11 +361,11 @@ def compute(inp, progress=None, model=None, previous=None):
     progress(0.6, "MyoArm: posing the rig")
     D, paths, R_th = _kinematics(a.model, qpos[keep:], inp.rest, inp.paths, a.muscles,
                                  inp.chest_arm[keep:] if inp.chest_arm is not None else None)
+    yxy = RP.shoulder_euler(R_th)  # frame by frame: the kept frames' are the previous output's
     if keep:
-        D = np.concatenate([previous.poses[0][:keep], D])
-        R_th = np.concatenate([previous.poses[1][:keep], R_th])
+        D, R_th, yxy = (np.concatenate([previous.poses[i][:keep], x]) for i, x in enumerate((D, R_th, yxy)))
     angles = RP.isb_from_mobl(q)
-    angles.update(RP.shoulder_angles(R_th))  # the model's own thoracohumeral rotation
+    angles.update(RP.shoulder_angles_of_euler(yxy))  # the model's own thoracohumeral rotation
     if keep:  # rotations per frame: the unchanged frames' from the previous output
         new = RP.local_rotations(inp.rest, {d: v[keep:] for d, v in angles.items()}, clavicle=D[keep:])
         local = {seg: np.concatenate([previous.local[seg][:keep], new[seg]]) for seg in new}
@@ -371,7 +373,7 @@ def compute(inp, progress=None, model=None, previous=None):
         local = RP.local_rotations(inp.rest, angles, clavicle=D)
     progress(1.0, "done")
     return MyoOutput(q, local, paths, time.perf_counter() - t0, r2_per_dof(a.model, q, inp.target_angles),
-                     mm.report(), sim_s, angles, run, (D, R_th), keep,
+                     mm.report(), sim_s, angles, run, (D, R_th, yxy), keep,
                      {"now": {}, "prev": previous.baked["now"] if keep and previous.baked is not None else None})
 
 
