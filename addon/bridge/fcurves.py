@@ -272,17 +272,15 @@ def evaluate(fcurve, frames):
 
 def set_key_values(fcurve, frames, values, interpolation="LINEAR"):
     """Like :func:`write_keys`, but when ``fcurve`` already has one key per frame only the
-    key coordinates are rewritten (one foreach_set: the fast path of live updates)."""
+    key coordinates are rewritten (one foreach_set: the fast path of live updates). The handles
+    are not written: ``update()`` puts automatic ones where :func:`write_keys` leaves them (bit
+    for bit), other types stay (LINEAR and CONSTANT keys do not use them)."""
     frames = np.asarray(frames, dtype=np.float64).ravel()
     values = np.asarray(values, dtype=np.float64).ravel()
     kp = fcurve.keyframe_points
     if len(kp) != frames.size or frames.size != values.size:
         return write_keys(fcurve, frames, values, interpolation=interpolation, handles="VECTOR")
-    co = _coords(frames, values)
-    kp.foreach_set("co", co)
-    if interpolation != "BEZIER":  # handles are unused: keep them on the keys
-        kp.foreach_set("handle_left", co)
-        kp.foreach_set("handle_right", co)
+    kp.foreach_set("co", _coords(frames, values))
     fcurve.update()
     return fcurve
 

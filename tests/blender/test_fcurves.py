@@ -131,3 +131,33 @@ def test_keys_fingerprint_is_the_saved_files_digest_and_sees_every_key_setting(c
         assert fp not in seen and fp == _digest_attribute_by_attribute(curves)
         seen.add(fp)
     assert fcb.keys_fingerprint([]) == _digest_attribute_by_attribute([])
+
+
+def test_set_key_values_equals_writing_the_keys_anew(ctl):
+    """The live fast path rewrites the key coordinates only: the handles Blender recalculates
+    (automatic and vector types) and the evaluated curve equal a full write_keys, bit for bit."""
+    action = fcb.new_action("fast")
+    fcb.assign(ctl, action)
+    frames = np.arange(1, 121, dtype=float)
+    a, b = np.sin(frames / 9.0), np.cos(frames / 7.0) * 0.8
+
+    def keys(fc):
+        out = {}
+        for attr in ("co", "handle_left", "handle_right"):
+            buf = np.empty(2 * len(fc.keyframe_points), dtype=np.float32)
+            fc.keyframe_points.foreach_get(attr, buf)
+            out[attr] = buf
+        return out
+
+    for handles in ("AUTO_CLAMPED", "VECTOR"):
+        for interp in ("LINEAR", "BEZIER"):
+            fast = fcb.ensure(action, '["synergy_1"]', id_data=ctl)
+            fcb.write_keys(fast, frames, a, interpolation=interp, handles=handles)
+            fcb.set_key_values(fast, frames, b, interpolation=interp)
+            got = keys(fast)
+            fcb.write_keys(fast, frames, b, interpolation=interp, handles=handles)
+            want = keys(fast)
+            assert all(np.array_equal(got[k], want[k]) for k in want), (handles, interp)
+            assert np.abs(want["handle_left"] - want["co"]).max() > 1e-3  # the handles are not on the keys
+    fcb.set_key_values(fast, frames[:5], b[:5])  # another key count: written anew
+    assert len(fast.keyframe_points) == 5
