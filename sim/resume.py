@@ -41,12 +41,23 @@ class Run:
     restart: int = 0       # the sample this run restarted at
     resumed: bool = False  # False: a full rollout
     model: object = None   # the MjModel rolled out (a run resumes only on the same one)
+    valid: int = -1        # the last sample whose state is this run's (-1: all, T - 1); a run stopped
+    #                        at ``until`` holds the run it resumed's states after it (stale)
+
+    def __post_init__(self):
+        if self.valid < 0:
+            self.valid = self.states.shape[0] - 1
 
     @property
     def changed_from(self):
         """The first sample whose state may differ from the run this one resumed (0 for a full
         rollout, T when nothing changed)."""
         return self.restart + 1 if self.resumed else 0
+
+    @property
+    def complete(self):
+        """Whether every sample's state is this run's (not stopped early at ``until``)."""
+        return self.valid == self.states.shape[0] - 1
 
 
 def _check(model, state0, ctrl, n_sub):
@@ -60,12 +71,16 @@ def _check(model, state0, ctrl, n_sub):
     return state0, ctrl
 
 
-def _chunks(model, data, run, first):
-    """Roll ``run`` out from checkpoint ``first`` to the end, in place."""
+def _chunks(model, data, run, first, until=None):
+    """Roll ``run`` out from checkpoint ``first`` to the end (or to the first chunk end at or
+    after sample ``until``), in place; sets ``run.valid``."""
     T = run.states.shape[0]
     pool = rollout_pool(0)
     n_sub = run.n_sub
+    run.valid = first * run.every
     for c in range(first, run.warm.shape[0]):
+        if until is not None and run.valid >= until:
+            break
         k0 = c * run.every
         k1 = min(k0 + run.every, T - 1)
         nstep = (k1 - k0) * n_sub
@@ -75,39 +90,45 @@ def _chunks(model, data, run, first):
         run.states[k0 + 1:k1 + 1] = out[0, n_sub - 1::n_sub]
         if c + 1 < run.warm.shape[0]:
             run.warm[c + 1] = data.qacc_warmstart
+        run.valid = k1
     return run
 
 
-def rollout(model, data, state0, ctrl, n_sub, every=EVERY):
+def rollout(model, data, state0, ctrl, n_sub, every=EVERY, until=None):
     """A full rollout of ``ctrl`` ((T-1) n_sub x nu, per physics step) from ``state0`` (nstate,
-    full physics) on ``data`` (an MjData of ``model``), kept as a :class:`Run`."""
+    full physics) on ``data`` (an MjData of ``model``), kept as a :class:`Run` (``until``: as in
+    :func:`resume`; the samples after it hold NaN)."""
     state0, ctrl = _check(model, state0, ctrl, n_sub)
     every = int(every)
     if every < 1:
         raise SynergistError(f"rollout: checkpoints every {every} samples: must be at least 1")
     T = ctrl.shape[0] // n_sub + 1
-    states = np.empty((T, state0.size))
+    states = np.full((T, state0.size), np.nan)
     states[0] = state0
     warm = np.zeros((-(-(T - 1) // every), model.nv))  # the first chunk starts cold, as mujoco.rollout
-    return _chunks(model, data, Run(n_sub, every, state0, ctrl, states, warm, model=model), 0)
+    return _chunks(model, data, Run(n_sub, every, state0, ctrl, states, warm, model=model), 0, until)
 
 
-def resume(model, data, prev, state0, ctrl, n_sub):
+def resume(model, data, prev, state0, ctrl, n_sub, until=None):
     """The rollout of ``ctrl`` from ``state0``, re-using ``prev`` (a :class:`Run` or None) up to
-    its last checkpoint before the first step whose control differs; equal to
-    :func:`rollout` (bit for bit). Another model (even a recompiled one), start, clip length
-    or step count rolls out in full."""
+    its last checkpoint before the first step whose control differs (and within the samples
+    ``prev`` holds as its own: ``prev.valid``); equal to :func:`rollout` (bit for bit). Another
+    model (even a recompiled one), start, clip length or step count rolls out in full.
+    ``until`` (a sample, or None: the end): stop at the first checkpoint at or after it (a live
+    update's shown frame first); ``run.valid`` says how far the states are this run's, the
+    rest are ``prev``'s, and a later call with ``prev=run`` goes on from there."""
     state0, ctrl = _check(model, state0, ctrl, n_sub)
     if (prev is None or prev.model is not model or prev.n_sub != n_sub or prev.ctrl.shape != ctrl.shape
             or not np.array_equal(prev.state0, state0)):
-        return rollout(model, data, state0, ctrl, n_sub, prev.every if prev is not None else EVERY)
+        return rollout(model, data, state0, ctrl, n_sub, prev.every if prev is not None else EVERY, until)
     diff = np.flatnonzero(np.any(ctrl != prev.ctrl, axis=1))
     T = prev.states.shape[0]
-    if diff.size == 0:
+    if diff.size == 0 and prev.complete:
         return Run(n_sub, prev.every, state0, ctrl, prev.states.copy(), prev.warm.copy(), T - 1, True, model)
-    c = int(diff[0]) // n_sub // prev.every
+    first = min(int(diff[0]) // n_sub if diff.size else T - 1, prev.valid)  # the last sample still prev's
+    c = first // prev.every
     run = Run(n_sub, prev.every, state0, ctrl, prev.states.copy(), prev.warm.copy(), c * prev.every, True, model)
-    return _chunks(model, data, run, c)
+    return _chunks(model, data, run, c, until)
 
 
 _DATAS = []  # [(model, [MjData])]: per-thread data of the models batched lately
@@ -127,7 +148,7 @@ def _datas(model, n):
 
 
 def _usable(ref, model, state0, S, nu, n_sub):
-    return (ref is not None and ref.model is model and ref.n_sub == n_sub and ref.ctrl.shape[0] >= S
+    return (ref is not None and ref.complete and ref.model is model and ref.n_sub == n_sub and ref.ctrl.shape[0] >= S
             and ref.ctrl.shape[1] == nu and np.all(state0 == ref.state0[None]))
 
 

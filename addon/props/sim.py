@@ -103,7 +103,9 @@ class SYNERGIST_PG_sim(bpy.types.PropertyGroup):
     sim_seconds: FloatProperty(name="Simulation time", default=0.0, description="Wall time of the last simulation, s")
     live: BoolProperty(name="Live", default=False, update=_live_update,
                        description="Re-simulate whenever a synergy key or weight changes")
-    live_ms: FloatProperty(name="Live update", default=0.0, description="Time of the last live update, ms")
+    live_ms: FloatProperty(name="Live update", default=0.0,
+                           description="Time of the last live update (edit -> the shown frame updated; "
+                                       "the rest of the clip follows once the edits pause), ms")
 
     # Adaptation (thesis Eq 4.8)
     adapted_desc: StringProperty(update=_invalidate, name="Adapted model", default="",

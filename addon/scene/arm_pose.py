@@ -102,7 +102,7 @@ def new_action(rig, name, names):
     return action
 
 
-def bake(rig, drv, local, frames, action, rest=None, fast=False, keep=0, previous=None, cache=None):
+def bake(rig, drv, local, frames, action, rest=None, fast=False, keep=0, previous=None, cache=None, upto=None):
     """Key ``local`` {segment: T x 3 x 3 local rotations} on the bones ``drv`` {segment: name}
     at scene ``frames`` into ``action`` (LINEAR, each bone's own rotation mode). ``rest``: the
     RestArm the rotations were computed on (a mirrored left arm's are turned back first).
@@ -111,16 +111,19 @@ def bake(rig, drv, local, frames, action, rest=None, fast=False, keep=0, previou
     quaternions and values of this bake. ``previous`` (the ``cache`` of an earlier bake whose
     first ``keep`` frames' rotations equal these, e.g. the last live update's): those frames'
     quaternions and values are taken from it and the rest continue from them, the same values
-    as converting every frame."""
+    as converting every frame. ``upto`` (with ``previous``; None: every frame): the frames from
+    ``upto`` on keep ``previous``'s quaternions and values too (a live update that simulated up to
+    the shown frame first: its later frames are the last update's)."""
     frames = np.asarray(frames, dtype=float)
     if rest is not None:
         local = RP.unmirror_local(rest, local)
+    upto = frames.size if upto is None or previous is None else int(upto)
     plan = {}  # bone: (mode, the previous bake's entry to continue or None, the rotations to convert)
     for seg, name in drv.items():
         mode = rig.pose.bones[name].rotation_mode
-        old = previous.get(name) if previous is not None and keep else None
-        if old is not None and old[2] == mode and old[0].shape[0] == frames.size and 0 < keep:
-            plan[name] = (mode, old, local[seg][keep:] if keep < frames.size else None)
+        old = previous.get(name) if previous is not None and (keep or upto < frames.size) else None
+        if old is not None and old[2] == mode and old[0].shape[0] == frames.size:
+            plan[name] = (mode, old, local[seg][keep:upto] if keep < upto else None)
         else:
             plan[name] = (mode, None, local[seg])
     todo = [name for name, p in plan.items() if p[2] is not None]
@@ -129,9 +132,13 @@ def bake(rig, drv, local, frames, action, rest=None, fast=False, keep=0, previou
         mode, old, _ = plan[name]
         path, k = armature.rotation_channels(mode)
         if old is not None and name in converted:
-            q_new = RP.hemisphere_continuous(np.concatenate([old[0][keep - 1:keep], converted[name]]))[1:]
-            quats = np.concatenate([old[0][:keep], q_new])
-            values = np.concatenate([old[1][:keep], armature.quats_to_values(q_new, mode, after=old[1][keep - 1])])
+            if keep:
+                q_new = RP.hemisphere_continuous(np.concatenate([old[0][keep - 1:keep], converted[name]]))[1:]
+                v_new = armature.quats_to_values(q_new, mode, after=old[1][keep - 1])
+            else:
+                q_new, v_new = converted[name], armature.quats_to_values(converted[name], mode)
+            quats = np.concatenate([old[0][:keep], q_new, old[0][upto:]])
+            values = np.concatenate([old[1][:keep], v_new, old[1][upto:]])
         elif old is not None:  # every frame unchanged
             quats, values = old[0], old[1]
         else:

@@ -81,12 +81,15 @@ def gather(scene, rig=None, controls=None):
     return arm_room(scene).simulate.gather(scene, rig, controls, scene_frames(scene), target_action(scene, rig))
 
 
-def compute(inp, progress=None, model=None, previous=None):
+def compute(inp, progress=None, model=None, previous=None, until=None):
     """Simulate ``inp`` (bpy-free) with its arm's room; ``model``: a compiled model to reuse (live
     updates); ``previous``: the last output of the same inputs with other synergies (live
-    updates: the rollout resumes where the excitations first changed, ``sim.resume``). Raises
-    errors.Cancelled when ``progress`` (a jobs.Progress) is cancelled."""
-    return arm_room(inp).simulate.compute(inp, progress, model, previous)
+    updates: the rollout resumes where the excitations first changed, ``sim.resume``);
+    ``until``: a scene frame's index, the shown frame of a live update, which a room may
+    simulate up to first (the rest of its output is ``previous``'s until a later call with
+    ``previous`` = this output). Raises errors.Cancelled when ``progress`` (a jobs.Progress) is
+    cancelled."""
+    return arm_room(inp).simulate.compute(inp, progress, model, previous, until)
 
 
 def apply(scene, inp, out, rebuild=True):

@@ -181,12 +181,13 @@ def _prepare(model, u, rate_hz, q0, qd0, base, data=None):
     return inf, u, n_sub, ctrl, state0
 
 
-def run_resumable(model, u, rate_hz=100.0, q0=None, qd0=None, base=None, previous=None, data=None):
+def run_resumable(model, u, rate_hz=100.0, q0=None, qd0=None, base=None, previous=None, data=None, until=None):
     """One throw of excitations ``u`` (T x muscles) as :func:`run` with ``full_state``, kept as a
     ``sim.resume.Run`` (states T x nstate at the samples, checkpoints): with ``previous`` (the
     last call's Run) only the samples from the last checkpoint before the first changed
     excitation are re-simulated; the states equal a full :func:`run` exactly. ``data``: the
-    MjData to step (default the model's first; one per thread when throws run side by side)."""
+    MjData to step (default the model's first; one per thread when throws run side by side).
+    ``until``: stop at the first checkpoint at or after that sample (``resume.resume``)."""
     from .. import resume
 
     u = np.asarray(u, dtype=float)
@@ -194,7 +195,7 @@ def run_resumable(model, u, rate_hz=100.0, q0=None, qd0=None, base=None, previou
         raise SynergistError(f"myoarm simulation: excitations of shape {u.shape} are not T x muscles")
     data = info(model).data(1)[0] if data is None else data
     inf, u, n_sub, ctrl, state0 = _prepare(model, u[None], rate_hz, q0, qd0, base, data)
-    return resume.resume(model, data, previous, state0[0], ctrl[0], n_sub)
+    return resume.resume(model, data, previous, state0[0], ctrl[0], n_sub, until)
 
 
 def run(model, u, rate_hz=100.0, q0=None, qd0=None, base=None, threads=2, models=None, full_state=False):

@@ -89,3 +89,33 @@ def test_bad_controls_are_one_line_errors(myo):
         resume.rollout(model, MS.info(model).data(1)[0], MS.initial_state(model)[0], np.zeros((7, model.nu)), 2)
     with pytest.raises(SynergistError, match="initial state has 3 values"):
         resume.rollout(model, MS.info(model).data(1)[0], np.zeros(3), np.zeros((8, model.nu)), 2)
+
+
+def test_myoarm_run_stopped_at_a_sample_then_continued_equals_a_full_rollout(myo):
+    """A live update's shown frame first: ``until`` stops the rollout at the first checkpoint at
+    or after that sample (``valid``); the states so far are the full rollout's, and a later call
+    from the stopped run (the same controls, or another edit before or after where it stopped)
+    goes on from its own states only and equals a full rollout."""
+    model, m = myo
+    u = _pulse(T, m, 3)
+    first = MS.run_resumable(model, u, RATE)
+    v = _edit(u, 57, 69)
+    full_v = _myo_full(model, v)
+    part = MS.run_resumable(model, v, RATE, previous=first, until=82)
+    assert part.resumed and not part.complete and part.valid == 85 and part.restart == 55
+    assert np.abs(part.states[:part.valid + 1] - full_v[:part.valid + 1]).max() <= 1e-9
+    assert np.array_equal(part.states[part.valid + 1:], first.states[part.valid + 1:])  # the rest is stale
+    done = MS.run_resumable(model, v, RATE, previous=part)  # nothing edited since: goes on at 85
+    assert done.complete and done.restart == 85 and np.abs(done.states - full_v).max() <= 1e-9
+    for k0 in (30, 120):  # another edit before and after where the stopped run ended
+        w = _edit(v, k0, k0 + 10, 0.7)
+        r = MS.run_resumable(model, w, RATE, previous=part)
+        assert r.complete and r.restart == min(k0, part.valid) // resume.EVERY * resume.EVERY
+        assert np.abs(r.states - _myo_full(model, w)).max() <= 1e-9
+    cold = MS.run_resumable(model, u, RATE, until=12)  # no previous run: the rest is not known
+    assert cold.valid == 15 and np.isnan(cold.states[16:]).all()
+    assert np.abs(cold.states[:16] - first.states[:16]).max() <= 1e-12
+    assert MS.run_resumable(model, u, RATE, previous=cold).complete
+    # a stopped run is never the reference of batched columns (its later states are stale)
+    assert resume.first_changes(part, model, part.state0[None], part.ctrl[None], part.n_sub) is None
+    assert resume.first_changes(done, model, done.state0[None], done.ctrl[None], done.n_sub) is not None

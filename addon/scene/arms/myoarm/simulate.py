@@ -327,12 +327,15 @@ def _kinematics(model, qpos_t, rest, want_paths, muscle_names, chest_arm=None):
     return D, paths, R_th
 
 
-def compute(inp, progress=None, model=None, previous=None):
+def compute(inp, progress=None, model=None, previous=None, until=None):
     """Simulate ``inp`` with MyoArm (bpy-free); raises errors.Cancelled when ``progress`` is cancelled.
     ``previous``: the last :data:`MyoOutput` of the same inputs but other synergies (a live
     update): the rollout resumes at its last checkpoint before the first changed excitation
     (``sim.resume``) and the rig poses of the frames before it are re-used; the result equals
-    a full simulation."""
+    a full simulation. ``until`` (with ``previous``; a frame index, the live update's shown
+    frame): the rollout stops at the first checkpoint at or after it; the frames after it keep
+    ``previous``'s poses (``out.run.complete`` is False) until a call with ``previous`` = this
+    output goes on from there (then equal to a full simulation); r2 stays ``previous``'s meanwhile."""
     from ....jobs import as_progress
     from .....sim.myoarm import simulate as MS
 
@@ -340,41 +343,64 @@ def compute(inp, progress=None, model=None, previous=None):
     progress = as_progress(progress)
     progress(0.0, "MyoArm: building the model" if "arm" not in _ARM else "MyoArm: simulating")
     a = arm_of(inp)
-    mm = a.muscle_map(inp.muscles)
+    mm = _muscle_map(a, inp.muscles)
     u = mm.excitations(inp.W, inp.C)
     progress(0.2, "MyoArm: simulating")
     base = drive(a, inp)
+    splice = (previous is not None and previous.poses is not None and not inp.paths and inp.sim_frames is inp.frames
+              and previous.q.shape[0] == u.shape[0])  # the frames' poses can be spliced with previous's
     t_sim = time.perf_counter()
     run = MS.run_resumable(a.model, u, inp.rate_hz, base=base,
-                           previous=getattr(previous, "run", None) if previous is not None else None)
+                           previous=getattr(previous, "run", None) if previous is not None else None,
+                           until=until if splice else None)
     sim_s = time.perf_counter() - t_sim
     inf = MS.info(a.model)
     qpos = run.states[:, 1:1 + a.model.nq]
     q = run.states[:, 1 + inf.qadr]
+    T = q.shape[0]
+    hi = run.valid + 1  # frames [hi, T) of a stopped run: previous's
     keep = 0  # frames whose poses the previous output holds unchanged
     if inp.sim_frames is not inp.frames:
         q = np.column_stack([np.interp(inp.frames, inp.sim_frames, q[:, j]) for j in range(q.shape[1])])
         qpos = np.column_stack([np.interp(inp.frames, inp.sim_frames, qpos[:, j]) for j in range(qpos.shape[1])])
-    elif (run.resumed and previous is not None and previous.poses is not None and not inp.paths
-          and previous.poses[0].shape[0] == q.shape[0]):
-        keep = min(run.changed_from, q.shape[0])
+    elif run.resumed and splice:
+        keep = min(run.changed_from, hi)
+    if hi < T:
+        q = np.concatenate([q[:hi], previous.q[hi:]])
     progress(0.6, "MyoArm: posing the rig")
-    D, paths, R_th = _kinematics(a.model, qpos[keep:], inp.rest, inp.paths, a.muscles,
-                                 inp.chest_arm[keep:] if inp.chest_arm is not None else None)
+    if keep >= hi:  # no frame this run changed: every pose the previous output's
+        return MyoOutput(q, previous.local, None, time.perf_counter() - t0, previous.r2 if hi < T else
+                         r2_per_dof(a.model, q, inp.target_angles), mm.report(), sim_s, previous.angles, run,
+                         previous.poses, keep, {"now": {}, "prev": previous.baked["now"] if previous.baked else None,
+                                                "upto": hi})
+    D, paths, R_th = _kinematics(a.model, qpos[keep:hi], inp.rest, inp.paths, a.muscles,
+                                 inp.chest_arm[keep:hi] if inp.chest_arm is not None else None)
     yxy = RP.shoulder_euler(R_th)  # frame by frame: the kept frames' are the previous output's
-    if keep:
-        D, R_th, yxy = (np.concatenate([previous.poses[i][:keep], x]) for i, x in enumerate((D, R_th, yxy)))
+    if keep or hi < T:
+        D, R_th, yxy = (np.concatenate([previous.poses[i][:keep], x, previous.poses[i][hi:]])
+                        for i, x in enumerate((D, R_th, yxy)))
     angles = RP.isb_from_mobl(q)
     angles.update(RP.shoulder_angles_of_euler(yxy))  # the model's own thoracohumeral rotation
-    if keep:  # rotations per frame: the unchanged frames' from the previous output
-        new = RP.local_rotations(inp.rest, {d: v[keep:] for d, v in angles.items()}, clavicle=D[keep:])
-        local = {seg: np.concatenate([previous.local[seg][:keep], new[seg]]) for seg in new}
+    if keep or hi < T:  # rotations per frame: the unchanged frames' from the previous output
+        new = RP.local_rotations(inp.rest, {d: v[keep:hi] for d, v in angles.items()}, clavicle=D[keep:hi])
+        local = {seg: np.concatenate([previous.local[seg][:keep], new[seg], previous.local[seg][hi:]]) for seg in new}
     else:
         local = RP.local_rotations(inp.rest, angles, clavicle=D)
     progress(1.0, "done")
-    return MyoOutput(q, local, paths, time.perf_counter() - t0, r2_per_dof(a.model, q, inp.target_angles),
-                     mm.report(), sim_s, angles, run, (D, R_th, yxy), keep,
-                     {"now": {}, "prev": previous.baked["now"] if keep and previous.baked is not None else None})
+    r2 = r2_per_dof(a.model, q, inp.target_angles) if hi == T else previous.r2
+    spliced = keep or hi < T
+    return MyoOutput(q, local, paths, time.perf_counter() - t0, r2, mm.report(), sim_s, angles, run,
+                     (D, R_th, yxy), keep,
+                     {"now": {}, "prev": previous.baked["now"] if spliced and previous.baked is not None else None,
+                      "upto": hi})
+
+
+def _muscle_map(a, muscles):
+    """``a.muscle_map(muscles)``, built once for a live update's every edit (same arm, same channels)."""
+    hit = _ARM.get("muscle_map")
+    if hit is None or hit[0] is not a or hit[1] != tuple(muscles):
+        hit = _ARM["muscle_map"] = (a, tuple(muscles), a.muscle_map(muscles))
+    return hit[2]
 
 
 def r2_per_dof(model, q, target_angles):
@@ -468,7 +494,8 @@ def apply(scene, inp, out, rebuild=True):
     baked = out.baked or {}
     prev = None if rebuild else baked.get("prev")
     arm_pose.bake(rig, drv, out.local, inp.frames, action, inp.rest, fast=not rebuild,
-                  keep=out.keep if prev is not None else 0, previous=prev, cache=baked.get("now"))
+                  keep=out.keep if prev is not None else 0, previous=prev, cache=baked.get("now"),
+                  upto=baked.get("upto") if prev is not None else None)
     action["synergist_model"] = "myoarm"
     action["synergist_rest_pose"] = inp.rest.describe()
     action["synergist_convention"] = RP.CONVENTION

@@ -162,11 +162,12 @@ def r2_per_dof(q_sim, q_target):
     return sim.r2(q_sim, q_target)
 
 
-def compute(inp, progress=None, model=None, previous=None):
+def compute(inp, progress=None, model=None, previous=None, until=None):
     """Simulate ``inp`` (bpy-free). Returns a :data:`SimOutput`; raises errors.Cancelled when
     ``progress`` (a jobs.Progress) is cancelled. ``previous``: the last output of the same inputs
     but other synergies (a live update): the rollout resumes at its last checkpoint before the
-    first changed excitation (``sim.resume``); the result equals a full simulation."""
+    first changed excitation (``sim.resume``); the result equals a full simulation. ``until``
+    (the shown frame first, MyoArm's live updates) is ignored: the whole clip takes a few ms."""
     t0 = time.perf_counter()
     progress = as_progress(progress)
     progress(0.0, "simulating")
