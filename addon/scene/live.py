@@ -61,18 +61,21 @@ def _partial(out):
     return run is not None and not run.complete
 
 
-def update_now(scene, force=False, shown_first=None):
-    """Re-simulate if the controls' keys changed (or ``force``), or finish the clip after a
-    shown-frame-first update. ``shown_first`` (default: in the UI, not headless): simulate up to
-    the scene's current frame only and schedule the rest (module doc). Returns the update time
-    in ms, or None when nothing changed."""
+def update_now(scene, force=False, shown_first=None, finishing=False):
+    """Re-simulate if the controls' keys changed (or ``force``); ``finishing``: also when they
+    did not but the last update stopped at the shown frame (:func:`finish`). ``shown_first``
+    (default: in the UI, not headless): simulate up to the scene's current frame only and
+    schedule the rest (module doc). Returns the update time in ms, or None when nothing
+    changed (our own key writes retrigger the depsgraph handler: those calls end here)."""
     t0 = time.perf_counter()
     shown_first = (not bpy.app.background) if shown_first is None else bool(shown_first)
     controls = simulate_scene.find_controls(scene)
     fp = fingerprint(controls)
     unchanged = fp == _state["fingerprint"] and _state["static"] is not None
-    if not force and unchanged and not _partial(_state["out"]):
+    if not force and unchanged and not (finishing and _partial(_state["out"])):
         return None
+    if finishing:
+        shown_first = False
     if _state["static"] is None or _state["scene"] != scene.name:
         _state["static"], _state["scene"], _state["out"], _state["inp"] = _static_inputs(scene), scene.name, None, None
     static, model = _state["static"]
@@ -101,7 +104,7 @@ def finish(scene):
     time in ms, or None when the clip was complete."""
     if not _partial(_state["out"]):
         return None
-    return update_now(scene, shown_first=False)
+    return update_now(scene, finishing=True)
 
 
 def _schedule_finish():

@@ -116,6 +116,10 @@ def test_myoarm_live_update_shows_the_current_frame_first_then_finishes_the_clip
             np.testing.assert_array_equal(keys[k][hi:], before[k][hi:])  # not simulated yet: the last keys
         assert max(np.abs(keys[k][:hi] - before[k][:hi]).max() for k in keys) > 1e-4  # the edit shows
         live_world = _world_bones(scene, shown)
+        # our own key writes retrigger the depsgraph handler: without an edit nothing runs (no
+        # loop of updates) and the clip waits for its finishing timer
+        assert live.update_now(scene, shown_first=True) is None and live.update_now(scene) is None
+        assert live.last_output() is out
         # a second edit before the clip is finished: resumes within the frames simulated
         key2 = _edit(obj, 2 * n // 3, 0.8)
         assert key2 - scene.frame_start > hi
