@@ -28,8 +28,9 @@ rest pose), baked into ``<rig> Synergist sim`` like the thesis arm's simulate
   the paths.
 
 Cost (bench/live_myoarm.py, a 2 s clip at 100 fps on this 2-core machine): a live update
-0.14-0.26 s (about 80 % the rollout of 1000 physics steps) against 9-13 ms for the thesis
-arm; a full Simulate with the muscle paths 0.45-0.9 s.
+after an edit of the middle key, resumed at the checkpoint before it, 41 ms all at once (half
+of it the rollout), 11 ms to the shown frame with the playhead at the edited key (``until``),
+against 11 ms for the thesis arm; a full Simulate with the muscle paths 0.26-0.4 s.
 
 The simulation starts from MyoArm's reference pose (arm hanging, forearm neutral). Frames: the
 scene's when the scene rate divides the 500 Hz physics rate, else 100 Hz interpolated back.
