@@ -114,13 +114,14 @@ def resume(model, data, prev, state0, ctrl, n_sub, until=None):
     its last checkpoint before the first step whose control differs (and within the samples
     ``prev`` holds as its own: ``prev.valid``); equal to :func:`rollout` (bit for bit). Another
     model (even a recompiled one), start, clip length or step count rolls out in full.
-    ``until`` (a sample, or None: the end): stop at the first checkpoint at or after it (a live
-    update's shown frame first); ``run.valid`` says how far the states are this run's, the
-    rest are ``prev``'s, and a later call with ``prev=run`` goes on from there."""
+    ``until`` (a sample, or None: the end): when resuming, stop at the first checkpoint at or
+    after it (a live update's shown frame first); ``run.valid`` says how far the states are this
+    run's, the rest are ``prev``'s, and a later call with ``prev=run`` goes on from there. A full
+    rollout (nothing to resume) ignores it: there are no earlier states to show after it."""
     state0, ctrl = _check(model, state0, ctrl, n_sub)
     if (prev is None or prev.model is not model or prev.n_sub != n_sub or prev.ctrl.shape != ctrl.shape
             or not np.array_equal(prev.state0, state0)):
-        return rollout(model, data, state0, ctrl, n_sub, prev.every if prev is not None else EVERY, until)
+        return rollout(model, data, state0, ctrl, n_sub, prev.every if prev is not None else EVERY)
     diff = np.flatnonzero(np.any(ctrl != prev.ctrl, axis=1))
     T = prev.states.shape[0]
     if diff.size == 0 and prev.complete:

@@ -174,3 +174,55 @@ def test_myoarm_live_finishes_a_shown_first_update_when_disabled_and_before_savi
     full = _pose_keys(scene)
     for k in full:
         np.testing.assert_allclose(keys[k], full[k], atol=1e-6, err_msg=str(k))
+
+
+def test_myoarm_live_at_24_fps_resumes_shows_the_frame_first_and_equals_a_full_simulation(empty_scene):
+    """At 24 fps (MyoArm simulates at 100 Hz and interpolates back to the scene's frames) a live
+    update resumes too, re-poses only the frames after the edit, stops at the shown frame, and
+    the finished clip equals a full re-simulation."""
+    from planted_controls import key_planted_controls
+    from rigs import make_mixamo
+
+    scene = empty_scene
+    scene.render.fps, scene.render.fps_base = 24, 1.0
+    n = 40
+    scene.frame_start, scene.frame_end = 1, n
+    rig = make_mixamo()
+    W = np.array([[0.6, 0.1], [0.0, 0.3], [1.0, 0.0], [0.05, 0.4], [0.3, 0.0], [0.0, 0.3]])
+    t = np.linspace(0, 1, n)
+    C = np.stack([0.9 * np.clip(np.sin(np.pi * t) * 1.3, 0, 1), 0.2 + 0.2 * t])
+    obj, act = key_planted_controls(W, C, np.arange(0, n - 1, 3).tolist() + [n - 1])
+    scene.synergist.armature, scene.synergist.controls = rig, obj
+    scene.synergist_sim.model = "myoarm"
+    simulate_scene.simulate_scene(scene)
+    live.enable(scene)
+    try:
+        first = live.last_output()
+        assert first.q.shape[0] == n and first.run.states.shape[0] > 2 * n  # 100 Hz samples
+        key_frame = _edit(obj, 7, 1.3)  # frame 22
+        assert live.update_now(scene) is not None
+        out = live.last_output()
+        full = simulate_scene.compute(simulate_scene.gather(scene))
+        assert out.run.resumed and 0 < out.keep < key_frame
+        for seg in full.local:
+            assert np.abs(out.local[seg] - full.local[seg]).max() <= 1e-9
+        np.testing.assert_array_equal(out.q[:out.keep], first.q[:out.keep])
+        scene.frame_set(int(_edit(obj, 5, 0.7)) + 2)  # frame 18: shown at 20
+        assert live.update_now(scene, shown_first=True) is not None
+        part = live.last_output()
+        assert not part.run.complete
+        full = simulate_scene.compute(simulate_scene.gather(scene))
+        shown = scene.frame_current - scene.frame_start
+        hi = int(np.searchsorted(np.arange(1, n + 1, dtype=float), np.arange(part.run.states.shape[0])[part.run.valid]
+                                 * 0.24 + 1, side="right"))
+        assert shown < hi < n
+        for seg in full.local:
+            assert np.abs(part.local[seg][:hi] - full.local[seg][:hi]).max() <= 1e-9
+            np.testing.assert_array_equal(part.local[seg][hi:], out.local[seg][hi:])
+        assert live.finish(scene) is not None
+        done = live.last_output()
+        for seg in full.local:
+            assert np.abs(done.local[seg] - full.local[seg]).max() <= 1e-9
+        assert np.abs(done.q - full.q).max() <= 1e-9 and done.r2 == full.r2
+    finally:
+        live.disable()

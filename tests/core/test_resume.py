@@ -112,10 +112,14 @@ def test_myoarm_run_stopped_at_a_sample_then_continued_equals_a_full_rollout(myo
         r = MS.run_resumable(model, w, RATE, previous=part)
         assert r.complete and r.restart == min(k0, part.valid) // resume.EVERY * resume.EVERY
         assert np.abs(r.states - _myo_full(model, w)).max() <= 1e-9
-    cold = MS.run_resumable(model, u, RATE, until=12)  # no previous run: the rest is not known
+    assert MS.run_resumable(model, u, RATE, until=12).complete  # nothing to resume: a full rollout
+    data = MS.info(model).data(1)[0]
+    ctrl = MS.controls(model, u[None], rate_hz=RATE)[0]
+    cold = resume.rollout(model, data, first.state0, ctrl, first.n_sub, until=12)  # the rest is not known
     assert cold.valid == 15 and np.isnan(cold.states[16:]).all()
     assert np.abs(cold.states[:16] - first.states[:16]).max() <= 1e-12
-    assert MS.run_resumable(model, u, RATE, previous=cold).complete
+    done = resume.resume(model, data, cold, first.state0, ctrl, first.n_sub)
+    assert done.complete and done.restart == 15 and np.abs(done.states - first.states).max() <= 1e-12
     # a stopped run is never the reference of batched columns (its later states are stale)
     assert resume.first_changes(part, model, part.state0[None], part.ctrl[None], part.n_sub) is None
     assert resume.first_changes(done, model, done.state0[None], done.ctrl[None], done.n_sub) is not None

@@ -348,24 +348,30 @@ def compute(inp, progress=None, model=None, previous=None, until=None):
     u = mm.excitations(inp.W, inp.C)
     progress(0.2, "MyoArm: simulating")
     base = drive(a, inp)
-    splice = (previous is not None and previous.poses is not None and not inp.paths and inp.sim_frames is inp.frames
-              and previous.q.shape[0] == u.shape[0])  # the frames' poses can be spliced with previous's
+    sf, fr = np.asarray(inp.sim_frames, dtype=float), np.asarray(inp.frames, dtype=float)
+    T = fr.size
+    splice = (previous is not None and previous.poses is not None and not inp.paths
+              and previous.q.shape[0] == T)  # the frames' poses can be spliced with previous's
+    until_s = None  # the simulation sample the shown frame needs (interpolated: the one at or after it)
+    if splice and until is not None:
+        until_s = int(np.searchsorted(sf, fr[int(np.clip(until, 0, T - 1))], side="left"))
     t_sim = time.perf_counter()
     run = MS.run_resumable(a.model, u, inp.rate_hz, base=base,
                            previous=getattr(previous, "run", None) if previous is not None else None,
-                           until=until if splice else None)
+                           until=until_s)
     sim_s = time.perf_counter() - t_sim
     inf = MS.info(a.model)
     qpos = run.states[:, 1:1 + a.model.nq]
     q = run.states[:, 1 + inf.qadr]
-    T = q.shape[0]
-    hi = run.valid + 1  # frames [hi, T) of a stopped run: previous's
-    keep = 0  # frames whose poses the previous output holds unchanged
-    if inp.sim_frames is not inp.frames:
-        q = np.column_stack([np.interp(inp.frames, inp.sim_frames, q[:, j]) for j in range(q.shape[1])])
-        qpos = np.column_stack([np.interp(inp.frames, inp.sim_frames, qpos[:, j]) for j in range(qpos.shape[1])])
-    elif run.resumed and splice:
-        keep = min(run.changed_from, hi)
+    if inp.sim_frames is not inp.frames:  # 100 Hz back onto the scene's frames
+        q = np.column_stack([np.interp(fr, sf, q[:, j]) for j in range(q.shape[1])])
+        qpos = np.column_stack([np.interp(fr, sf, qpos[:, j]) for j in range(qpos.shape[1])])
+    # scene frames [0, hi) come from this run's samples (a stopped run: the rest are previous's),
+    # frames [0, keep) from samples it shares with the run it resumed
+    hi = T if run.complete else int(np.searchsorted(fr, sf[run.valid], side="right"))
+    keep = 0
+    if run.resumed and splice:
+        keep = min(int(np.searchsorted(fr, sf[run.changed_from - 1], side="right")), hi)
     if hi < T:
         q = np.concatenate([q[:hi], previous.q[hi:]])
     progress(0.6, "MyoArm: posing the rig")
