@@ -7,6 +7,8 @@ Four runs, each split into parts by timing wrappers put round the functions that
    (a Mixamo-like rig, 2 s at 100 fps, 2 synergies over the demo's six muscles), ``--repeats``
    updates: fingerprint, sampling W(t) and C, excitations, trunk, rollout (``mujoco.rollout``),
    rig poses (MyoArm's bodies -> ISB angles -> bone rotations), bake (quaternions, F-curve writes);
+   all at once (headless), then as the UI does it (the shown frame first with the playhead at the
+   edited key; "the rest of the clip" is the finishing call, its own parts inside it);
 2. a full Simulate of that scene with the muscle paths on: gather, rollout, poses and paths,
    drawing the paths, bake;
 3. the key optimisation of bench/myoarm.py's real clip (2 s of the shared upper-limb EMG trial,
@@ -18,7 +20,7 @@ Four runs, each split into parts by timing wrappers put round the functions that
    dynamics, strength fit, static optimisation, tracking (computed muscle control), NMF,
    refinement, physics block, with the rollouts inside them counted apart.
 Prints each part's seconds and share. Run: ``.venv/bin/python bench/profile_myoarm.py
-[--repeats 10] [--pitch 000870 | --no-pitch]`` (Blender's ``bpy`` module in the venv).
+[--repeats 10] [--pitch 000870 | --no-pitch] [--live-only]`` (Blender's ``bpy`` module in the venv).
 """
 
 import argparse
@@ -117,9 +119,10 @@ def live_and_simulate(repeats):
         p.wrap(muscle_map.MuscleMap, "excitations", "excitations (W c -> muscles)")
         p.wrap(BaseTrajectory, "controls", "trunk controls")
         p.wrap(myo_scene, "_kinematics", "rig poses: model bodies (and paths)")
-        p.wrap(rig_pose, "shoulder_angles", "rig poses: angles, bone rotations")
+        p.wrap(rig_pose, "shoulder_euler", "rig poses: angles, bone rotations")
+        p.wrap(rig_pose, "shoulder_angles_of_euler", "rig poses: angles, bone rotations")
         p.wrap(rig_pose, "local_rotations", "rig poses: angles, bone rotations")
-        p.wrap(rig_pose, "quaternions", "bake: quaternions")
+        p.wrap(rig_pose, "quaternions_of_many", "bake: quaternions")
         p.wrap(fcurves, "set_key_values", "bake: F-curve writes")
         p.wrap(fcurves, "write_keys", "bake: F-curve writes")
         p.wrap(arm_pose, "bake", "bake: the rest")
@@ -134,6 +137,29 @@ def live_and_simulate(repeats):
     p.undo()
     p.report(f"live update, MyoArm, 2 s clip (edit: the middle c_1 key; {fcurves.__name__.split('.')[0]})",
              time.perf_counter() - t0, repeats)
+    # the UI's update: the shown frame first (the playhead at the edited key), then the rest of
+    # the clip once the edits pause (live.finish), each phase in its own profile
+    edit, key_frame = LM._editor(obj)
+    scene.frame_set(key_frame)
+    shown, rest = Parts(), Parts()
+    t_shown = t_rest = 0.0
+    for k in range(repeats):
+        edit(k)
+        common(shown)
+        shown.wrap(live, "fingerprint", "fingerprint of the keys")
+        t0 = time.perf_counter()
+        live.update_now(scene, shown_first=True)
+        t_shown += time.perf_counter() - t0
+        shown.undo()
+        common(rest)
+        t0 = time.perf_counter()
+        live.finish(scene)
+        t_rest += time.perf_counter() - t0
+        rest.undo()
+    shown.report("live update as the UI does it: the shown frame first (the playhead at the edited key)", t_shown,
+                 repeats)
+    rest.report("... and the rest of the clip once the edits pause (live.finish)", t_rest, repeats)
+    scene.frame_set(scene.frame_start)
     live.disable()
 
     p = Parts()
@@ -234,9 +260,12 @@ def main():
     ap.add_argument("--repeats", type=int, default=10)
     ap.add_argument("--pitch", default="000870")
     ap.add_argument("--no-pitch", action="store_true")
+    ap.add_argument("--live-only", action="store_true", help="only the live updates and the Simulate")
     args = ap.parse_args()
     print(f"# bench/profile_myoarm.py  cpus {os.cpu_count()}  repeats {args.repeats}")
     live_and_simulate(args.repeats)
+    if args.live_only:
+        return 0
     optimise_real_clip()
     if not args.no_pitch:
         motion_synergies(args.pitch)
