@@ -24,11 +24,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "blender"
 from test_simulate_blender import build_demo_scene  # noqa: E402  (the tests' demo scene)
 
 
-def time_live_updates(scene, obj, repeats, after=None, shown_first=False):
+def time_live_updates(scene, obj, repeats, after=None):
     """Times (ms) of ``repeats`` live updates of ``scene`` (live mode on), each after an edit of
     the middle key of ``obj``'s c_1 (alternately x1.05 and x0.9 of its value); ``after()`` runs
-    and is timed after each update; ``shown_first``: the UI's update (up to the scene's current
-    frame first, ``live.update_now``). Returns (live update times, ``after`` times)."""
+    and is timed after each update. Returns (live update times, ``after`` times)."""
     def c1_key():  # fetched anew: other handlers may rewrite the Action's curves (stale pointers)
         c1 = fcurves.find(fcurves.active_action(obj), ctl.path(ctl.synergy_prop(1)), id_data=obj)
         return c1, c1.keyframe_points[len(c1.keyframe_points) // 2]
@@ -40,7 +39,7 @@ def time_live_updates(scene, obj, repeats, after=None, shown_first=False):
         key.co.y = base * (0.9 if k % 2 else 1.05)
         c1.update()
         t0 = time.perf_counter()
-        ms = live.update_now(scene, shown_first=shown_first)
+        ms = live.update_now(scene)
         t_live.append((time.perf_counter() - t0) * 1000.0)
         assert ms is not None, f"the edit was not detected (k={k}, {base}, {key.co.y}, {live.last_error()})"
         if after is not None:

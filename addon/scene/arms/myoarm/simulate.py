@@ -374,32 +374,29 @@ def compute(inp, progress=None, model=None, previous=None, until=None):
         keep = min(int(np.searchsorted(fr, sf[run.changed_from - 1], side="right")), hi)
     if hi < T:
         q = np.concatenate([q[:hi], previous.q[hi:]])
+    r2 = r2_per_dof(a.model, q, inp.target_angles) if hi == T else previous.r2  # a stopped run: the last whole one's
+    spliced = keep or hi < T
+    baked = {"now": {}, "prev": previous.baked["now"] if spliced and previous.baked is not None else None, "upto": hi}
     progress(0.6, "MyoArm: posing the rig")
     if keep >= hi:  # no frame this run changed: every pose the previous output's
-        return MyoOutput(q, previous.local, None, time.perf_counter() - t0, previous.r2 if hi < T else
-                         r2_per_dof(a.model, q, inp.target_angles), mm.report(), sim_s, previous.angles, run,
-                         previous.poses, keep, {"now": {}, "prev": previous.baked["now"] if previous.baked else None,
-                                                "upto": hi})
+        return MyoOutput(q, previous.local, None, time.perf_counter() - t0, r2, mm.report(), sim_s, previous.angles,
+                         run, previous.poses, keep, baked)
     D, paths, R_th = _kinematics(a.model, qpos[keep:hi], inp.rest, inp.paths, a.muscles,
                                  inp.chest_arm[keep:hi] if inp.chest_arm is not None else None)
     yxy = RP.shoulder_euler(R_th)  # frame by frame: the kept frames' are the previous output's
-    if keep or hi < T:
+    if spliced:
         D, R_th, yxy = (np.concatenate([previous.poses[i][:keep], x, previous.poses[i][hi:]])
                         for i, x in enumerate((D, R_th, yxy)))
     angles = RP.isb_from_mobl(q)
     angles.update(RP.shoulder_angles_of_euler(yxy))  # the model's own thoracohumeral rotation
-    if keep or hi < T:  # rotations per frame: the unchanged frames' from the previous output
+    if spliced:  # rotations per frame: the unchanged frames' from the previous output
         new = RP.local_rotations(inp.rest, {d: v[keep:hi] for d, v in angles.items()}, clavicle=D[keep:hi])
         local = {seg: np.concatenate([previous.local[seg][:keep], new[seg], previous.local[seg][hi:]]) for seg in new}
     else:
         local = RP.local_rotations(inp.rest, angles, clavicle=D)
     progress(1.0, "done")
-    r2 = r2_per_dof(a.model, q, inp.target_angles) if hi == T else previous.r2
-    spliced = keep or hi < T
     return MyoOutput(q, local, paths, time.perf_counter() - t0, r2, mm.report(), sim_s, angles, run,
-                     (D, R_th, yxy), keep,
-                     {"now": {}, "prev": previous.baked["now"] if spliced and previous.baked is not None else None,
-                      "upto": hi})
+                     (D, R_th, yxy), keep, baked)
 
 
 def _muscle_map(a, muscles):
